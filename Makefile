@@ -1,0 +1,41 @@
+# One-command setup and entry points. Every target bootstraps the virtual
+# environment first (python3 -m venv .venv, pip install -r requirements.txt,
+# pip install -e .); a stamp file makes later runs fast and re-installs when
+# requirements.txt, setup.py, setup.cfg or package.xml change.
+
+PYTHON ?= python3
+VENV   ?= .venv
+VPY    := $(VENV)/bin/python
+STAMP  := $(VENV)/.quad_gpebo_installed.stamp
+PYTEST_ARGS ?=
+
+.PHONY: setup test experiment bench lint clean distclean
+
+setup: $(STAMP)
+
+$(VPY):
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml | $(VPY)
+	$(VPY) -m pip install --disable-pip-version-check -r requirements.txt
+	$(VPY) -m pip install --disable-pip-version-check -e .
+	touch $@
+
+test: $(STAMP)
+	$(VPY) -m pytest -q $(PYTEST_ARGS)
+
+experiment: $(STAMP)
+	$(VENV)/bin/quad-gpebo experiment
+
+bench: $(STAMP)
+	$(VENV)/bin/quad-gpebo bench
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+clean:
+	rm -rf build install log *.egg-info .pytest_cache .ruff_cache .hypothesis
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)

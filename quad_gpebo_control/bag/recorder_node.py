@@ -1,0 +1,300 @@
+"""``recorder`` node: records every topic of the contract into a rosbag2 bag.
+
+    python -m quad_gpebo_control.bag.recorder_node --ros-args -r __ns:=/quad \\
+        -p scheme:=gpebo -p storage:=mcap
+
+Parameters
+----------
+``output_dir`` (``bags``), ``scheme`` (``run``): the bag goes to
+``<output_dir>/<scheme>-<UTC YYYYMMDDTHHMMSSZ>/`` (``-1``, ``-2``... appended if
+that exists). ``bag_path`` (default empty): explicit bag directory, overrides
+both; it must not exist. ``storage``: ``mcap`` (default) or ``sqlite3``.
+``time_source``: ``header`` (default) or ``receive``. ``flush_interval``
+(0.5 s): data reach the file at least this often (bounds what a SIGKILL
+loses, see ``writer``). ``depth`` (1000): subscription queue depth.
+``topics`` (default: all of ``topics.ALL_TOPICS``): relative or absolute
+names, resolved in the node's namespace. ``executor``: ``events`` (default,
+``rclpy.experimental.EventsExecutor`` driven by a ``spin_once`` loop) or
+``single`` (``SingleThreadedExecutor``). Measured on 2 cores with the
+publisher on the same machine: ``single`` drops messages above ~3-4k msg/s
+(callback overhead, not ``write()``), ``events`` kept all of 10k msg/s.
+
+Subscriptions are ``raw=True`` (the CDR bytes go to the bag untouched), reliable,
+volatile, keep-last ``depth``, ``/clock`` included. A reliable subscription
+does not match best-effort publishers; the project's publishers are reliable.
+
+Timestamps (``time_source``)
+----------------------------
+``header`` (default): the message's own stamp -- ``header.stamp`` for stamped
+types, ``clock`` for ``/clock`` -- read from the CDR bytes without
+deserialising. The nodes stamp with sim time, so the bag's timeline *is* sim
+time and replay timing follows the simulation, independent of how fast the
+lockstep simulation ran or how late messages were delivered. Messages with a
+zero stamp (or types without a leading stamp) get the latest non-zero stamp
+seen on any topic (0 before the first one), which keeps a single time base.
+``receive``: the node clock at reception (wall time, or sim time with
+``use_sim_time:=true``), as ``ros2 bag record`` does.
+
+Each topic's connection is added on its first message, with the offered QoS of
+the publishers discovered at that moment (``get_publishers_info_by_topic``;
+DDS does not propagate history/depth, they read ``unknown``/0); topics that
+never received a message are added at the end with the default profile, so
+``bag info`` lists every subscribed topic.
+
+Shutdown
+--------
+rclpy's own signal handlers are disabled (``SignalHandlerOptions.NO``); SIGINT
+and SIGTERM set a flag, the spin loop (``spin_once`` with a 0.1 s timeout)
+notices it, drains the messages already delivered to the subscriptions (until
+none arrived for 0.1 s, at most ``drain_timeout`` = 0.5 s), and the bag is
+closed in a ``finally`` -- also when a
+callback raises, or rclpy raises ``ExternalShutdownException`` / ``RCLError``.
+A second signal ends the drain at once (the bag is still closed).
+At the end the per-topic counts and the cost of ``write()`` are logged.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import os
+import signal
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from .qos import default_offered_qos, qos_from_rclpy
+from .writer import STORAGES, BagWriter, leading_stamp_reader
+
+NODE_NAME = "recorder"
+TIME_SOURCES = ("header", "receive")
+EXECUTORS = ("events", "single")
+DRAIN_QUIET = 0.1  # s without a message that ends the drain after a signal
+
+
+def default_bag_path(output_dir: str | Path, scheme: str, now: datetime | None = None) -> Path:
+    """``<output_dir>/<scheme>-<UTC YYYYMMDDTHHMMSSZ>``, suffixed ``-N`` if it exists."""
+    now = now or datetime.now(UTC)
+    base = Path(output_dir) / f"{scheme}-{now.astimezone(UTC):%Y%m%dT%H%M%SZ}"
+    path, n = base, 1
+    while path.exists():
+        path = base.with_name(f"{base.name}-{n}")
+        n += 1
+    return path
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``'pkg/msg/Type'``."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _apply_dds_defaults() -> None:
+    from quad_gpebo_control.ros.dds import apply_dds_defaults
+
+    apply_dds_defaults(os.environ)
+
+
+def _make_node_class():
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from quad_gpebo_control.errors import ConfigError
+    from quad_gpebo_control.ros import topics as contract
+
+    class RecorderNode(Node):
+        """Subscribes raw to the contract topics and writes them to a bag."""
+
+        def __init__(self, **kwargs):
+            super().__init__(NODE_NAME, **kwargs)
+            p = self.declare_parameter
+            output_dir = p("output_dir", "bags").value
+            scheme = p("scheme", "run").value
+            storage = p("storage", "mcap").value
+            bag_path = p("bag_path", "").value
+            self.time_source = p("time_source", "header").value
+            flush_interval = float(p("flush_interval", 0.5).value)
+            depth = int(p("depth", 1000).value)
+            names = list(p("topics", [""]).value or [])
+            self.drain_timeout = float(p("drain_timeout", 0.5).value)
+            self.executor_kind = p("executor", "events").value
+            if self.executor_kind not in EXECUTORS:
+                raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)}, "
+                                  f"got {self.executor_kind!r}")
+            names = [n for n in names if n] or [t.name for t in contract.ALL_TOPICS]
+            if storage not in STORAGES:
+                raise ConfigError("storage", f"must be one of {', '.join(STORAGES)}, got {storage!r}")
+            if self.time_source not in TIME_SOURCES:
+                raise ConfigError("time_source", f"must be one of {', '.join(TIME_SOURCES)}, "
+                                  f"got {self.time_source!r}")
+            if not flush_interval > 0:
+                raise ConfigError("flush_interval", f"must be > 0, got {flush_interval}")
+            if depth < 1:
+                raise ConfigError("depth", f"must be >= 1, got {depth}")
+
+            types = {t.name: t.type for t in contract.ALL_TOPICS}
+            unknown = [n for n in names if n not in types]
+            if unknown:
+                raise ConfigError("topics", f"not in the topic contract: {', '.join(unknown)}")
+
+            path = Path(bag_path) if bag_path else default_bag_path(output_dir, scheme)
+            self.writer = BagWriter(path, storage=storage, flush_interval=flush_interval)
+            self.writer.open()
+            self.writer.set_custom_data("quad_gpebo_control.time_source", self.time_source)
+            self.writer.set_custom_data("quad_gpebo_control.namespace", self.get_namespace())
+            self.writer.set_custom_data(
+                "quad_gpebo_control.recorded_at", datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"))
+            self.get_logger().info(f"recording to {path} ({storage}, time_source={self.time_source})")
+
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+            self.received = 0
+            self.write_s = 0.0
+            self.max_write_s = 0.0
+            self.bytes = 0
+            self._last_stamp = 0
+            self._pending: dict[str, str] = {}  # resolved name -> type, not yet in the bag
+            self._subs = []
+            for name in names:
+                resolved = self.resolve_topic_name(name)
+                msgtype = types[name]
+                self._pending[resolved] = msgtype
+                cb = self._make_callback(resolved, msgtype)
+                self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, qos, raw=True))
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self._flush_timer = self.create_timer(flush_interval / 2, self.writer.maybe_flush, clock=steady)
+
+        def _make_callback(self, name: str, msgtype: str):
+            writer = self.writer
+            stamp_of = leading_stamp_reader(msgtype) if self.time_source == "header" else None
+            clock = self.get_clock()
+            perf = time.perf_counter
+
+            def on_message(data: bytes) -> None:
+                if name in self._pending:
+                    self._add_topic(name)
+                if self.time_source == "header":
+                    t = stamp_of(data) if stamp_of is not None else 0
+                    if t > 0:
+                        self._last_stamp = t
+                    else:
+                        t = self._last_stamp
+                else:
+                    t = clock.now().nanoseconds
+                t0 = perf()
+                writer.write(name, t, data)
+                dt = perf() - t0
+                self.write_s += dt
+                self.max_write_s = max(self.max_write_s, dt)
+                self.received += 1
+                self.bytes += len(data)
+
+            return on_message
+
+        def _add_topic(self, name: str) -> None:
+            msgtype = self._pending.pop(name)
+            try:
+                infos = self.get_publishers_info_by_topic(name)
+                profiles = [qos_from_rclpy(i.qos_profile) for i in infos]
+            except Exception as exc:  # noqa: BLE001 - the graph query is best effort
+                self.get_logger().warning(f"{name}: cannot query publishers' QoS ({exc})")
+                profiles = []
+            self.writer.add_topic(name, msgtype, profiles or [default_offered_qos()])
+
+        def close_bag(self) -> None:
+            """Add never-seen topics, close the bag, log the counts. Idempotent."""
+            w = self.writer
+            if not w.is_open:
+                return
+            try:
+                for name in list(self._pending):
+                    self.writer.add_topic(name, self._pending.pop(name), [default_offered_qos()])
+            finally:
+                w.close()
+            lines = [f"bag {w.path} closed: {sum(w.counts.values())} messages"]
+            lines += [f"  {name}: {count}" for name, count in sorted(w.counts.items())]
+            if self.received:
+                mean_us = self.write_s / self.received * 1e6
+                lines.append(
+                    f"  write(): {mean_us:.1f} us/msg mean ({self.received / self.write_s:.0f} msg/s), "
+                    f"max {self.max_write_s * 1e3:.2f} ms, {self.bytes / self.received:.0f} B/msg payload, "
+                    f"{w.flushes} flushes")
+            self.get_logger().info("\n".join(lines))
+
+    return RecorderNode
+
+
+def main(args=None) -> int:
+    """Entry point (``recorder_node``). Returns 0, or 1 on an error."""
+    _apply_dds_defaults()
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from quad_gpebo_control.errors import QuadGpeboError
+
+    stop = {"signal": 0, "count": 0}
+
+    def on_signal(signum, _frame):
+        # never raise here: the handler may run in the middle of a write()
+        stop["signal"] = signum
+        stop["count"] += 1
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = executor = None
+    status = 0
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        node = _make_node_class()()
+        if node.executor_kind == "events":
+            from rclpy.experimental import EventsExecutor
+
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop["signal"] and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+            # drain what was delivered before the signal
+            # (until nothing arrived for DRAIN_QUIET s, at most drain_timeout s)
+            now = time.monotonic()
+            deadline, quiet_since, last = now + node.drain_timeout, now, node.received
+            while rclpy.ok() and now < deadline and stop["count"] < 2:
+                executor.spin_once(timeout_sec=0.02)
+                now = time.monotonic()
+                if node.received != last:
+                    last, quiet_since = node.received, now
+                elif now - quiet_since >= DRAIN_QUIET:
+                    break
+        except (ExternalShutdownException, RCLError, KeyboardInterrupt):
+            pass
+        if stop["signal"]:
+            node.get_logger().info(f"{signal.Signals(stop['signal']).name} received, closing the bag")
+    except QuadGpeboError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        status = 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        try:
+            if node is not None:
+                node.close_bag()
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            if executor is not None:
+                with contextlib.suppress(Exception):
+                    executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

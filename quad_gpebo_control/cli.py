@@ -1,0 +1,201 @@
+"""``quad-gpebo``: the project's command line.
+
+Every subcommand is a function ``run(args) -> int`` with its own ``--help``;
+expected failures (bad parameters, unreadable bags) print one ``error:`` line
+and exit 2, never a traceback.
+
+Subcommands living in other modules are registered in :data:`COMMANDS` as
+``name -> (module, add_arguments, run, help)`` and imported only when used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+from .errors import QuadGpeboError
+
+COMMANDS: dict[str, tuple[str, str, str, str]] = {
+    "experiment": (__name__, "add_experiment_arguments", "run_experiment",
+                   "run the paper's experiment (three schemes) and print ISE/IAE beside the paper"),
+    "bench": (__name__, "add_bench_arguments", "run_bench", "time the schemes offline and through the nodes"),
+    "launch": ("quad_gpebo_control.ros.launcher", "add_launch_arguments", "run_launch",
+               "start plant, observer and controller nodes as separate processes"),
+    "evaluate": ("quad_gpebo_control.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
+                 "metrics and figures from recorded bags alone"),
+    "reestimate": ("quad_gpebo_control.bag.evaluate", "add_reestimate_arguments", "run_reestimate",
+                   "run an observer offline over a bag and evaluate it against the bag's truth"),
+    "play": ("quad_gpebo_control.bag.player_node", "add_play_arguments", "run_play",
+             "republish a bag's topics with their original timing"),
+    "bag": ("quad_gpebo_control.bag.commands", "add_bag_arguments", "run_bag", "bag info / repair"),
+    "sweep": ("quad_gpebo_control.montecarlo.commands", "add_sweep_arguments", "run_sweep",
+              "Monte Carlo robustness study of every scheme"),
+    "tune": ("quad_gpebo_control.montecarlo.commands", "add_tune_arguments", "run_tune",
+             "pick each observer's bandwidth by one rule and compare fairly"),
+}
+
+
+def _config_argument(parser: argparse.ArgumentParser) -> None:
+    from .params import default_config_path
+
+    parser.add_argument("--config", type=Path, default=None,
+                        help=f"ROS 2 params file (default: the paper scenario, {default_config_path()})")
+
+
+def _load(args):
+    from .params import default_config_path, load_scenario
+
+    return load_scenario(args.config or default_config_path())
+
+
+# ---------------------------------------------------------------- experiment
+
+def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+    from .experiment import SCHEMES
+
+    _config_argument(parser)
+    parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
+                        help="scheme ids (default: all three)")
+    parser.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    parser.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
+    parser.add_argument("--figures", type=Path, default=Path("results/figures"),
+                        help="directory for the PNG figures (default: results/figures)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--via-nodes", action="store_true",
+                        help="run every scheme through the three ROS 2 nodes (lockstep over DDS)")
+    parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
+                        help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run_experiment(args) -> int:
+    from tqdm import tqdm
+
+    from .experiment import PAPER_TABLE, eso_sweep, format_sweep, format_table, metrics_of, ordering_holds, \
+        run_schemes, write_json
+
+    scenario = _load(args)
+    duration = scenario.plant.duration if args.duration is None else args.duration
+    if args.via_nodes:
+        from .ros.launcher import run_via_nodes
+
+        payload = run_via_nodes(args.config or scenario.source, args.schemes, duration=duration)
+        results, logs = payload["schemes"], {}
+    else:
+        steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
+        with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
+            logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
+        results = {s: metrics_of(log) for s, log in logs.items()}
+        payload = {"schemes": results}
+    payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
+                   mode="nodes" if args.via_nodes else "offline")
+    print(format_table(results))
+    if all(s in results for s in ("nftsm", "eso", "gpebo")):
+        for metric in ("ISE", "IAE"):
+            held = ordering_holds(results, metric)
+            print(f"paper's ordering NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}): "
+                  + ", ".join(f"{a}: {'holds' if ok else 'does not hold'}" for a, ok in held.items()))
+        payload["ordering_holds"] = {m: ordering_holds(results, m) for m in ("ISE", "IAE")}
+    if args.eso_sweep is not None:
+        grid = args.eso_sweep or [5, 10, 20, 50, 100, 200, 500, 1000]
+        steps = int(round(duration * scenario.plant.control_rate)) * len(grid)
+        with tqdm(total=steps, unit="step", disable=args.no_progress, desc="ESO sweep") as bar:
+            sweep = eso_sweep(scenario, grid, duration, progress=bar.update)
+        print()
+        print(format_sweep(sweep, results.get("gpebo")))
+        payload["eso_sweep"] = sweep
+    if logs and not args.no_figures:
+        from .plots import save_figures
+
+        paths = save_figures(logs, args.figures)
+        print(f"figures: {', '.join(str(p) for p in paths)}")
+    if args.json:
+        write_json(args.json, payload)
+        print(f"results: {args.json}")
+    return 0
+
+
+# ---------------------------------------------------------------- bench
+
+def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
+    from .experiment import SCHEMES
+
+    _config_argument(parser)
+    parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES))
+    parser.add_argument("--duration", type=float, default=None, help="simulated seconds per run (default 50)")
+    parser.add_argument("--skip-nodes", action="store_true", help="only the offline core")
+    parser.add_argument("--skip-batch", action="store_true", help="skip the batched Monte Carlo figure")
+
+
+def run_bench(args) -> int:
+    from .experiment import scenario_for
+    from .simulation import simulate
+
+    scenario = _load(args)
+    duration = scenario.plant.duration if args.duration is None else args.duration
+    print(f"offline core, {duration:g} s simulated at {scenario.plant.control_rate:g} Hz, one run (floats):")
+    print(f"{'scheme':>8s}{'wall [s]':>10s}{'x real time':>13s}{'us/step':>10s}")
+    for scheme in args.schemes:
+        start = time.perf_counter()
+        simulate(scenario_for(scenario, scheme), duration)
+        wall = time.perf_counter() - start
+        steps = duration * scenario.plant.control_rate
+        print(f"{scheme:>8s}{wall:10.2f}{duration / wall:13.1f}{wall / steps * 1e6:10.1f}")
+    if not args.skip_batch:
+        try:
+            from .montecarlo.bench import print_batch_bench
+        except ImportError:
+            pass
+        else:
+            print_batch_bench(scenario)
+    if not args.skip_nodes:
+        from .ros.launcher import bench_nodes
+
+        report = bench_nodes(args.config or scenario.source, duration=duration)
+        print_node_bench(report)
+    return 0
+
+
+def print_node_bench(report: dict) -> None:
+    print("\nthrough the nodes (3 processes over DDS, loopback):")
+    for key, value in report.items():
+        print(f"  {key}: {value}")
+
+
+# ---------------------------------------------------------------- main
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quad-gpebo", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module, add, run, help_text) in COMMANDS.items():
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as err:
+            if err.name and module.startswith(err.name):
+                continue  # a part not written or not installed
+            raise
+        if not hasattr(mod, add):
+            continue
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        getattr(mod, add)(p)
+        p.set_defaults(_run=getattr(mod, run))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except QuadGpeboError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""Composite non-singular fast terminal sliding-mode controller (CNFTSM).
+
+Sliding surface (paper), per channel ``i``::
+
+    S = e + e^{m/n} / alpha + (e_hat')^{p/q} / beta,    1 < p/q < m/n < 2,  m, n, p, q odd
+
+with ``e = x1 - x1_d`` and ``e_hat' = x2_hat - x1_d'`` from the observer.
+
+Control law and its sign (erratum)
+----------------------------------
+For a channel ``x2' = A x2 + b + eta`` (``b = u_x`` in the position loop,
+``b = U_2 / I_x`` in the roll loop, ...), differentiating S gives::
+
+    S' = e'(1 + m/(alpha n) e^{m/n-1}) + F(e') e'',     F(e') = p/(beta q) e'^{p/q-1} >= 0
+    e'' = A x2 + b + eta - x1_d''
+
+Asking for the reaching law ``S' = -F(e') (k1 S + k2 sat(S, d))`` (the paper's
+own expression for S' after convergence) and dividing by ``F(e')``
+(``e' / F(e') = beta q/p e'^{2-p/q}``) gives::
+
+    b = x1_d'' - A x2_hat - eta_hat - beta q/p e'^{2-p/q} (1 + m/(alpha n) e^{m/n-1})
+        - k1 S - k2 sat(S, d)
+
+With estimation errors ``e_A = x2_hat - x2``, ``e_d = eta_hat - eta`` the
+same steps reproduce the paper's S' expression, including its
+``+F (e_d - e_A' - ...)`` terms. The paper prints ``+beta q/p ...``,
+``+k1 S`` and ``+k2 sign(S)``: with those signs S' = +F(...) and the loop
+diverges (about 0.35 s in the paper scenario). ``-A x2_hat`` is the paper's
+``+k_t/m x2_hat`` (and ``+k_c l / I_x x2_hat``). ``sign`` is replaced by
+``sat(S, d)`` as in the paper.
+
+Real powers: ``e^{m/n}``, ``e'^{p/q}``, ``e'^{2-p/q}`` are odd powers
+(odd/odd exponents) and ``e^{m/n-1}`` is an even power (``(m-n)/n``, even
+numerator): ``|e|^{m/n-1} >= 0`` (:class:`~quad_gpebo_control.numerics.RealPower`).
+
+Position to attitude
+--------------------
+``U1_d = m sqrt(u_x^2 + u_y^2 + (u_z + g)^2)``,
+``theta_d = arctan((u_x c_psi + u_y s_psi) / (u_z + g))``,
+``phi_d = arcsin((u_x s_psi - u_y c_psi) / sqrt(...))`` with the measured yaw.
+Guards: ``u_z + g`` is floored at ``thrust_floor`` (> 0) before all three, so
+the thrust never points down and ``theta_d`` stays in (-pi/2, pi/2); the
+``arcsin`` argument is clipped to [-1, 1] against rounding. ``phi_d``,
+``theta_d`` pass through a :class:`~quad_gpebo_control.command_filter.CommandFilter`
+that provides their first two derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .allocation import allocate
+from .command_filter import CommandFilter
+from .numerics import RealPower, Value, arcsin, arctan, clip, cos, even_power, maximum, odd_power, sat, sin, sqrt
+from .observers.base import Estimate
+from .trajectories import Reference, make_trajectory
+
+__all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput"]
+
+
+def _exponent(num: int, den: int, odd: bool) -> float:
+    """``num/den``, checked to be the kind of real power the law assumes."""
+    power = RealPower(int(num), int(den))
+    if power.is_odd != odd:
+        raise ValueError(f"{num}/{den} must be an {'odd' if odd else 'even'} power")
+    return power.exponent
+
+
+class SlidingModeLoop:
+    """One CNFTSM loop of three channels (position x, y, z or attitude phi, theta, psi)."""
+
+    def __init__(self, gains, boundary_layer: float):
+        g = gains
+        self.alpha = [float(v) for v in g.alpha]
+        self.beta = [float(v) for v in g.beta]
+        self.k1 = [float(v) for v in g.k1]
+        self.k2 = [float(v) for v in g.k2]
+        self.d = float(boundary_layer)
+        self.mn_gain = [m / (a * n) for m, n, a in zip(g.m, g.n, self.alpha)]  # m / (alpha n)
+        self.qp_gain = [b * q / p for p, q, b in zip(g.p, g.q, self.beta)]  # beta q / p
+        # with m, n, p, q odd: m/n, p/q, 2 - p/q are odd powers, m/n - 1 an even one
+        self.e_mn = [_exponent(m, n, True) for m, n in zip(g.m, g.n)]
+        self.e_mn1 = [_exponent(m - n, n, False) for m, n in zip(g.m, g.n)]
+        self.e_pq = [_exponent(p, q, True) for p, q in zip(g.p, g.q)]
+        self.e_2pq = [_exponent(2 * q - p, q, True) for p, q in zip(g.p, g.q)]
+
+    def surface(self, i: int, e: Value, edot: Value) -> Value:
+        """``S = e + e^{m/n}/alpha + edot^{p/q}/beta`` (odd powers) of channel i."""
+        return e + odd_power(e, self.e_mn[i]) / self.alpha[i] + odd_power(edot, self.e_pq[i]) / self.beta[i]
+
+    def law(self, i: int, e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Value,
+            eta_hat: Value) -> tuple[Value, Value]:
+        """Required channel input ``b`` of channel i (see the module docstring) and its surface S."""
+        s = self.surface(i, e, edot)
+        shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
+            1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))
+        b = ref_acc - drag * x2_hat - eta_hat - shaping - self.k1[i] * s - self.k2[i] * sat(s, self.d)
+        return b, s
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One control step (values: floats, or (B,) arrays)."""
+
+    omega: list  # 4 rotor speeds [rad/s], signed in 'signed' mode
+    u: list  # U1_d [N], U2..U4 [N m] demanded
+    reference: list  # x_d, y_d, z_d [m], phi_d, theta_d, psi_d [rad]
+    reference_rate: list  # their derivatives
+    surface: list  # S per channel (6)
+
+
+class Cnftsm:
+    """CNFTSM position + attitude controller.
+
+    Parameters
+    ----------
+    params : ControllerParams
+    body : quad_sim.dynamics.RigidBody
+        Nominal model (the controller's knowledge of the vehicle).
+    """
+
+    def __init__(self, params, body, period: float | None = None):
+        self.params = params
+        self.body = body
+        self.period = 1.0 / params.control_rate if period is None else float(period)
+        self.trajectory = make_trajectory(params.trajectory)
+        self.drag = body.drag
+        self.inertia = (body.ix, body.iy, body.iz)
+        self.filter = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
+                                    self.period)
+        self.set_gains(params)
+
+    def set_gains(self, params) -> None:
+        """Gains that may change at run time (validated by the caller)."""
+        self.position = SlidingModeLoop(params.position, params.boundary_layer)
+        self.attitude = SlidingModeLoop(params.attitude, params.boundary_layer)
+        self.thrust_floor = params.thrust_floor
+
+    def reference(self, t: float) -> Reference:
+        return self.trajectory(t)
+
+    def update(self, t: float, y, estimate: Estimate) -> ControlOutput:
+        """Rotor speeds for measured pose ``y`` (6) and observer ``estimate`` at time ``t``."""
+        ref = self.trajectory(t)
+        x2, eta, a = estimate.velocity, estimate.disturbance, self.drag
+        pos, vel, acc = list(ref.position), list(ref.velocity), ref.acceleration
+
+        # position loop -> u_x, u_y, u_z
+        u_pos, surface = [], []
+        for i in range(3):
+            b, s = self.position.law(i, y[i] - pos[i], x2[i] - vel[i], acc[i], a[i], x2[i], eta[i])
+            u_pos.append(b)
+            surface.append(s)
+
+        # desired thrust and attitude (guarded, see module docstring)
+        ux, uy = u_pos[0], u_pos[1]
+        vz = maximum(u_pos[2] + self.body.gravity, self.thrust_floor)
+        norm = sqrt(ux * ux + uy * uy + vz * vz)
+        spsi, cpsi = sin(y[5]), cos(y[5])
+        phi_c = arcsin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
+        theta_c = arctan((ux * cpsi + uy * spsi) / vz)
+        att, att_rate, att_acc = self.filter.update((phi_c, theta_c))
+        att.append(ref.yaw)
+        att_rate.append(ref.yaw_rate)
+        att_acc.append(ref.yaw_acceleration)
+
+        # attitude loop -> U2, U3, U4
+        u = [self.body.mass * norm]
+        for i in range(3):
+            c = 3 + i
+            b, s = self.attitude.law(i, y[c] - att[i], x2[c] - att_rate[i], att_acc[i], a[c], x2[c], eta[c])
+            u.append(self.inertia[i] * b)
+            surface.append(s)
+
+        omega = allocate(u, self.body, self.params.actuator.mode, self.params.actuator.rotor_speed_max)
+        return ControlOutput(omega=omega, u=u, reference=pos + att, reference_rate=vel + att_rate, surface=surface)

@@ -1,0 +1,35 @@
+"""Exception types of the project.
+
+Every expected failure (a bad parameter file, a malformed message, an
+unreadable bag) raises one of these, so command-line tools and nodes can print a
+single ``error:`` line instead of a traceback. They subclass built-ins so that
+callers that only know ``ValueError`` or ``OSError`` still catch them.
+"""
+
+
+class QuadGpeboError(Exception):
+    """Base class of every error this project raises on purpose."""
+
+
+class ConfigError(QuadGpeboError, ValueError):
+    """A parameter file or parameter value is invalid.
+
+    The message names the parameter (dotted ROS name) and the allowed values.
+    """
+
+    def __init__(self, parameter: str, problem: str):
+        self.parameter = parameter
+        self.problem = problem
+        super().__init__(f"parameter '{parameter}': {problem}")
+
+
+class MessageError(QuadGpeboError, ValueError):
+    """An incoming message cannot be used (non-finite, wrong size, bad names, bad stamp)."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+
+
+class BagError(QuadGpeboError, OSError):
+    """A bag cannot be read, written or repaired."""

@@ -1,0 +1,196 @@
+"""Numerical building blocks shared by the core: real fractional powers and
+exact discretisation of linear filters.
+
+Fractional powers
+-----------------
+The sliding surfaces use powers ``v**(a/b)`` with ``a`` and ``b`` positive
+integers and ``b`` odd. Over the reals these are ``(v**(1/b))**a`` with the
+real (odd) ``b``-th root, so
+
+* ``a`` odd  -> an odd function:   ``sign(v) * |v|**(a/b)``  (:func:`odd_power`)
+* ``a`` even -> an even function:  ``|v|**(a/b) >= 0``       (:func:`even_power`)
+
+:class:`RealPower` picks the right one once, from the integer ratio.
+
+Exact discretisation
+--------------------
+The observers' filters are linear, ``x' = A x + B u``, and stiff (lambda = 500
+and b_2 = 2000 are time constants of 2 ms and 0.5 ms against a 1 ms sample
+period), so an explicit integrator at the sample rate is unstable or
+inaccurate. :func:`foh_discretise` gives the exact map over one step when the
+input is linear in time between samples (first-order hold; a held input is
+the special case u0 == u1):
+
+    x(h) = Phi x(0) + Gamma0 u(0) + Gamma1 u(h)
+
+computed with one matrix exponential of an augmented matrix.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Union
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = ["RealPower", "odd_power", "even_power", "sat", "foh_discretise", "scalar_foh_weights", "sin", "cos",
+           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "Value"]
+
+Value = Union[float, np.ndarray]
+"""A quantity of the core: a float for one run, or an array (B,) for B runs stepping together.
+
+The core is written component by component (the paper's scalar equations,
+channel by channel). With floats it runs at Python-scalar speed (a numpy call
+on a tiny array costs 1-2 us here, a float operation 0.05 us); with (B,)
+arrays the same code steps B runs at once, vectorised over the batch. The
+functions below dispatch on the type.
+"""
+
+
+def sin(v: Value) -> Value:
+    return np.sin(v) if isinstance(v, np.ndarray) else math.sin(v)
+
+
+def cos(v: Value) -> Value:
+    return np.cos(v) if isinstance(v, np.ndarray) else math.cos(v)
+
+
+def sqrt(v: Value) -> Value:
+    """Square root of a non-negative value (callers guard the sign)."""
+    return np.sqrt(v) if isinstance(v, np.ndarray) else math.sqrt(v)
+
+
+def arcsin(v: Value) -> Value:
+    return np.arcsin(v) if isinstance(v, np.ndarray) else math.asin(v)
+
+
+def arctan(v: Value) -> Value:
+    return np.arctan(v) if isinstance(v, np.ndarray) else math.atan(v)
+
+
+def expm1(v: Value) -> Value:
+    return np.expm1(v) if isinstance(v, np.ndarray) else math.expm1(v)
+
+
+def maximum(a: Value, b: Value) -> Value:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.maximum(a, b)
+    return a if a >= b else b
+
+
+def clip(v: Value, low: float, high: float) -> Value:
+    if isinstance(v, np.ndarray):
+        return np.clip(v, low, high)
+    return low if v < low else high if v > high else v
+
+
+def select(condition, if_true: Value, if_false: Value) -> Value:
+    """``if_true`` where ``condition`` holds, else ``if_false`` (elementwise for arrays)."""
+    if isinstance(condition, np.ndarray):
+        return np.where(condition, if_true, if_false)
+    return if_true if condition else if_false
+
+
+def is_finite(v: Value):
+    return np.isfinite(v) if isinstance(v, np.ndarray) else math.isfinite(v)
+
+
+def odd_power(v: Value, r: float) -> Value:
+    """Real odd root power ``sign(v) |v|**r`` (``r = a/b`` with a, b odd)."""
+    if isinstance(v, np.ndarray):
+        return np.sign(v) * np.abs(v) ** r
+    return math.copysign(abs(v) ** r, v) if v else 0.0
+
+
+def even_power(v: Value, r: float) -> Value:
+    """Real power ``|v|**r`` (``r = a/b`` with a even, b odd): never negative."""
+    return np.abs(v) ** r if isinstance(v, np.ndarray) else abs(v) ** r
+
+
+@dataclass(frozen=True)
+class RealPower:
+    """``v -> v**(num/den)`` over the reals, for integers with ``den`` odd.
+
+    Parameters
+    ----------
+    num, den : int
+        Numerator and denominator; the ratio is reduced first. A reduced
+        denominator that is even has no real meaning for negative ``v`` and is
+        refused with ``ValueError``.
+    """
+
+    num: int
+    den: int
+
+    def __post_init__(self) -> None:
+        ratio = Fraction(self.num, self.den)
+        if ratio.denominator % 2 == 0:
+            raise ValueError(f"{self.num}/{self.den} has an even denominator: no real power")
+        object.__setattr__(self, "num", ratio.numerator)
+        object.__setattr__(self, "den", ratio.denominator)
+
+    @property
+    def exponent(self) -> float:
+        return self.num / self.den
+
+    @property
+    def is_odd(self) -> bool:
+        return self.num % 2 != 0
+
+    def __call__(self, v: Value) -> Value:
+        if self.is_odd:
+            return odd_power(v, self.exponent)
+        return even_power(v, self.exponent)
+
+
+def sat(s: Value, d: float) -> Value:
+    """Boundary-layer saturation ``sat(S, d)``: ``sign(S)`` for ``|S| > d``, ``S/d`` inside."""
+    return clip(s / d, -1.0, 1.0)
+
+
+def foh_discretise(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact one-step map of ``x' = a x + b u`` for ``u`` linear over the step.
+
+    Parameters
+    ----------
+    a : (n, n) array
+    b : (n, m) array
+    h : float
+        Step length [s].
+
+    Returns
+    -------
+    phi, gamma0, gamma1 : arrays (n, n), (n, m), (n, m)
+        ``x(h) = phi x(0) + gamma0 u(0) + gamma1 u(h)``.
+
+    Notes
+    -----
+    With ``M = [[a h, b h, 0], [0, 0, I], [0, 0, 0]]``, ``expm(M)`` has blocks
+    ``Phi = e^{a h}``, ``Theta1 = int_0^h e^{a s} ds b`` and
+    ``Theta2 = int_0^h e^{a s} (h - s)/h ds b``; for ``u(s) = u0 + (u1 - u0) s/h``
+    the convolution gives ``Gamma0 = Theta1 - Theta2`` and ``Gamma1 = Theta2``.
+    """
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
+    n, m = b.shape
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n] = a * h
+    big[:n, n:n + m] = b * h
+    big[n:n + m, n + m:] = np.eye(m)
+    e = expm(big)
+    phi = e[:n, :n]
+    theta1 = e[:n, n:n + m]
+    theta2 = e[:n, n + m:]
+    return phi, theta1 - theta2, theta2
+
+
+def scalar_foh_weights(decay: float, h: float) -> tuple[float, float, float]:
+    """Exact step of ``r' = -decay r + p(t)`` with ``p`` linear over the step.
+
+    Returns ``(phi, c0, c1)`` with ``r(h) = phi r(0) + c0 p(0) + c1 p(h)``.
+    """
+    phi, g0, g1 = foh_discretise(np.array([[-decay]]), np.array([[1.0]]), h)
+    return float(phi[0, 0]), float(g0[0, 0]), float(g1[0, 0])

@@ -1,0 +1,29 @@
+"""Observers sharing one contract (:class:`~.base.Observer`): GPEBO, ESO, none."""
+
+from __future__ import annotations
+
+from .base import Estimate, LinearStep, Observer
+from .eso import Eso
+from .finite_difference import FiniteDifference
+from .gpebo import Gpebo
+
+__all__ = ["Estimate", "Observer", "LinearStep", "Gpebo", "Eso", "FiniteDifference", "make_observer",
+           "OBSERVER_KINDS"]
+
+OBSERVER_KINDS = {"gpebo": Gpebo, "eso": Eso, "none": FiniteDifference}
+
+
+def make_observer(params, drag, period: float | None = None) -> Observer:
+    """The observer chosen by ``params.kind`` (an ObserverParams)."""
+    period = 1.0 / params.control_rate if period is None else period
+    sub = {"gpebo": params.gpebo, "eso": params.eso, "none": None}[params.kind]
+    return OBSERVER_KINDS[params.kind](drag, sub, period)
+
+
+def gains_of(params):
+    """The run-time tunable gains of the chosen observer, as ``set_gains`` takes them."""
+    if params.kind == "gpebo":
+        return (params.gpebo.gamma, params.gpebo.rho)
+    if params.kind == "eso":
+        return (params.eso.bandwidth,)
+    return ()

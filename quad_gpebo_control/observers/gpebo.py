@@ -1,0 +1,239 @@
+"""Adaptive reduced-order GPEBO (ARGPEBO), all six channels.
+
+Implements the paper's "Design of Adaptive Reduced-Order GPEBO" for every
+channel ``i`` of the form ``x1' = C x2``, ``x2' = A x2 + b + B eta_2``
+(``B = C = 1``; ``A`` is the channel's drag, :attr:`quad_sim.dynamics.RigidBody.drag`).
+
+Dynamic extension and LRE
+-------------------------
+::
+
+    eps'  = A eps + b,            eps(0) = 0
+    chi'  = A chi,                chi(0) = 1         (chi_A)
+    Ichi' = chi,                  Ichi(0) = 0        (int_0^t chi_A)
+    x2    = chi eta_1 + B eta_2 Ichi + eps           (eta_1 = x2(0))
+    kappa' = -lam kappa + lam [C chi, C B Ichi],     kappa(0) = 0
+    omega' = -lam omega + lam (lam x1 + C eps),      omega(0) = lam x1(0)
+    q      = lam x1 - omega = kappa^T eta             (LRE)
+
+DREM
+----
+``H_j(s) = a_j / (s + b_j)``, ``q_f = H q`` (2,) and ``kappa_f = H kappa^T``
+(2 x 2), so ``q_f = kappa_f eta``; then::
+
+    r'     = -lam r + kappa_f^T q_f,          delta' = -lam delta + kappa_f^T kappa_f
+    Y      = adj(delta) r,                    Delta  = det(delta)        => Y = Delta eta
+    eta'   = -gamma Delta (Delta eta_hat - Y),   nu' = -gamma Delta^2 nu,   nu(0) = 1
+    w_c    = 1 - rho if nu > 1 - rho else nu
+    xi     = (eta_hat - w_c eta_hat(0)) / (1 - w_c)
+    x2_hat = chi xi_1 + B xi_2 Ichi + eps,       eta_2_hat = xi_2
+
+Under interval excitation ``int_0^t_c Delta^2 >= -ln(1 - rho)/gamma``,
+``xi = eta`` for ``t >= t_c`` (finite-time convergence).
+
+Structure used for speed (same equations)
+-----------------------------------------
+``chi, Ichi, kappa, kappa_f, delta, Delta, nu`` depend on time only, not on
+the measurements: :class:`DremRegressor` steps them once per channel
+parameter set, shared by every run of a batch (and by channels with equal
+parameters). Per run remain ``eps, omega, q_f`` (linear in ``b``, ``x1``),
+``r``, ``eta_hat``.
+
+Discretisation (exact, or exact for inputs linear over a step)
+-------------------------------------------------------------
+* ``chi, Ichi, kappa, kappa_f`` form an autonomous linear system: stepped by
+  its matrix exponential, exactly.
+* ``eps, omega, q_f`` are linear in ``[b, x1]``: stepped exactly for inputs
+  linear over the step (first-order hold; exact for the held ``b`` of the
+  attitude channels). With ``lam = 500`` and ``b_2 = 2000`` (time constants
+  2 ms and 0.5 ms against a 1 ms sample) an explicit integrator would be
+  unstable.
+* ``r``, ``delta``: linear filters of products, stepped exactly for products
+  linear over the step; ``substeps`` refines this (convergence is tested).
+* ``Delta`` grows to ~1e8 and ``gamma Delta^2`` to ~1e16 1/s within a second,
+  so the update law is stepped *exactly* with ``Delta`` and ``Y`` held over the
+  step: with ``g = -expm1(-gamma Delta^2 h)``::
+
+      eta_hat <- (1 - g) eta_hat + (g / Delta) Y,      nu <- (1 - g) nu
+
+  i.e. ``eta_hat = Y / Delta`` once ``gamma Delta^2 h >> 1``, never overshooting.
+  Guard ``Delta -> 0``: ``g / Delta -> gamma Delta h`` (the limit) is used for
+  ``|Delta| < 1e-150``; at ``Delta = 0`` nothing adapts. A non-finite
+  ``Delta`` or update (overflow) skips adaptation for that step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..numerics import foh_discretise, scalar_foh_weights
+from .base import Estimate, LinearStep
+
+__all__ = ["Gpebo", "DremRegressor", "adaptation_step"]
+
+_TINY_DELTA = 1e-150
+
+
+class DremRegressor:
+    """The measurement-independent half of one channel's ARGPEBO.
+
+    Holds ``chi, Ichi, kappa (2), kappa_f (2x2)`` and ``delta (2x2)``, and
+    ``Delta = det(delta)``, for the current sample.
+    """
+
+    def __init__(self, a: float, lam: float, a1: float, b1: float, a2: float, b2: float, h: float):
+        # autonomous state z = [chi, Ichi, k1, k2, kf11, kf12, kf21, kf22]
+        m = np.zeros((8, 8))
+        m[0, 0] = a
+        m[1, 0] = 1.0
+        m[2, 2], m[2, 0] = -lam, lam
+        m[3, 3], m[3, 1] = -lam, lam
+        for row, (gain, pole) in enumerate(((a1, b1), (a2, b2))):
+            for col in range(2):
+                k = 4 + 2 * row + col
+                m[k, k], m[k, 2 + col] = -pole, gain
+        self._advance = LinearStep(expm(m * h))
+        self.weights = scalar_foh_weights(lam, h)
+        self.z = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self.delta = [0.0, 0.0, 0.0]  # d11, d12 (= d21), d22
+        self.products = [0.0, 0.0, 0.0]
+        self.det = 0.0
+
+    def step(self) -> None:
+        """Advance one (sub)step of length h."""
+        self.z = z = self._advance(self.z)
+        kf11, kf12, kf21, kf22 = z[4], z[5], z[6], z[7]
+        p = [kf11 * kf11 + kf21 * kf21, kf11 * kf12 + kf21 * kf22, kf12 * kf12 + kf22 * kf22]
+        phi, c0, c1 = self.weights
+        self.delta = [phi * d + c0 * q0 + c1 * q1 for d, q0, q1 in zip(self.delta, self.products, p)]
+        self.products = p
+        d11, d12, d22 = self.delta
+        self.det = d11 * d22 - d12 * d12
+
+    @property
+    def kappa_f(self) -> tuple[float, float, float, float]:
+        return self.z[4], self.z[5], self.z[6], self.z[7]
+
+
+def adaptation_step(gamma: float, det: float, h: float) -> tuple[float, float]:
+    """``(g, g/Delta)`` of the exact update-law step, ``g = -expm1(-gamma Delta^2 h)``.
+
+    Guards: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150``; an
+    overflowing ``gamma Delta^2 h`` (non-finite) gives ``(0, 0)``: no adaptation.
+    """
+    a = gamma * det * det * h
+    if not math.isfinite(a):
+        return 0.0, 0.0
+    g = -math.expm1(-a)
+    return g, (gamma * det * h if abs(det) < _TINY_DELTA else g / det)
+
+
+class Gpebo:
+    """ARGPEBO over six channels, for one run (floats) or a batch ((B,) arrays).
+
+    Parameters
+    ----------
+    drag : 6 floats
+        ``A_i`` per channel.
+    params : GpeboParams
+    period : float
+        Sample period h [s].
+    """
+
+    def __init__(self, drag, params, period: float):
+        self.period = float(period)
+        self.params = params
+        self.drag = [float(a) for a in drag]
+        self.substeps = int(params.substeps)
+        self.h = self.period / self.substeps
+        self.set_gains(params.gamma, params.rho)
+        # per-run linear part: s = [eps, omega, qf1, qf2], inputs [b, x1]
+        self.steps = []
+        for i in range(6):
+            lam, a1, b1, a2, b2 = params.lam, params.a1[i], params.b1[i], params.a2[i], params.b2[i]
+            ac = np.array([[self.drag[i], 0, 0, 0], [lam, -lam, 0, 0], [0, -a1, -b1, 0], [0, -a2, 0, -b2]], float)
+            bc = np.array([[1, 0], [0, lam * lam], [0, a1 * lam], [0, a2 * lam]], float)
+            self.steps.append(LinearStep(*foh_discretise(ac, bc, self.h)))
+        self.r_weights = scalar_foh_weights(params.lam, self.h)
+
+    def set_gains(self, gamma, rho: float) -> None:
+        """Gains that may change at run time (validated by the caller)."""
+        self.gamma = tuple(float(g) for g in gamma)
+        self.rho = float(rho)
+
+    def _make_regressors(self) -> list[DremRegressor]:
+        """One regressor per distinct channel parameter set (x, y, z share one in the paper)."""
+        p = self.params
+        unique: dict[tuple, DremRegressor] = {}
+        for i in range(6):
+            key = (self.drag[i], p.lam, p.a1[i], p.b1[i], p.a2[i], p.b2[i])
+            if key not in unique:
+                unique[key] = DremRegressor(*key, self.h)
+        self._unique = list(unique.values())
+        return [unique[(self.drag[i], p.lam, p.a1[i], p.b1[i], p.a2[i], p.b2[i])] for i in range(6)]
+
+    def reset(self, y) -> Estimate:
+        """The paper's initial conditions at the first sample ``y`` (6)."""
+        self.regressors = self._make_regressors()
+        lam = self.params.lam
+        zero = 0.0 * y[0]
+        self.s = [[zero, lam * y[i], zero, zero] for i in range(6)]
+        self.r = [[zero, zero] for _ in range(6)]
+        self.pr = [[zero, zero] for _ in range(6)]  # last kappa_f^T q_f
+        self.eta_hat = [[zero, zero] for _ in range(6)]
+        self.nu = [1.0] * 6
+        self.y = list(y)
+        return self.output()
+
+    def update(self, y, b0, b1) -> Estimate:
+        n = self.substeps
+        phi_r, c0, c1 = self.r_weights
+        for sub in range(n):
+            w0, w1 = sub / n, (sub + 1) / n
+            for reg in self._unique:
+                reg.step()
+            for i in range(6):
+                y0, y1, bb0, bb1 = self.y[i], y[i], b0[i], b1[i]
+                u0 = (bb0 + (bb1 - bb0) * w0, y0 + (y1 - y0) * w0)
+                u1 = (bb0 + (bb1 - bb0) * w1, y0 + (y1 - y0) * w1)
+                s = self.s[i] = self.steps[i](self.s[i], u0, u1)
+                reg = self.regressors[i]
+                kf11, kf12, kf21, kf22 = reg.kappa_f
+                p = (kf11 * s[2] + kf21 * s[3], kf12 * s[2] + kf22 * s[3])  # kappa_f^T q_f
+                r, pr = self.r[i], self.pr[i]
+                r = self.r[i] = [phi_r * r[0] + c0 * pr[0] + c1 * p[0], phi_r * r[1] + c0 * pr[1] + c1 * p[1]]
+                self.pr[i] = p
+                # Y = adj(delta) r, then the exact update-law step
+                d11, d12, d22 = reg.delta
+                y_1 = d22 * r[0] - d12 * r[1]
+                y_2 = -d12 * r[0] + d11 * r[1]
+                g, gain = adaptation_step(self.gamma[i], reg.det, self.h)
+                self.nu[i] *= 1.0 - g
+                keep = 1.0 - g
+                e = self.eta_hat[i]
+                self.eta_hat[i] = [keep * e[0] + gain * y_1, keep * e[1] + gain * y_2]
+        self.y = list(y)
+        return self.output()
+
+    @property
+    def delta_det(self) -> list[float]:
+        """``Delta`` per channel at the current sample."""
+        return [reg.det for reg in self.regressors]
+
+    def output_gain(self, i: int) -> float:
+        """``1 / (1 - w_c)``, ``w_c = 1 - rho`` while ``nu > 1 - rho``, else ``nu`` (eta_hat(0) = 0)."""
+        w = 1.0 - self.rho if self.nu[i] > 1.0 - self.rho else self.nu[i]
+        return 1.0 / (1.0 - w)
+
+    def output(self) -> Estimate:
+        velocity, disturbance = [], []
+        for i in range(6):
+            reg = self.regressors[i]
+            k = self.output_gain(i)
+            xi1, xi2 = k * self.eta_hat[i][0], k * self.eta_hat[i][1]
+            velocity.append(reg.z[0] * xi1 + reg.z[1] * xi2 + self.s[i][0])
+            disturbance.append(xi2)
+        return Estimate(velocity=velocity, disturbance=disturbance)

@@ -1,0 +1,416 @@
+"""Messages <-> core values: the only module that knows both worlds.
+
+Every function is duck-typed on field names, so it works on rclpy messages
+and on messages deserialised by ``rosbags`` alike (arrays may be lists,
+``array.array`` or numpy arrays). ``fill_*`` functions write into a message
+the caller owns (nodes preallocate one per topic); ``read_*`` functions
+validate and return plain Python floats, raising
+:class:`~quad_gpebo_control.errors.MessageError` with a short ``reason`` key
+(``non_finite``, ``bad_length``, ``bad_names``, ``bad_frame``, ``bad_stamp``,
+``bad_quaternion``) on anything unusable.
+
+Conventions (REP-103, REP-105)
+------------------------------
+* Frames: ``world`` (topics.WORLD_FRAME) is inertial ENU, z up, the paper's
+  frame (gravity along -z); ``base_link`` (topics.BODY_FRAME) is the body.
+* Attitude: the paper's Z-Y-X Euler angles, ``phi`` roll about x, ``theta``
+  pitch about y, ``psi`` yaw about z::
+
+      R = Rz(psi) Ry(theta) Rx(phi)      (body -> world)
+
+  whose third column ``[c_phi s_theta c_psi + s_psi s_phi,
+  c_phi s_theta s_psi - c_psi s_phi, c_phi c_theta]`` is the paper's thrust
+  direction (:func:`quad_sim.dynamics.thrust_direction`). Carried as the unit
+  quaternion ``(x, y, z, w)`` of R. Quaternion -> Euler uses the standard ZYX
+  formulas (``theta = atan2(-R31, hypot(R32, R33))``, accurate near +-90 deg),
+  giving ``phi, psi`` in (-pi, pi]; the caller unwraps yaw against its
+  previous value with :func:`unwrap` (the core's yaw is continuous).
+* A pose is 6 floats ``[x, y, z, phi, theta, psi]`` (m, rad).
+* The core's velocity is 6 floats ``[x', y', z', phi', theta', psi']``: world
+  linear velocity (m/s) and Euler-angle rates (rad/s). In
+  ``nav_msgs/Odometry`` the twist is in ``child_frame_id`` = ``base_link``
+  (REP-105): linear = ``R^T v_world``; angular = body rates::
+
+      p = phi' - s_theta psi'
+      q = c_phi theta' + s_phi c_theta psi'
+      r = -s_phi theta' + c_phi c_theta psi'
+
+  and back ``phi' = p + t_theta (s_phi q + c_phi r)``,
+  ``theta' = c_phi q - s_phi r``, ``psi' = (s_phi q + c_phi r) / c_theta``
+  (singular at theta = +-90 deg, which the vehicle never reaches).
+* Lumped disturbances eta_2 (``geometry_msgs/AccelStamped``, frame
+  ``world``): linear = eta_2 of x, y, z in m/s^2 (world axes); angular =
+  eta_2 of phi, theta, psi in rad/s^2. The angular part acts on the
+  **Euler-angle accelerations** (phi'', theta'', psi''), as in the paper's
+  model: it is *not* a body-frame angular-acceleration vector.
+* Rotor speeds (``sensor_msgs/JointState``): names ``rotor_1..rotor_4``
+  (topics.ROTOR_NAMES), ``velocity`` = 4 signed speeds in rad/s; ``position``
+  and ``effort`` empty. On read the order may differ: values are reordered by
+  name.
+* Reference (``trajectory_msgs/MultiDOFJointTrajectory``, frame ``world``):
+  ``joint_names = ['base_link']``, one point whose ``transforms[0]`` has
+  translation ``(x_d, y_d, z_d)`` and rotation ``quat(phi_d, theta_d,
+  psi_d)``; ``velocities[0]`` linear = world velocity reference (m/s),
+  angular = **Euler-angle rates** ``(phi_d', theta_d', psi_d')`` in rad/s (not
+  a body rate); ``accelerations`` empty; ``time_from_start`` zero.
+* Stamps: step ``k`` of a run at ``rate`` Hz has stamp ``k * period_ns`` ns
+  with ``period_ns = round(1e9 / rate)`` (:func:`period_ns`); the core's time
+  is exactly ``t_k = k / rate``. :func:`step_from_stamp` inverts it and
+  refuses stamps that are not a multiple of the period.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+from quad_gpebo_control.errors import MessageError
+
+from .topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
+
+__all__ = [
+    "period_ns", "stamp_from_step", "step_from_stamp", "stamp_to_ns", "set_stamp",
+    "euler_to_quaternion", "quaternion_to_euler", "unwrap", "rotation_matrix",
+    "euler_rates_to_body", "body_rates_to_euler",
+    "fill_pose", "read_pose", "fill_pose_stamped", "read_pose_stamped",
+    "fill_odometry", "read_odometry", "fill_accel", "read_accel",
+    "fill_rotor_speeds", "read_rotor_speeds", "fill_reference", "read_reference",
+    "fill_clock",
+]
+
+_isfinite = math.isfinite
+_sin, _cos, _atan2, _hypot = math.sin, math.cos, math.atan2, math.hypot
+_TWO_PI = 2.0 * math.pi
+_QUAT_TOLERANCE = 1e-3  # |q| must be 1 within this (then it is normalised)
+
+
+# --------------------------------------------------------------------------
+# Stamps
+# --------------------------------------------------------------------------
+
+def period_ns(rate: float) -> int:
+    """Control period in integer nanoseconds, ``round(1e9 / rate)``."""
+    return int(round(1e9 / float(rate)))
+
+
+def stamp_from_step(k: int, period: int) -> tuple[int, int]:
+    """``(sec, nanosec)`` of step ``k`` (stamp ``k * period`` ns)."""
+    return divmod(int(k) * int(period), 1_000_000_000)
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    """A ``builtin_interfaces/Time`` (``sec``, ``nanosec``) in integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def step_from_stamp(stamp: Any, period: int) -> int:
+    """Step index of a stamp; MessageError ``bad_stamp`` if not a non-negative multiple of ``period``."""
+    ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    k, rest = divmod(ns, period)
+    if rest or ns < 0:
+        raise MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
+    return k
+
+
+def set_stamp(header: Any, k: int, period: int, frame_id: str = WORLD_FRAME) -> None:
+    """Stamp ``header`` with step ``k`` and set its frame."""
+    sec, nanosec = divmod(k * period, 1_000_000_000)
+    stamp = header.stamp
+    stamp.sec = sec
+    stamp.nanosec = nanosec
+    header.frame_id = frame_id
+
+
+def fill_clock(msg: Any, k: int, period: int) -> None:
+    """``rosgraph_msgs/Clock`` at step ``k``."""
+    sec, nanosec = divmod(k * period, 1_000_000_000)
+    msg.clock.sec = sec
+    msg.clock.nanosec = nanosec
+
+
+# --------------------------------------------------------------------------
+# Attitude
+# --------------------------------------------------------------------------
+
+def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Quaternion ``(x, y, z, w)`` of ``R = Rz(psi) Ry(theta) Rx(phi)``."""
+    cr, sr = _cos(0.5 * phi), _sin(0.5 * phi)
+    cp, sp = _cos(0.5 * theta), _sin(0.5 * theta)
+    cy, sy = _cos(0.5 * psi), _sin(0.5 * psi)
+    return (sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
+def quaternion_to_euler(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Z-Y-X Euler angles ``(phi, theta, psi)`` of a unit quaternion; phi, psi in (-pi, pi]."""
+    r32 = 2.0 * (w * x + y * z)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    r31 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (w * z + x * y)
+    r11 = 1.0 - 2.0 * (y * y + z * z)
+    return _atan2(r32, r33), _atan2(-r31, _hypot(r32, r33)), _atan2(r21, r11)
+
+
+def unwrap(angle: float, previous: float | None) -> float:
+    """``angle + 2 pi n`` closest to ``previous`` (``angle`` itself if previous is None)."""
+    if previous is None:
+        return angle
+    return angle + _TWO_PI * round((previous - angle) / _TWO_PI)
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
+    """Rows of ``R = Rz(psi) Ry(theta) Rx(phi)`` (body -> world)."""
+    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
+
+
+def euler_rates_to_body(angles: Sequence[float], rates: Sequence[float]) -> tuple[float, float, float]:
+    """Body rates ``(p, q, r)`` from Euler angles and their rates (see module docstring)."""
+    phi, theta = angles[0], angles[1]
+    dphi, dtheta, dpsi = rates[0], rates[1], rates[2]
+    sf, cf, st, ct = _sin(phi), _cos(phi), _sin(theta), _cos(theta)
+    return dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi
+
+
+def body_rates_to_euler(angles: Sequence[float], pqr: Sequence[float]) -> tuple[float, float, float]:
+    """Euler-angle rates from body rates ``(p, q, r)`` (inverse of :func:`euler_rates_to_body`)."""
+    phi, theta = angles[0], angles[1]
+    p, q, r = pqr[0], pqr[1], pqr[2]
+    sf, cf, st, ct = _sin(phi), _cos(phi), _sin(theta), _cos(theta)
+    a = sf * q + cf * r  # = c_theta psi'
+    return p + st * a / ct, cf * q - sf * r, a / ct
+
+
+# --------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------
+
+def _finite(values: Sequence[float], what: str) -> None:
+    for v in values:
+        if not _isfinite(v):
+            raise MessageError("non_finite", f"{what} holds {v!r}")
+
+
+def _frame(header: Any, expected: str, what: str = "header.frame_id") -> None:
+    if header.frame_id != expected:
+        raise MessageError("bad_frame", f"{what} is {header.frame_id!r}, expected {expected!r}")
+
+
+def _length(seq: Any, n: int, what: str) -> None:
+    if len(seq) != n:
+        raise MessageError("bad_length", f"{what} has {len(seq)} elements, expected {n}")
+
+
+def _read_quaternion(q: Any) -> tuple[float, float, float]:
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    _finite((x, y, z, w), "orientation")
+    n2 = x * x + y * y + z * z + w * w
+    if abs(n2 - 1.0) > 1e-12:
+        if not abs(math.sqrt(n2) - 1.0) <= _QUAT_TOLERANCE:
+            raise MessageError("bad_quaternion", f"|q| = {math.sqrt(n2):.6g}, expected 1")
+        n = math.sqrt(n2)
+        x, y, z, w = x / n, y / n, z / n, w / n
+    return quaternion_to_euler(x, y, z, w)
+
+
+def _set_quaternion(q: Any, phi: float, theta: float, psi: float) -> None:
+    q.x, q.y, q.z, q.w = euler_to_quaternion(phi, theta, psi)
+
+
+# --------------------------------------------------------------------------
+# Pose
+# --------------------------------------------------------------------------
+
+def fill_pose(msg: Any, pose: Sequence[float]) -> None:
+    """``geometry_msgs/Pose`` from ``[x, y, z, phi, theta, psi]``."""
+    p = msg.position
+    p.x, p.y, p.z = float(pose[0]), float(pose[1]), float(pose[2])
+    _set_quaternion(msg.orientation, pose[3], pose[4], pose[5])
+
+
+def read_pose(msg: Any) -> list[float]:
+    """``[x, y, z, phi, theta, psi]`` of a ``geometry_msgs/Pose`` (psi wrapped to (-pi, pi])."""
+    p = msg.position
+    xyz = (float(p.x), float(p.y), float(p.z))
+    _finite(xyz, "position")
+    phi, theta, psi = _read_quaternion(msg.orientation)
+    return [xyz[0], xyz[1], xyz[2], phi, theta, psi]
+
+
+def fill_pose_stamped(msg: Any, k: int, period: int, pose: Sequence[float]) -> None:
+    """``geometry_msgs/PoseStamped`` of step ``k``, frame ``world``."""
+    set_stamp(msg.header, k, period, WORLD_FRAME)
+    fill_pose(msg.pose, pose)
+
+
+def read_pose_stamped(msg: Any) -> list[float]:
+    """Pose of a ``PoseStamped`` in frame ``world`` (MessageError otherwise)."""
+    _frame(msg.header, WORLD_FRAME)
+    return read_pose(msg.pose)
+
+
+# --------------------------------------------------------------------------
+# Odometry
+# --------------------------------------------------------------------------
+
+def fill_odometry(msg: Any, k: int, period: int, pose: Sequence[float], velocity: Sequence[float]) -> None:
+    """``nav_msgs/Odometry``: pose in ``world``, twist in ``base_link`` (REP-105).
+
+    ``velocity`` is the core's ``[x', y', z', phi', theta', psi']`` (world
+    velocity, Euler-angle rates); covariances are left as they are (zeros:
+    unknown).
+    """
+    set_stamp(msg.header, k, period, WORLD_FRAME)
+    msg.child_frame_id = BODY_FRAME
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
+    pm = msg.pose.pose
+    pos = pm.position
+    pos.x, pos.y, pos.z = float(pose[0]), float(pose[1]), float(pose[2])
+    _set_quaternion(pm.orientation, phi, theta, psi)
+    vx, vy, vz = velocity[0], velocity[1], velocity[2]
+    dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
+    # R^T v: columns of R are the rows of R^T
+    a, b = cp * st, sp * st
+    lin = msg.twist.twist.linear
+    lin.x = float(cp * ct * vx + sp * ct * vy - st * vz)
+    lin.y = float((a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz)
+    lin.z = float((a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz)
+    ang = msg.twist.twist.angular
+    ang.x = float(dphi - st * dpsi)
+    ang.y = float(cf * dtheta + sf * ct * dpsi)
+    ang.z = float(-sf * dtheta + cf * ct * dpsi)
+
+
+def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
+    """``(pose, velocity)`` of an Odometry (frames ``world`` / ``base_link``).
+
+    ``velocity`` is back in the core's form: world linear velocity and
+    Euler-angle rates.
+    """
+    _frame(msg.header, WORLD_FRAME)
+    if msg.child_frame_id != BODY_FRAME:
+        raise MessageError("bad_frame", f"child_frame_id is {msg.child_frame_id!r}, expected {BODY_FRAME!r}")
+    pose = read_pose(msg.pose.pose)
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    u, v, w = float(lin.x), float(lin.y), float(lin.z)
+    p, q, r = float(ang.x), float(ang.y), float(ang.z)
+    _finite((u, v, w, p, q, r), "twist")
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
+    a, b = cp * st, sp * st
+    vx = cp * ct * u + (a * sf - sp * cf) * v + (a * cf + sp * sf) * w
+    vy = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
+    vz = -st * u + ct * sf * v + ct * cf * w
+    c = sf * q + cf * r
+    return pose, [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
+
+
+# --------------------------------------------------------------------------
+# Disturbance (AccelStamped)
+# --------------------------------------------------------------------------
+
+def fill_accel(msg: Any, k: int, period: int, eta: Sequence[float]) -> None:
+    """``geometry_msgs/AccelStamped`` of eta_2: linear m/s^2 (world), angular rad/s^2 (Euler-angle accelerations)."""
+    set_stamp(msg.header, k, period, WORLD_FRAME)
+    lin, ang = msg.accel.linear, msg.accel.angular
+    lin.x, lin.y, lin.z = float(eta[0]), float(eta[1]), float(eta[2])
+    ang.x, ang.y, ang.z = float(eta[3]), float(eta[4]), float(eta[5])
+
+
+def read_accel(msg: Any) -> list[float]:
+    """eta_2 (6) of an AccelStamped in frame ``world``."""
+    _frame(msg.header, WORLD_FRAME)
+    lin, ang = msg.accel.linear, msg.accel.angular
+    eta = [float(lin.x), float(lin.y), float(lin.z), float(ang.x), float(ang.y), float(ang.z)]
+    _finite(eta, "accel")
+    return eta
+
+
+# --------------------------------------------------------------------------
+# Rotor speeds (JointState)
+# --------------------------------------------------------------------------
+
+def fill_rotor_speeds(msg: Any, k: int, period: int, omega: Sequence[float]) -> None:
+    """``sensor_msgs/JointState``: names rotor_1..rotor_4, velocity = signed rad/s."""
+    set_stamp(msg.header, k, period, "")
+    msg.name = list(ROTOR_NAMES)
+    msg.velocity = [float(omega[0]), float(omega[1]), float(omega[2]), float(omega[3])]
+
+
+_ROTOR_INDEX = {name: i for i, name in enumerate(ROTOR_NAMES)}
+
+
+def read_rotor_speeds(msg: Any) -> list[float]:
+    """4 rotor speeds [rad/s] in ROTOR_NAMES order (reordered by name if needed)."""
+    names = list(msg.name)
+    velocity = msg.velocity
+    _length(names, 4, "name")
+    _length(velocity, 4, "velocity")
+    omega = [float(v) for v in velocity]
+    _finite(omega, "velocity")
+    if names == list(ROTOR_NAMES):
+        return omega
+    if sorted(names) != sorted(ROTOR_NAMES):
+        raise MessageError("bad_names", f"names are {names}, expected {list(ROTOR_NAMES)} in any order")
+    out = [0.0] * 4
+    for name, w in zip(names, omega):
+        out[_ROTOR_INDEX[name]] = w
+    return out
+
+
+# --------------------------------------------------------------------------
+# Reference (MultiDOFJointTrajectory)
+# --------------------------------------------------------------------------
+
+def fill_reference(msg: Any, k: int, period: int, reference: Sequence[float], rate: Sequence[float]) -> None:
+    """Reference of step ``k`` into a MultiDOFJointTrajectory with one point and one transform.
+
+    ``msg.points`` must already hold one point with one transform and one
+    velocity (the node preallocates it; see :func:`new_reference`).
+    """
+    set_stamp(msg.header, k, period, WORLD_FRAME)
+    point = msg.points[0]
+    tf = point.transforms[0]
+    tr = tf.translation
+    tr.x, tr.y, tr.z = float(reference[0]), float(reference[1]), float(reference[2])
+    _set_quaternion(tf.rotation, reference[3], reference[4], reference[5])
+    tw = point.velocities[0]
+    lin, ang = tw.linear, tw.angular
+    lin.x, lin.y, lin.z = float(rate[0]), float(rate[1]), float(rate[2])
+    ang.x, ang.y, ang.z = float(rate[3]), float(rate[4]), float(rate[5])
+
+
+def new_reference(msg_class: Any, point_class: Any, transform_class: Any, twist_class: Any) -> Any:
+    """An empty reference message of the right shape (classes passed in: this module imports no rclpy)."""
+    msg = msg_class()
+    msg.joint_names = [BODY_FRAME]
+    point = point_class()
+    point.transforms = [transform_class()]
+    point.velocities = [twist_class()]
+    point.accelerations = []
+    msg.points = [point]
+    return msg
+
+
+def read_reference(msg: Any) -> tuple[list[float], list[float]]:
+    """``(reference, reference_rate)`` (6 + 6) of a reference message."""
+    _frame(msg.header, WORLD_FRAME)
+    if list(msg.joint_names) != [BODY_FRAME]:
+        raise MessageError("bad_names", f"joint_names are {list(msg.joint_names)}, expected [{BODY_FRAME!r}]")
+    _length(msg.points, 1, "points")
+    point = msg.points[0]
+    _length(point.transforms, 1, "points[0].transforms")
+    _length(point.velocities, 1, "points[0].velocities")
+    tr = point.transforms[0].translation
+    xyz = (float(tr.x), float(tr.y), float(tr.z))
+    _finite(xyz, "translation")
+    phi, theta, psi = _read_quaternion(point.transforms[0].rotation)
+    lin, ang = point.velocities[0].linear, point.velocities[0].angular
+    rate = [float(lin.x), float(lin.y), float(lin.z), float(ang.x), float(ang.y), float(ang.z)]
+    _finite(rate, "velocities[0]")
+    return [xyz[0], xyz[1], xyz[2], phi, theta, psi], rate

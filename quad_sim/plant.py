@@ -1,0 +1,88 @@
+"""The simulated plant: the model integrated with RK4, input held over each period.
+
+The controller's rotor speeds are held constant over one control period
+``1/control_rate`` (zero-order hold, as an ESC holds a command until the next);
+the state is integrated with ``integration_substeps`` classical RK4 steps per
+period, the external disturbance evaluated at the RK4 stage times.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_gpebo_control.numerics import Value, clip
+
+from .disturbances import ExternalDisturbance
+from .dynamics import RigidBody, mixer
+
+__all__ = ["Plant"]
+
+
+class Plant:
+    """One quadcopter, or a batch of B stepping together.
+
+    Parameters
+    ----------
+    body : RigidBody
+        The true model (floats, or (B,) arrays for one model per run).
+    disturbance : ExternalDisturbance
+        F_d, tau_d as functions of time (accelerations).
+    period : float
+        Control period [s]: the input is held this long per :meth:`step`.
+    substeps : int
+        RK4 steps per period.
+    initial_state : 12 values (floats, or (B,) arrays)
+    batch : int or None
+        None: one run, components are floats. B: components are (B,) arrays.
+    rotor_limits : (low, high) or None
+        Physical rotor speed range [rad/s] in actuator-limits mode; ``None``
+        for signed (reversible) rotors.
+    """
+
+    def __init__(self, body: RigidBody, disturbance: ExternalDisturbance, period: float, substeps: int = 1,
+                 initial_state=None, batch: int | None = None, rotor_limits: tuple[float, float] | None = None):
+        self.body = body
+        self.disturbance = disturbance
+        self.period = float(period)
+        self.substeps = int(substeps)
+        self.rotor_limits = rotor_limits
+        init = [0.0] * 12 if initial_state is None else list(initial_state)
+        if batch is None:
+            self.state: list[Value] = [float(v) for v in init]
+        else:
+            self.state = [np.array(np.broadcast_to(np.asarray(v, dtype=float), (batch,))) for v in init]
+        self.k = 0  # periods stepped; time is k * period (no accumulated rounding)
+        self.t = 0.0
+
+    def apply_limits(self, omega) -> list[Value]:
+        """Rotor speeds the hardware realises (clipped in actuator-limits mode)."""
+        if self.rotor_limits is None:
+            return list(omega)
+        return [clip(w, *self.rotor_limits) for w in omega]
+
+    def pose(self) -> list[Value]:
+        """The measurement: position and Euler angles (6). No velocity."""
+        return self.state[:6]
+
+    def lumped_disturbance(self) -> list[Value]:
+        """True eta_2 at the current state and time (6)."""
+        return self.body.lumped_disturbance(self.state, self.disturbance(self.t))
+
+    def step(self, omega) -> list[Value]:
+        """Hold rotor speeds ``omega`` (4) for one period; return the new state."""
+        u = mixer(self.apply_limits(omega), self.body)
+        h = self.period / self.substeps
+        f = self.body.derivative
+        x = self.state
+        d1 = self.disturbance(self.t)
+        for i in range(self.substeps):
+            t0 = self.t + i * h
+            d0, dm, d1 = d1, self.disturbance(t0 + 0.5 * h), self.disturbance(t0 + h)
+            k1 = f(x, u, d0)
+            k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], u, dm)
+            k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], u, dm)
+            k4 = f([a + h * b for a, b in zip(x, k3)], u, d1)
+            x = [a + (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        self.k += 1
+        self.state, self.t = x, self.k * self.period
+        return x

@@ -1,0 +1,52 @@
+"""Real powers, saturation and exact discretisation against analytic cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from quad_gpebo_control.numerics import RealPower, even_power, foh_discretise, odd_power, sat, scalar_foh_weights
+
+
+@pytest.mark.parametrize("v", [-8.0, -0.5, 0.0, 0.5, 8.0])
+def test_odd_power_is_the_real_odd_root(v):
+    # (-8)^(1/3) = -2 over the reals; numpy's ** would give nan
+    assert odd_power(v, 1 / 3) == pytest.approx(math.copysign(abs(v) ** (1 / 3), v))
+    assert odd_power(np.array([v]), 1 / 3)[0] == pytest.approx(odd_power(v, 1 / 3))
+
+
+def test_even_power_is_never_negative():
+    # (-32)^(2/5) = ((-32)^(1/5))^2 = (-2)^2
+    assert even_power(-32.0, 2 / 5) == pytest.approx(4.0)
+    assert even_power(np.array([-32.0]), 2 / 5)[0] == pytest.approx(4.0)
+
+
+def test_real_power_picks_parity_from_the_reduced_ratio():
+    assert RealPower(15, 13).is_odd and RealPower(15, 13)(-1.0) == -1.0
+    assert not RealPower(2, 5).is_odd and RealPower(2, 5)(-1.0) == 1.0
+    assert RealPower(6, 3).exponent == 2.0 and not RealPower(6, 3).is_odd
+    with pytest.raises(ValueError, match="even denominator"):
+        RealPower(1, 2)
+
+
+def test_sat_is_sign_outside_and_linear_inside():
+    assert sat(0.5, 0.2) == 1.0 and sat(-0.5, 0.2) == -1.0
+    assert sat(0.1, 0.2) == pytest.approx(0.5)
+    assert np.allclose(sat(np.array([-1.0, 0.1, 1.0]), 0.2), [-1.0, 0.5, 1.0])
+
+
+def test_foh_step_is_exact_for_a_first_order_filter_with_a_ramp_input():
+    lam, h, u0, u1, x0 = 500.0, 1e-3, 2.0, 5.0, 0.3
+    phi, c0, c1 = scalar_foh_weights(lam, h)
+    # x' = -lam x + u(t), u linear from u0 to u1: closed form
+    slope = (u1 - u0) / h
+    exact = (x0 * math.exp(-lam * h) + (u0 / lam - slope / lam ** 2) * (1 - math.exp(-lam * h))
+             + slope * h / lam)
+    assert phi * x0 + c0 * u0 + c1 * u1 == pytest.approx(exact, rel=1e-12)
+
+
+def test_foh_of_a_double_integrator_with_held_input():
+    phi, g0, g1 = foh_discretise(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), 0.1)
+    gamma = (g0 + g1)[:, 0]
+    assert np.allclose(phi, [[1.0, 0.1], [0.0, 1.0]])
+    assert np.allclose(gamma, [0.1 ** 2 / 2, 0.1])
