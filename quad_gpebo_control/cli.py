@@ -22,13 +22,15 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "experiment": (__name__, "add_experiment_arguments", "run_experiment",
                    "run the paper's experiment (three schemes) and print ISE/IAE beside the paper"),
     "bench": (__name__, "add_bench_arguments", "run_bench", "time the schemes offline and through the nodes"),
+    "params": (__name__, "add_params_arguments", "run_params",
+               "print every node parameter (name, default, unit, allowed values, meaning) as Markdown"),
     "launch": ("quad_gpebo_control.ros.launcher", "add_launch_arguments", "run_launch",
                "start plant, observer and controller nodes as separate processes"),
     "evaluate": ("quad_gpebo_control.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
                  "metrics and figures from recorded bags alone"),
     "reestimate": ("quad_gpebo_control.bag.evaluate", "add_reestimate_arguments", "run_reestimate",
                    "run an observer offline over a bag and evaluate it against the bag's truth"),
-    "play": ("quad_gpebo_control.bag.player_node", "add_play_arguments", "run_play",
+    "play": ("quad_gpebo_control.bag.commands", "add_play_arguments", "run_play",
              "republish a bag's topics with their original timing"),
     "bag": ("quad_gpebo_control.bag.commands", "add_bag_arguments", "run_bag", "bag info / repair"),
     "sweep": ("quad_gpebo_control.montecarlo.commands", "add_sweep_arguments", "run_sweep",
@@ -68,7 +70,21 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run every scheme through the three ROS 2 nodes (lockstep over DDS)")
     parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
+    parser.add_argument("--actuator", choices=("signed", "limited"), default=None,
+                        help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def with_actuator(scenario, mode: str | None):
+    """The scenario with ``actuator.mode`` replaced in the plant and the controller."""
+    import dataclasses
+
+    if mode is None:
+        return scenario
+    plant = dataclasses.replace(scenario.plant, actuator=dataclasses.replace(scenario.plant.actuator, mode=mode))
+    controller = dataclasses.replace(scenario.controller,
+                                     actuator=dataclasses.replace(scenario.controller.actuator, mode=mode))
+    return dataclasses.replace(scenario, plant=plant, controller=controller)
 
 
 def run_experiment(args) -> int:
@@ -77,7 +93,7 @@ def run_experiment(args) -> int:
     from .experiment import PAPER_TABLE, eso_sweep, format_sweep, format_table, metrics_of, ordering_holds, \
         run_schemes, write_json
 
-    scenario = _load(args)
+    scenario = with_actuator(_load(args), args.actuator)
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
         from .ros.launcher import run_via_nodes
@@ -165,10 +181,48 @@ def print_node_bench(report: dict) -> None:
         print(f"  {key}: {value}")
 
 
+# ---------------------------------------------------------------- params
+
+def add_params_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--node", choices=("plant", "observer", "controller"), default=None,
+                        help="only this node (default: all three)")
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a Markdown table cell."""
+    return text.replace("|", "\\|")
+
+
+def parameter_table(node: str | None = None) -> str:
+    """The Markdown parameter tables of the README (generated from the schemas)."""
+    from .params import NODE_SCHEMAS, parameter_specs
+
+    out = []
+    for name, schema in NODE_SCHEMAS.items():
+        if node and name != node:
+            continue
+        out += [f"#### `{name}`", "", "| parameter | default | unit | allowed | run-time | meaning |",
+                "|---|---|---|---|---|---|"]
+        for spec in parameter_specs(schema):
+            default = spec.default
+            if isinstance(default, tuple) and len(set(default)) == 1 and len(default) > 1:
+                default = f"{default[0]!r} x{len(default)}"
+            out.append(f"| `{spec.name}` | `{default}` | {spec.unit} | {spec.allowed()} | "
+                       f"{'no' if spec.read_only else 'yes'} | {_cell(spec.doc)} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def run_params(args) -> int:
+    print(parameter_table(args.node))
+    return 0
+
+
 # ---------------------------------------------------------------- main
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quad-gpebo", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="quad-gpebo", description="ARGPEBO + CNFTSM quadcopter control: the paper's experiment, ROS 2 nodes, bags, studies.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, add, run, help_text) in COMMANDS.items():
         try:

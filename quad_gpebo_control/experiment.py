@@ -17,7 +17,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .metrics import AXES, tracking_metrics
+from .metrics import AXES, divergence_time, tracking_metrics
 from .params import Scenario
 from .simulation import RunLog, simulate
 
@@ -43,8 +43,10 @@ def scenario_for(scenario: Scenario, scheme: str) -> Scenario:
 
 
 def metrics_of(log: RunLog, run: int = 0) -> dict:
-    """ISE, IAE (whole run) and RMSE, peak (after 5 s) of one run's position error."""
-    return tracking_metrics(log.t, log.position_error[:, run])
+    """ISE, IAE (whole run), RMSE, peak (after 5 s) of one run's position error, and when it diverged."""
+    out = tracking_metrics(log.t, log.position_error[:, run])
+    out["diverged_at"] = divergence_time(log.t, log.state[:, run], log.reference[:, run])
+    return out
 
 
 def run_schemes(scenario: Scenario, schemes: Iterable[str] = SCHEMES, duration: float | None = None,
@@ -67,6 +69,10 @@ def format_table(results: dict[str, dict], paper: dict = PAPER_TABLE) -> str:
                 row += f"{results[s][metric][axis]:13.4g}" + (f"{ref:13.4g}" if ref is not None else f"{'-':>13s}")
             lines.append(row)
         lines.append("")
+    for s in schemes:
+        if results[s].get("diverged_at") is not None:
+            lines.append(f"{LABELS[s]} diverged at t = {results[s]['diverged_at']:.3f} s "
+                         "(tilt > 80 deg or position error > 10 m)")
     return "\n".join(lines)
 
 

@@ -71,3 +71,18 @@ def convergence_time(t: np.ndarray, error: np.ndarray, change_times, tolerance: 
         else:
             out.append(float(ts[above[-1] + 1] - tc))
     return out
+
+
+def divergence_time(t: np.ndarray, state: np.ndarray, reference: np.ndarray, max_tilt: float = np.radians(80.0),
+                    max_error: float = 10.0) -> float | None:
+    """First time one run has left controlled flight, or None.
+
+    Diverged means a non-finite state, roll or pitch beyond ``max_tilt``
+    (rad), or a position error beyond ``max_error`` (m). ``state`` (N, 12) and
+    ``reference`` (N, 6) of one run.
+    """
+    with np.errstate(invalid="ignore"):
+        bad = (~np.isfinite(state).all(axis=1)) | (np.abs(state[:, 3:5]) > max_tilt).any(axis=1) | (
+            np.linalg.norm(state[:, :3] - reference[:, :3], axis=1) > max_error)
+    hits = np.nonzero(bad)[0]
+    return float(t[hits[0]]) if len(hits) else None

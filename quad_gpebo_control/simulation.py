@@ -109,7 +109,7 @@ def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | 
 
 def simulate(scenario: Scenario, duration: float | None = None, batch: int | None = None, *,
              plant: Plant | None = None, progress: Callable[[int], None] | None = None,
-             measurement: Callable[[int, list], list] | None = None) -> RunLog:
+             measurement: Callable[[int, list], list] | None = None, record: bool = True) -> RunLog:
     """Run the closed loop for ``duration`` seconds (default: the scenario's).
 
     ``batch=None`` runs one vehicle with float arithmetic (fastest for one
@@ -117,6 +117,8 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
     overrides the scenario's plant (e.g. a perturbed model per run);
     ``measurement(k, pose)`` may corrupt the pose the observer and controller
     see (noise, quantisation, latency); ``progress(n)`` is called every 1000 steps.
+    ``record=False`` keeps no time series (long batches that reduce on the fly
+    in ``plant``/``measurement``): the log's series are then empty, (0, B, 0).
     """
     rate = scenario.plant.control_rate
     steps = int(round((scenario.plant.duration if duration is None else duration) * rate))
@@ -132,19 +134,20 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
         y = plant.pose() if measurement is None else measurement(k, plant.pose())
         est = stage.step(y, omega)
         out = controller.update(t, y, est)
-        records["state"].append(plant.state)
-        records["disturbance"].append(plant.lumped_disturbance())
-        records["velocity_hat"].append(est.velocity)
-        records["disturbance_hat"].append(est.disturbance)
-        records["reference"].append(out.reference)
-        records["reference_rate"].append(out.reference_rate)
-        records["u"].append(out.u)
-        records["omega"].append(out.omega)
-        records["surface"].append(out.surface)
+        if record:
+            records["state"].append(plant.state)
+            records["disturbance"].append(plant.lumped_disturbance())
+            records["velocity_hat"].append(est.velocity)
+            records["disturbance_hat"].append(est.disturbance)
+            records["reference"].append(out.reference)
+            records["reference_rate"].append(out.reference_rate)
+            records["u"].append(out.u)
+            records["omega"].append(out.omega)
+            records["surface"].append(out.surface)
         omega = out.omega
         plant.step(omega)
         if progress is not None and (k + 1) % 1000 == 0:
             progress(1000)
     batch = None if isinstance(plant.state[0], float) else len(plant.state[0])
-    return RunLog(t=np.arange(steps) / rate, scheme=scenario.observer.kind,
-                  **{k: _as_series(v, batch) for k, v in records.items()})
+    series = {k: _as_series(v, batch) if record else np.empty((0, batch or 1, 0)) for k, v in records.items()}
+    return RunLog(t=np.arange(steps) / rate, scheme=scenario.observer.kind, **series)

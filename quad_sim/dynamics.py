@@ -99,12 +99,25 @@ class RigidBody:
                 external[5] + gyro[2]]
 
     def derivative(self, state, u, external) -> list[Value]:
-        """``dx/dt`` for inputs U (4) and external disturbance (6), as ``x2' = A x2 + b + eta_2``."""
-        b = self.channel_inputs(u, state[3:6])
-        eta = self.lumped_disturbance(state, external)
+        """``dx/dt`` for inputs U (4) and external disturbance (6): ``x2' = A x2 + b + eta_2`` per channel.
+
+        The same as ``A x2 + channel_inputs(U, angles) + lumped_disturbance``,
+        written out in one function: it is the innermost loop of the simulator
+        (four calls per RK4 step).
+        """
+        _, _, _, phi, theta, psi, vx, vy, vz, p, q, r = state
+        sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
         a = self.drag
-        rates = state[6:]
-        return rates + [a[i] * rates[i] + b[i] + eta[i] for i in range(6)]
+        c = self.coupling
+        thrust = u[0] / self.mass
+        cs = cphi * stheta
+        return [vx, vy, vz, p, q, r,
+                a[0] * vx + thrust * (cs * cpsi + spsi * sphi) + external[0],
+                a[1] * vy + thrust * (cs * spsi - cpsi * sphi) + external[1],
+                a[2] * vz + thrust * cphi * ctheta - self.gravity + external[2],
+                a[3] * p + u[1] / self.ix + c[0] * q * r + external[3],
+                a[4] * q + u[2] / self.iy + c[1] * p * r + external[4],
+                a[5] * r + u[3] / self.iz + c[2] * p * q + external[5]]
 
     def hover_speed(self) -> Value:
         """Rotor speed that holds the vehicle still: ``4 C_T w^2 = m g``."""

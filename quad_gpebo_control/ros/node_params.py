@@ -1,0 +1,357 @@
+"""What the three nodes share: parameters from a schema, QoS, diagnostics, main().
+
+Parameters
+----------
+:class:`SchemaParameters` declares every leaf of a schema
+(:func:`quad_gpebo_control.params.parameter_specs`) on a node with a
+``ParameterDescriptor`` (description with unit, ``FloatingPointRange`` /
+``IntegerRange`` where the schema gives bounds, ``read_only``), then builds
+the frozen dataclass with :func:`quad_gpebo_control.params.build`. One
+validator serves both paths: :func:`~quad_gpebo_control.params.check_value`.
+
+* The on-set-parameters callback is registered *before* declaring (rclpy
+  runs it on declared values only then), so a bad ``-p`` override or
+  params-file value fails the declaration.
+* Float parameters are declared with ``dynamic_typing`` so that ``2`` is
+  accepted for a float, as the offline loader accepts it; the callback
+  coerces and checks the value (a string for a float is still refused).
+* ``--params-file PATH`` given in the ROS arguments is also validated strictly
+  with :func:`~quad_gpebo_control.params.read_params_file` +
+  :func:`~quad_gpebo_control.params.node_parameters` (``strict=True``), so
+  unknown keys are refused instead of silently ignored; ``-p`` overrides of
+  names the node does not have are refused too.
+* Any failure raises :class:`~quad_gpebo_control.errors.ConfigError`;
+  :func:`run_node` prints it as one line ``error: parameter 'NAME': problem;
+  allowed: ...`` and returns exit code 2.
+* At run time (``ros2 param set``, the ``set_parameters`` services) the
+  callback builds a new dataclass with the changes, validates it and hands it
+  to the node's ``apply`` hook; a rejected change keeps the old values and
+  ``SetParametersResult.reason`` says why.
+
+QoS
+---
+==========================  =====================================  ==========================
+topic                       profile                                why
+==========================  =====================================  ==========================
+pose, rotor_speeds,         reliable, keep_last 10, volatile       a lost sample would stall
+estimate/*, reference,                                             the lockstep loop; depth
+ground_truth/*                                                     10 absorbs short bursts
+``/clock``                  reliable, keep_last 1, volatile        ROS convention is depth 1;
+                                                                   reliable matches rclpy's
+                                                                   best-effort TimeSource and
+                                                                   reliable recorders alike
+diagnostics                 reliable, keep_last 10, volatile       ROS default
+==========================  =====================================  ==========================
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any, Callable, Iterable, Sequence
+
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import (
+    ROS_BUILTIN_PARAMETERS,
+    ParamSpec,
+    build,
+    check_value,
+    node_parameters,
+    parameter_specs,
+    read_params_file,
+)
+
+from . import dds
+
+__all__ = ["SchemaParameters", "extra_param", "loop_qos", "clock_qos", "params_files_in", "run_node",
+           "spin_until", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle"]
+
+EXECUTORS = ("events", "single")
+TIMINGS = ("lockstep", "realtime")
+_FLOAT_MAX = sys.float_info.max
+_INT_MAX = 2**63 - 1
+
+
+def extra_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
+                low: float | None = None, read_only: bool = True, unit: str = "") -> ParamSpec:
+    """A node-local parameter that is not part of the shared schema (e.g. ``trace_path``).
+
+    These are meant for the command line (``-p``); a params file is checked
+    against the schema only, so it may not contain them.
+    """
+    kind = {bool: "bool", int: "int", float: "float", str: "str"}[type(default)]
+    return ParamSpec(name=name, default=default, kind=kind, doc=doc, unit=unit, low=low, high=None,
+                     low_open=False, high_open=False, choices=choices, read_only=read_only, length=None)
+
+
+def loop_qos(depth: int = 10):
+    """Reliable, keep-last ``depth``, volatile: the loop topics (see the module table)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def clock_qos():
+    """``/clock``: keep-last 1 (ROS convention), reliable (matches best-effort and reliable readers)."""
+    return loop_qos(1)
+
+
+def params_files_in(args: Sequence[str] | None) -> list[str]:
+    """The ``--params-file`` paths of the ROS arguments in ``args`` (``sys.argv`` if None)."""
+    argv = list(sys.argv if args is None else args)
+    files, in_ros = [], False
+    for i, token in enumerate(argv):
+        if token == "--ros-args":
+            in_ros = True
+        elif token == "--":
+            in_ros = False
+        elif in_ros and token == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
+
+
+def _descriptor(spec: ParamSpec):
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    text = spec.doc + (f" [{spec.unit}]" if spec.unit else "") + f"; allowed: {spec.allowed()}"
+    d = ParameterDescriptor(description=text, read_only=spec.read_only)
+    if spec.kind in ("float", "floats"):
+        d.dynamic_typing = True  # accept integers for floats; check_value coerces
+    if spec.low is not None or spec.high is not None:
+        if spec.kind == "float":
+            d.floating_point_range = [FloatingPointRange(
+                from_value=-_FLOAT_MAX if spec.low is None else float(spec.low),
+                to_value=_FLOAT_MAX if spec.high is None else float(spec.high), step=0.0)]
+        elif spec.kind == "int":
+            d.integer_range = [IntegerRange(
+                from_value=-_INT_MAX if spec.low is None else int(math.ceil(spec.low)),
+                to_value=_INT_MAX if spec.high is None else int(math.floor(spec.high)), step=0)]
+    if spec.choices:
+        d.additional_constraints = "one of " + ", ".join(spec.choices)
+    return d
+
+
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+class SchemaParameters:
+    """Declares a schema's parameters on ``node`` and keeps the validated dataclass.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    schema : type
+        PlantParams, ObserverParams or ControllerParams.
+    node_name : str
+        Name of the node's section in a params file (``plant``, ...).
+    extras : node-local parameters (:func:`extra_param`), read with :meth:`extra`.
+    apply : ``apply(new_params, changed_names)`` called for an accepted
+        run-time change; it raises ConfigError to refuse it.
+    args : the process arguments (for ``--params-file``; ``sys.argv`` if None).
+
+    Attributes
+    ----------
+    params : the current dataclass instance.
+    """
+
+    def __init__(self, node, schema: type, node_name: str, *, extras: Iterable[ParamSpec] = (),
+                 apply: Callable[[Any, set], None] | None = None, args: Sequence[str] | None = None):
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+        self.node = node
+        self.schema = schema
+        self.apply = apply
+        self.specs = {s.name: s for s in parameter_specs(schema)}
+        self.extra_specs = {s.name: s for s in extras}
+        self._declaring = True
+        self._declare_error: ConfigError | None = None
+        node.add_on_set_parameters_callback(self._on_set)  # before declaring: see module docstring
+
+        namespace = node.get_namespace()
+        for path in params_files_in(args):
+            sections = read_params_file(path)
+            build(schema, node_parameters(sections, node_name, namespace, strict=True))
+        overrides = getattr(node, "_parameter_overrides", {}) or {}
+        known = set(self.specs) | set(self.extra_specs) | ROS_BUILTIN_PARAMETERS
+        for name in overrides:
+            if name not in known and not name.startswith("qos_overrides."):
+                raise ConfigError(name, f"unknown parameter for node '{node_name}'")
+
+        values: dict[str, Any] = {}
+        extra_values: dict[str, Any] = {}
+        for table, out in ((self.specs, values), (self.extra_specs, extra_values)):
+            for name, spec in table.items():
+                self._declare_error = None
+                try:
+                    param = node.declare_parameter(name, _ros_value(spec.default), _descriptor(spec))
+                except (InvalidParameterValueException, InvalidParameterTypeException) as err:
+                    raise self._declare_error or self._explain(spec, overrides.get(name), err) from None
+                out[name] = check_value(spec, param.value)
+        self.values = values
+        self.extra_values = extra_values
+        self.params = build(schema, values)
+        self._declaring = False
+
+    def _explain(self, spec: ParamSpec, override, err) -> ConfigError:
+        value = getattr(override, "value", None)
+        try:
+            check_value(spec, value)
+        except ConfigError as mine:
+            return mine
+        return ConfigError(spec.name, f"{err}; allowed: {spec.allowed()}")
+
+    def extra(self, name: str) -> Any:
+        """Value of a node-local parameter."""
+        return self.extra_values[name]
+
+    def _on_set(self, parameters):
+        from rcl_interfaces.msg import SetParametersResult
+
+        try:
+            if self._declaring:
+                for p in parameters:
+                    spec = self.specs.get(p.name) or self.extra_specs.get(p.name)
+                    if spec is not None:
+                        check_value(spec, p.value)
+                return SetParametersResult(successful=True)
+            candidate, extras, changed = dict(self.values), dict(self.extra_values), set()
+            for p in parameters:
+                if p.name in self.specs:
+                    candidate[p.name] = check_value(self.specs[p.name], p.value)
+                    changed.add(p.name)
+                elif p.name in self.extra_specs:
+                    extras[p.name] = check_value(self.extra_specs[p.name], p.value)
+            new = build(self.schema, candidate) if changed else self.params
+            if changed and self.apply is not None:
+                self.apply(new, changed)
+        except ConfigError as err:
+            if self._declaring:
+                self._declare_error = err
+            return SetParametersResult(successful=False, reason=str(err))
+        if not self._declaring:
+            self.values, self.extra_values, self.params = candidate, extras, new
+        return SetParametersResult(successful=True)
+
+
+def make_executor(kind: str):
+    """``events``: rclpy.experimental.EventsExecutor (driven by spin_once); ``single``: SingleThreadedExecutor."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def spin_until(executor, done: Callable[[], bool], timeout_sec: float = 0.1,
+               deadline: float | None = None) -> bool:
+    """``spin_once`` until ``done()`` (True) or the monotonic ``deadline`` / shutdown (False)."""
+    import rclpy
+
+    while rclpy.ok():
+        if done():
+            return True
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            executor.spin_once(timeout_sec=min(timeout_sec, left))
+        else:
+            executor.spin_once(timeout_sec=timeout_sec)
+    return False
+
+
+class Throttle:
+    """At most one call per ``period`` seconds of wall time (for warnings)."""
+
+    def __init__(self, period: float = 1.0):
+        self.period = period
+        self.last = -math.inf
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        if now - self.last >= self.period:
+            self.last = now
+            return True
+        return False
+
+
+class Diagnostics:
+    """A ``diagnostic_msgs/DiagnosticArray`` of counters, published at most once per ``period`` (wall)."""
+
+    def __init__(self, node, name: str, period: float = 1.0):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node = node
+        self.name = name
+        self.publisher = node.create_publisher(DiagnosticArray, "diagnostics", loop_qos())
+        self.period = period
+        self.next = time.monotonic() + period
+        self.counters: dict[str, float] = {}
+        self.message = "ok"
+        self.warn = False
+
+    def maybe_publish(self) -> None:
+        if time.monotonic() >= self.next:
+            self.publish()
+
+    def publish(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        self.next = time.monotonic() + self.period
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN if self.warn else DiagnosticStatus.OK,
+                                  name=f"{self.node.get_namespace().rstrip('/')}/{self.name}",
+                                  message=self.message, hardware_id="quad_gpebo_control")
+        status.values = [KeyValue(key=k, value=f"{v:g}" if isinstance(v, float) else str(v))
+                         for k, v in self.counters.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(msg)
+
+
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+    """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
+
+    ``factory()`` creates the node, ``node.configure(args)`` declares its
+    parameters and builds the core objects (ConfigError -> one ``error:``
+    line, exit 2); ``node.run()`` spins it and returns the exit code. SIGINT / SIGTERM
+    end the run with 0 (Jazzy may return, raise ExternalShutdownException or
+    RCLError: all are handled).
+    """
+    dds.apply_dds_defaults()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        from rclpy._rclpy_pybind11 import RCLError
+    except ImportError:  # pragma: no cover - layout of other rclpy versions
+        RCLError = RuntimeError  # noqa: N806
+
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        node.configure(args)
+        code = node.run()
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except RCLError:
+        if rclpy.ok():
+            raise
+        code = 0
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - the context may already be gone
+                pass
+        rclpy.try_shutdown()
+    return code

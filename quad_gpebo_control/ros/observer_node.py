@@ -1,0 +1,224 @@
+"""``observer`` node: GPEBO / ESO / none behind ROS topics.
+
+    python -m quad_gpebo_control.ros.observer_node --ros-args --params-file config/paper.yaml \\
+        -r __ns:=/quad -p kind:=gpebo
+
+Subscribes ``pose`` and ``rotor_speeds``; publishes ``estimate/odometry``
+(the measured pose + estimated twist, body frame) and
+``estimate/disturbance`` (estimated eta_2), both stamped with the stamp of
+the pose they were computed from, and ``diagnostics``. Parameters:
+:class:`~quad_gpebo_control.params.ObserverParams` (``kind`` is read-only;
+``gpebo.gamma``, ``gpebo.rho`` and ``eso.bandwidth`` can be changed while
+running), plus node-local ``timing`` (``lockstep`` | ``realtime``, as the
+plant) and ``executor``.
+
+Pairing pose and command
+------------------------
+The estimate at pose ``k`` needs the rotor speeds held over ``[t_{k-1},
+t_k]``, i.e. the command stamped ``t_{k-1}``. The two arrive from different
+publishers in no guaranteed order, so pose ``k`` waits until command
+``k-1`` is there (the first pose resets the observer). Then
+:meth:`quad_gpebo_control.simulation.ObserverStage.step` runs exactly as in
+the offline loop. In ``realtime`` a pose whose command is not there yet is
+processed at once with the newest older command (what the plant holds).
+In either mode, a newer pose (or a repeat of the waiting one, in lockstep:
+the plant resends after 1 s) while one is waiting means the command was
+lost: the waiting pose is processed with the newest older command
+(``held_commands`` counter).
+
+Rejected, never reaching the observer (throttled warning + counter on
+``diagnostics``): unreadable or non-finite messages, wrong frames, stamps
+that are not a step, out-of-order poses. A repeated pose stamp that was
+already processed is answered with the cached estimate (idempotent).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.observers import gains_of, make_observer
+from quad_gpebo_control.params import ObserverParams
+from quad_gpebo_control.simulation import ObserverStage
+from quad_sim.dynamics import RigidBody
+
+from . import topics
+from .conversions import fill_accel, fill_odometry, period_ns, read_pose_stamped, read_rotor_speeds, \
+    step_from_stamp, unwrap
+from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
+    make_executor, run_node
+
+NODE_NAME = "observer"
+COMMAND_MEMORY = 64  # commands kept for pairing
+
+EXTRAS = (
+    extra_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
+                choices=TIMINGS),
+    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
+)
+
+
+def _make_node_class():
+    from geometry_msgs.msg import AccelStamped, PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    class ObserverNode(Node):
+        """The observer node (see the module docstring)."""
+
+        def __init__(self):
+            super().__init__(NODE_NAME, namespace=topics.DEFAULT_NAMESPACE)
+
+        def configure(self, args=None) -> None:
+            self.cfg = SchemaParameters(self, ObserverParams, NODE_NAME, extras=EXTRAS, apply=self._apply,
+                                        args=args)
+            p = self.cfg.params
+            nominal = RigidBody.from_params(p.model)
+            self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
+            self.pns = period_ns(p.control_rate)
+            self.lockstep = self.cfg.extra("timing") == "lockstep"
+
+            self.odom_msg, self.dist_msg = Odometry(), AccelStamped()
+            qos = loop_qos()
+            self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, qos)
+            self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, qos)
+            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos)
+            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, qos)
+            self.diag = Diagnostics(self, NODE_NAME)
+            self.warn_throttle = Throttle(1.0)
+
+            self.last_k: int | None = None  # last pose processed
+            self.prev_psi: float | None = None
+            self.pending: tuple[int, list] | None = None  # pose waiting for its command
+            self.commands: dict[int, list] = {}
+            self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
+            self.rejected_by_reason: dict[str, int] = {}
+
+        def _apply(self, new: ObserverParams, changed: set) -> None:
+            if any(name.startswith(new.kind + ".") for name in changed):
+                self.stage.observer.set_gains(*gains_of(new))
+
+        # ------------------------------------------------------------ callbacks
+        def _reject(self, reason: str, text: str) -> None:
+            self.counts["rejected"] += 1
+            self.rejected_by_reason[reason] = self.rejected_by_reason.get(reason, 0) + 1
+            if self.warn_throttle():
+                self.get_logger().warning(f"rejected {text}")
+
+        def _on_pose(self, msg) -> None:
+            try:
+                k = step_from_stamp(msg.header.stamp, self.pns)
+                y = read_pose_stamped(msg)
+            except MessageError as err:
+                self._reject(err.reason, f"a pose message: {err}")
+                return
+            last = self.last_k
+            if last is not None and k <= last:
+                if k == last:
+                    self.counts["duplicates"] += 1
+                    self.odom_pub.publish(self.odom_msg)
+                    self.dist_pub.publish(self.dist_msg)
+                else:
+                    self._reject("out_of_order", f"pose {k}: already at {last}")
+                return
+            pending = self.pending
+            if pending is not None:
+                if k < pending[0]:
+                    self._reject("out_of_order", f"pose {k}: pose {pending[0]} is waiting")
+                    return
+                self._process(pending[0], pending[1], hold=True)  # its command was lost
+                if k == pending[0]:
+                    return
+            y[5] = unwrap(y[5], self.prev_psi)
+            self.prev_psi = y[5]
+            if self.last_k is None:
+                self._process(k, y, hold=False)
+                return
+            omega = self.commands.get(k - 1)
+            if omega is not None:
+                self._process(k, y, omega=omega)
+            elif self.lockstep:
+                self.pending = (k, y)
+            else:
+                self._process(k, y, hold=True)
+
+        def _on_command(self, msg) -> None:
+            try:
+                j = step_from_stamp(msg.header.stamp, self.pns)
+                omega = read_rotor_speeds(msg)
+            except MessageError as err:
+                self._reject(err.reason, f"a rotor_speeds message: {err}")
+                return
+            commands = self.commands
+            commands[j] = omega
+            if len(commands) > COMMAND_MEMORY:
+                for old in sorted(commands)[:-COMMAND_MEMORY // 2]:
+                    del commands[old]
+            pending = self.pending
+            if pending is not None and pending[0] == j + 1:
+                self._process(pending[0], pending[1], omega=omega)
+
+        # ------------------------------------------------------------ the estimate
+        def _held(self, k: int):
+            older = [j for j in self.commands if j < k]
+            return self.commands[max(older)] if older else None
+
+        def _process(self, k: int, y: list, *, omega=None, hold: bool = False) -> None:
+            self.pending = None
+            if hold and self.last_k is not None:
+                omega = self.commands.get(k - 1)
+                if omega is None:
+                    omega = self._held(k)
+                    self.counts["held_commands"] += 1
+                    if self.warn_throttle():
+                        self.get_logger().warning(f"no command for step {k - 1}: using the newest older one"
+                                                  if omega is not None else
+                                                  f"no command before step {k}: observer reset")
+            if self.last_k is not None and k != self.last_k + 1:
+                self.counts["gaps"] += 1
+            est = self.stage.step(y, omega)
+            pns = self.pns
+            fill_odometry(self.odom_msg, k, pns, y, est.velocity)
+            self.odom_pub.publish(self.odom_msg)
+            fill_accel(self.dist_msg, k, pns, est.disturbance)
+            self.dist_pub.publish(self.dist_msg)
+            self.commands.pop(k - 2, None)
+            self.last_k = k
+            self.counts["estimates"] += 1
+
+        # ------------------------------------------------------------ run
+        def run(self) -> int:
+            import rclpy
+
+            executor = make_executor(self.cfg.extra("executor"))
+            executor.add_node(self)
+            diag = self.diag
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+                if diag.next <= _now():
+                    diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
+                                                         self.rejected_by_reason.items()})
+                    diag.warn = bool(self.counts["rejected"] or self.counts["held_commands"])
+                    diag.message = f"kind {self.cfg.params.kind}, last step {self.last_k}"
+                    diag.publish()
+            return 0
+
+    return ObserverNode
+
+
+def _now() -> float:
+    import time
+
+    return time.monotonic()
+
+
+def main(args=None) -> int:
+    """Entry point ``observer_node``."""
+    return run_node(lambda: _make_node_class()(), args)
+
+
+__all__ = ["main", "NODE_NAME"]
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,420 @@
+"""``plant`` node: the simulated quadcopter (:class:`quad_sim.plant.Plant`) behind ROS topics.
+
+    python -m quad_sim.plant_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
+
+Publishes (namespace ``/quad`` by default) ``pose``, ``ground_truth/odometry``,
+``ground_truth/disturbance`` (true lumped eta_2, gyroscopic terms included),
+``/clock`` and ``diagnostics``; subscribes ``rotor_speeds``. Parameters:
+:class:`~quad_gpebo_control.params.PlantParams`, plus node-local ones given
+with ``-p``: ``trace_path`` (write a ``.npz`` trace at the end, see below),
+``wait_for_subscribers`` (pose subscribers to wait for, default 2: observer
+and controller; 3 with a recorder), ``executor`` (``events`` | ``single``).
+
+Timing (``timing``)
+-------------------
+``lockstep`` (default, deterministic): publish step k (stamp ``t_k = k /
+control_rate``), wait for ``rotor_speeds`` stamped ``t_k``, integrate one
+period with it, publish step k+1. The run starts once ``pose`` has its
+subscribers matched, ``rotor_speeds`` its publisher, and the estimate topics
+both ends (graph); if no command arrives for 1 s of wall time the current
+pose is published again (the other nodes answer a duplicate stamp with
+their cached output). The run ends after ``duration``: the final state
+(step N) is published, a summary logged, exit 0.
+
+``realtime``: a wall-clock schedule at ``control_rate``; at each tick the
+last received command is held over the period (hover speed before the
+first one). Counted: ``missed_deadlines`` (ticks run more than one period
+late), ``late`` (commands that arrived after their period had been
+integrated), ``missing`` (steps whose command never arrived), ``stale_ticks``
+(periods integrated with an older command), ``out_of_order``. Watchdog: no
+fresh command for ``watchdog.timeout`` s -> ``watchdog.action`` (``hold`` the
+last command, ``hover`` speed on all rotors, or ``cut`` = zero) until
+commands return.
+
+In both modes the last line on stdout is ``QUAD_GPEBO_REPORT {json}`` with
+the counts, wall time, cycles/s and the pose -> rotor-speed latency (wall
+time between publishing pose k and receiving ``rotor_speeds`` k) p50/p99/max.
+
+Trace (``trace_path``)
+----------------------
+For evaluation without a bag: the node also subscribes to ``reference``
+(only then) and at the end writes ``t`` (N), ``state`` (N+1, 12),
+``reference`` (N, 6; NaN where none arrived), ``omega`` (N, 4, the speeds
+integrated), ``disturbance`` (N+1, 6, true eta_2) and ``latency`` (N, s)
+with :func:`numpy.savez`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.params import PlantParams
+from quad_gpebo_control.ros import topics
+from quad_gpebo_control.ros.conversions import (
+    fill_accel,
+    fill_clock,
+    fill_odometry,
+    fill_pose_stamped,
+    period_ns,
+    read_reference,
+    read_rotor_speeds,
+    step_from_stamp,
+)
+from quad_gpebo_control.ros.node_params import (
+    EXECUTORS,
+    Diagnostics,
+    SchemaParameters,
+    Throttle,
+    clock_qos,
+    extra_param,
+    loop_qos,
+    make_executor,
+    run_node,
+    spin_until,
+)
+
+from .disturbances import external_disturbance
+
+NODE_NAME = "plant"
+REPORT_PREFIX = "QUAD_GPEBO_REPORT "
+RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
+GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
+
+EXTRAS = (
+    extra_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
+    extra_param("wait_for_subscribers", 2, "pose subscribers to wait for before starting", low=1),
+    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
+)
+
+
+def _percentiles(values) -> dict:
+    if not len(values):
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    a = np.asarray(values, dtype=float) * 1e3
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def _make_node_class():
+    from geometry_msgs.msg import AccelStamped, PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    class PlantNode(Node):
+        """The plant simulator node (see the module docstring)."""
+
+        def __init__(self):
+            super().__init__(NODE_NAME, namespace=topics.DEFAULT_NAMESPACE)
+
+        # ------------------------------------------------------------ setup
+        def configure(self, args=None) -> None:
+            self.cfg = SchemaParameters(self, PlantParams, NODE_NAME, extras=EXTRAS, apply=self._apply,
+                                        args=args)
+            p = self.cfg.params
+            self.rate = p.control_rate
+            self.h = 1.0 / self.rate
+            self.pns = period_ns(self.rate)
+            self.steps = int(round(p.duration * self.rate))
+            self.lockstep = p.timing == "lockstep"
+            self.plant = _build_plant(p)
+            self.hover = [float(self.plant.body.hover_speed())] * 4
+            self.trace_path = self.cfg.extra("trace_path")
+
+            self.pose_msg, self.clock_msg = PoseStamped(), Clock()
+            self.gt_odom, self.gt_dist = Odometry(), AccelStamped()
+            qos = loop_qos()
+            self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, qos)
+            self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
+            self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, qos)
+            self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name, qos)
+            self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
+                                                      qos)
+            self.diag = Diagnostics(self, NODE_NAME)
+            self.warn_throttle = Throttle(1.0)
+
+            n = self.steps
+            self.k = 0
+            self.finished = False
+            self.t_pub = 0.0
+            self.last_pub_wall = time.monotonic()
+            self.latency: list[float] = []
+            self.counts = dict(steps=0, republished=0, duplicate_commands=0, future_commands=0, rejected=0,
+                               late=0, missing=0, stale_ticks=0, out_of_order=0, missed_deadlines=0,
+                               watchdog_ticks=0)
+            self.rejected_by_reason: dict[str, int] = {}
+            # realtime state
+            self.cmd = list(self.hover)
+            self.cmd_k = -1
+            self.cmd_wall = None
+            self.received = bytearray(n + 1)
+            self.lateness: list[float] = []
+            self.watchdog_active = False
+            # trace
+            self.trace_states = [list(self.plant.state)]
+            self.trace_dist = [self.plant.lumped_disturbance()]
+            self.trace_omega: list[list[float]] = []
+            if self.trace_path:
+                self.trace_ref = np.full((n, 6), np.nan)
+                self.ref_sub = self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE.name,
+                                                        self._on_reference, loop_qos(100))
+
+        def _apply(self, new: PlantParams, changed: set) -> None:
+            if any(name.startswith("disturbance.") for name in changed):
+                self.plant.disturbance = external_disturbance(new.disturbance)
+
+        # ------------------------------------------------------------ messages
+        def _publish_step(self) -> None:
+            """Publish step self.k: pose first (the loop's critical path), then the rest."""
+            k, pns, st = self.k, self.pns, self.plant.state
+            fill_pose_stamped(self.pose_msg, k, pns, st)
+            self.pose_pub.publish(self.pose_msg)
+            self.t_pub = time.perf_counter()
+            fill_clock(self.clock_msg, k, pns)
+            self.clock_pub.publish(self.clock_msg)
+            fill_odometry(self.gt_odom, k, pns, st, st[6:12])
+            self.gt_odom_pub.publish(self.gt_odom)
+            eta = self.plant.lumped_disturbance()
+            fill_accel(self.gt_dist, k, pns, eta)
+            self.gt_dist_pub.publish(self.gt_dist)
+            if k and self.trace_path:
+                self.trace_states.append(st)
+                self.trace_dist.append(eta)
+            self.last_pub_wall = time.monotonic()
+
+        def _reject(self, err: MessageError, topic: str) -> None:
+            self.counts["rejected"] += 1
+            self.rejected_by_reason[err.reason] = self.rejected_by_reason.get(err.reason, 0) + 1
+            if self.warn_throttle():
+                self.get_logger().warning(f"rejected a {topic} message: {err}")
+
+        def _on_command(self, msg) -> None:
+            try:
+                j = step_from_stamp(msg.header.stamp, self.pns)
+                omega = read_rotor_speeds(msg)
+            except MessageError as err:
+                self._reject(err, "rotor_speeds")
+                return
+            if self.lockstep:
+                if j != self.k or self.finished:
+                    self.counts["duplicate_commands" if j < self.k else "future_commands"] += 1
+                    return
+                self.latency.append(time.perf_counter() - self.t_pub)
+                if self.trace_path:
+                    self.trace_omega.append(omega)
+                self.plant.step(omega)
+                self.k += 1
+                self._publish_step()
+                if self.k >= self.steps:
+                    self.finished = True
+                return
+            # realtime: remember the newest command; the tick integrates it
+            if j < len(self.received):
+                if j == self.k:
+                    self.latency.append(time.perf_counter() - self.t_pub)
+                self.received[j] = 1
+            if j <= self.cmd_k:
+                self.counts["out_of_order" if j < self.cmd_k else "duplicate_commands"] += 1
+                return
+            if j < self.k:
+                self.counts["late"] += 1
+            elif j > self.k:
+                self.counts["future_commands"] += 1
+                return
+            self.cmd, self.cmd_k, self.cmd_wall = omega, j, time.monotonic()
+
+        def _on_reference(self, msg) -> None:
+            try:
+                j = step_from_stamp(msg.header.stamp, self.pns)
+                ref, _ = read_reference(msg)
+            except MessageError as err:
+                self._reject(err, "reference")
+                return
+            if 0 <= j < self.steps:
+                self.trace_ref[j] = ref
+
+        # ------------------------------------------------------------ run
+        def _graph_ready(self) -> bool:
+            return (self.pose_pub.get_subscription_count() >= self.cfg.extra("wait_for_subscribers")
+                    and self.rotor_sub.get_publisher_count() >= 1
+                    and self.count_subscribers(topics.ROTOR_SPEEDS.name) >= 2
+                    and self.count_publishers(topics.ESTIMATE_ODOMETRY.name) >= 1
+                    and self.count_subscribers(topics.ESTIMATE_ODOMETRY.name) >= 1
+                    and self.count_publishers(topics.ESTIMATE_DISTURBANCE.name) >= 1
+                    and self.count_subscribers(topics.ESTIMATE_DISTURBANCE.name) >= 1)
+
+        def run(self) -> int:
+            executor = make_executor(self.cfg.extra("executor"))
+            executor.add_node(self)
+            log = self.get_logger()
+            log.info(f"{self.cfg.params.timing}: {self.steps} steps at {self.rate:g} Hz; waiting for the "
+                     f"observer and controller")
+            next_note = time.monotonic() + 5.0
+            while not spin_until(executor, self._graph_ready, 0.05, next_note):
+                if not _ok():
+                    return 0
+                log.info("still waiting for pose subscribers / rotor_speeds publisher ...")
+                next_note = time.monotonic() + 5.0
+            spin_until(executor, lambda: False, 0.05, time.monotonic() + GRAPH_SETTLE)
+            log.info("all topics matched: starting")
+            self.wall_start = time.monotonic()
+            if self.lockstep:
+                self._run_lockstep(executor)
+            else:
+                self._run_realtime(executor)
+            if not _ok():
+                return 0
+            self.wall = time.monotonic() - self.wall_start
+            self._finish(executor)
+            return 0
+
+        def _run_lockstep(self, executor) -> None:
+            self._publish_step()
+            while _ok() and not self.finished:
+                executor.spin_once(timeout_sec=0.1)
+                if time.monotonic() - self.last_pub_wall > RESEND_AFTER and not self.finished:
+                    self.counts["republished"] += 1
+                    if self.warn_throttle():
+                        self.get_logger().warning(f"no rotor_speeds for step {self.k} after {RESEND_AFTER:g} s: "
+                                                  f"publishing its pose again")
+                    self.pose_pub.publish(self.pose_msg)
+                    self.last_pub_wall = time.monotonic()
+                self._update_diagnostics()
+
+        def _run_realtime(self, executor) -> None:
+            h, start = self.h, self.wall_start
+            wd = self.cfg.params.watchdog
+            self.cmd_wall = start
+            self._publish_step()
+            while _ok() and self.k < self.steps:
+                deadline = start + (self.k + 1) * h
+                now = time.monotonic()
+                while now < deadline:
+                    executor.spin_once(timeout_sec=deadline - now)
+                    now = time.monotonic()
+                late_by = now - deadline
+                self.lateness.append(late_by)
+                if late_by > h:
+                    self.counts["missed_deadlines"] += 1
+                if self.cmd_k != self.k:
+                    self.counts["stale_ticks"] += 1
+                wd = self.cfg.params.watchdog
+                omega = self.cmd
+                if now - self.cmd_wall > wd.timeout:
+                    self.counts["watchdog_ticks"] += 1
+                    if not self.watchdog_active:
+                        self.watchdog_active = True
+                        self.get_logger().warning(f"watchdog: no fresh command for {wd.timeout:g} s at step "
+                                                  f"{self.k}: {wd.action}")
+                    if wd.action == "hover":
+                        omega = self.hover
+                    elif wd.action == "cut":
+                        omega = [0.0] * 4
+                elif self.watchdog_active:
+                    self.watchdog_active = False
+                    self.get_logger().info(f"watchdog: commands are back at step {self.k}")
+                if self.trace_path:
+                    self.trace_omega.append(omega)
+                self.plant.step(omega)
+                self.k += 1
+                self._publish_step()
+                self._update_diagnostics()
+            self.finished = True
+            self.counts["missing"] = sum(1 for b in self.received[:self.steps] if not b)
+
+        def _update_diagnostics(self) -> None:
+            if time.monotonic() >= self.diag.next:
+                self.counts["steps"] = self.k
+                self.diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
+                                                          self.rejected_by_reason.items()})
+                self.diag.warn = bool(self.counts["rejected"] or self.counts["missed_deadlines"]
+                                      or self.counts["watchdog_ticks"])
+                self.diag.message = "running"
+                self.diag.publish()
+
+        def report(self) -> dict:
+            steps = self.k if self.lockstep else self.k
+            rep = dict(node=NODE_NAME, timing=self.cfg.params.timing, rate=self.rate, steps=steps,
+                       wall_s=self.wall, cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
+                       latency_ms=_percentiles(self.latency), counts=dict(self.counts),
+                       rejected_by_reason=dict(self.rejected_by_reason))
+            if not self.lockstep:
+                rep["lateness_ms"] = _percentiles([max(v, 0.0) for v in self.lateness])
+            return rep
+
+        def _finish(self, executor) -> None:
+            # let the final messages (and the last reference) reach their readers
+            if self.trace_path:
+                spin_until(executor, lambda: not np.isnan(self.trace_ref[-1, 0]) if self.steps else True, 0.05,
+                           time.monotonic() + 1.0)
+            for pub in (self.pose_pub, self.gt_odom_pub, self.gt_dist_pub):
+                pub.wait_for_all_acked(_duration(0.5))
+            self.counts["steps"] = self.k
+            rep = self.report()
+            self.diag.counters = dict(self.counts)
+            self.diag.message = "finished"
+            self.diag.publish()
+            if self.trace_path:
+                self._write_trace()
+            lat = rep["latency_ms"]
+            extra = ""
+            if not self.lockstep:
+                c = self.counts
+                extra = (f"; missed deadlines {c['missed_deadlines']}, late {c['late']}, missing "
+                         f"{c['missing']}, stale ticks {c['stale_ticks']}, watchdog ticks {c['watchdog_ticks']}")
+            self.get_logger().info(
+                f"done: {rep['steps']} steps in {rep['wall_s']:.2f} s wall, {rep['cycles_per_s']:.0f} cycles/s; "
+                f"pose->rotor_speeds latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms{extra}")
+            print(REPORT_PREFIX + json.dumps(rep, allow_nan=True), flush=True)
+
+        def _write_trace(self) -> None:
+            n = self.steps
+            omega = np.full((n, 4), np.nan)
+            if self.trace_omega:
+                omega[:len(self.trace_omega)] = self.trace_omega
+            lat = np.full(n, np.nan)
+            if self.lockstep and self.latency:
+                lat[:len(self.latency)] = self.latency
+            np.savez(self.trace_path, t=np.arange(n) / self.rate, state=np.asarray(self.trace_states, dtype=float),
+                     reference=self.trace_ref, omega=omega,
+                     disturbance=np.asarray(self.trace_dist, dtype=float), latency=lat,
+                     rate=np.float64(self.rate))
+
+    return PlantNode
+
+
+def _ok() -> bool:
+    import rclpy
+
+    return rclpy.ok()
+
+
+def _duration(seconds: float):
+    from rclpy.duration import Duration
+
+    return Duration(nanoseconds=int(seconds * 1e9))
+
+
+def _build_plant(p: PlantParams):
+    from quad_gpebo_control.simulation import build_plant
+
+    return build_plant(SimpleNamespace(plant=p))
+
+
+def main(args=None) -> int:
+    """Entry point ``plant_node``."""
+    return run_node(lambda: _make_node_class()(), args)
+
+
+__all__ = ["main", "NODE_NAME", "REPORT_PREFIX"]
+
+if __name__ == "__main__":
+    sys.exit(main())

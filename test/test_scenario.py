@@ -1,0 +1,92 @@
+"""Scenario pieces: parameters, disturbance profiles, trajectories and metrics."""
+
+import numpy as np
+import pytest
+
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.metrics import convergence_time, tracking_metrics
+from quad_gpebo_control.params import (ControllerParams, GpeboParams, TrajectoryParams, build, default_config_path,
+                                       load_scenario, parameter_specs)
+from quad_gpebo_control.trajectories import make_trajectory
+from quad_sim.disturbances import external_disturbance, parse_piece
+
+
+def test_paper_config_holds_every_number_of_the_paper():
+    s = load_scenario(default_config_path())
+    m = s.plant.model
+    assert (m.mass, m.gravity, m.inertia, m.arm_length, m.k_t, m.k_c, m.c_t, m.c_m) == (
+        2.0, 9.8, (1.25, 1.25, 2.5), 0.35, 0.035, 0.011, 1.105e-5, 1.779e-7)
+    pos, att = s.controller.position, s.controller.attitude
+    assert (pos.alpha, pos.beta, pos.m, pos.n, pos.p, pos.q, pos.k1, pos.k2) == (
+        (1.0,) * 3, (1.0,) * 3, (7,) * 3, (5,) * 3, (15,) * 3, (13,) * 3, (1.0,) * 3, (0.8,) * 3)
+    assert (att.alpha, att.beta, att.m, att.n, att.p, att.q, att.k1, att.k2) == (
+        (13.0,) * 3, (15.0,) * 3, (9,) * 3, (5,) * 3, (5,) * 3, (3,) * 3, (40.0, 40.0, 30.0), (3.0,) * 3)
+    g = s.observer.gpebo
+    assert g.lam == 500.0 and g.a2 == (250.0,) * 6 and g.b2 == (2000.0,) * 6
+    assert all(0.4 <= v <= 0.48 for v in g.gamma) and all(7e4 <= v <= 3e5 for v in g.a1)
+    assert all(4.5 <= v <= 11 for v in g.b1) and 0 < g.rho < 1
+    assert s.controller.boundary_layer == 0.2
+
+
+def test_every_parameter_has_a_description():
+    for cls in (ControllerParams, GpeboParams):
+        for spec in parameter_specs(cls):
+            assert spec.doc, spec.name
+
+
+def test_build_names_the_parameter_and_the_allowed_values():
+    with pytest.raises(ConfigError, match=r"parameter 'model.mass'.*allowed: a number, in \(0, inf\)"):
+        build(ControllerParams, {"model.mass": -1.0})
+    with pytest.raises(ConfigError, match="parameter 'position.kk1': unknown"):
+        build(ControllerParams, {"position.kk1": 1.0})
+
+
+def test_paper_disturbance_profile():
+    d = external_disturbance(load_scenario(default_config_path()).plant.disturbance)
+    assert d(5.0) == [0.0] * 6
+    assert d(15.0) == [3.0, 3.0, 3.0, 2.0, 2.0, 2.0]
+    assert d(25.0)[0] == pytest.approx(3 - 0.2 * 25) and d(25.0)[3] == pytest.approx(2 + 2 * np.sin(25.0))
+    assert d(35.0)[0] == pytest.approx(3 + 3 * np.sin(35.0)) and d(35.0)[3] == -2.0
+    assert d(45.0) == [0.0] * 6
+    times = np.array([5.0, 15.0, 25.0, 35.0, 45.0])
+    assert np.allclose(d.sample(times), [d(t) for t in times])
+
+
+@pytest.mark.parametrize("text", ["", "cubic 1", "constant", "ramp 1 x", "sine 1 2", "constant nan"])
+def test_bad_pieces_are_refused(text):
+    with pytest.raises(ConfigError, match="pieces"):
+        parse_piece(text)
+
+
+@pytest.mark.parametrize("kind", ["helix", "hover", "step", "figure_eight"])
+def test_trajectory_derivatives_are_consistent(kind):
+    traj = make_trajectory(TrajectoryParams(kind=kind, step_time=5.0))
+    t = np.linspace(0.0, 4.0, 4001)
+    r = traj(t)
+    assert np.allclose(np.gradient(r.position, t, axis=0)[5:-5], r.velocity[5:-5], atol=1e-5)
+    assert np.allclose(np.gradient(r.velocity, t, axis=0)[5:-5], r.acceleration[5:-5], atol=1e-5)
+    assert np.allclose(np.gradient(r.yaw, t)[5:-5], r.yaw_rate[5:-5], atol=1e-5)
+    one = traj(1.5)
+    assert np.allclose(one.position, traj(np.array([1.5])).position[0])
+
+
+def test_paper_helix():
+    r = make_trajectory(TrajectoryParams())(2.0)
+    assert np.allclose(r.position, [np.cos(1.0), np.sin(1.0), 2.2])
+    assert r.yaw == pytest.approx(np.pi / 3 * np.sin(1.0))
+
+
+def test_metrics_of_a_known_error():
+    t = np.arange(0, 10, 0.001)
+    e = np.stack([np.ones_like(t), 2 * np.ones_like(t), np.where(t < 5, 1.0, 0.0)], axis=1)
+    m = tracking_metrics(t, e, settle=5.0)
+    assert m["ISE"] == pytest.approx({"x": 10.0, "y": 40.0, "z": 5.0}, rel=1e-9)
+    assert m["IAE"] == pytest.approx({"x": 10.0, "y": 20.0, "z": 5.0}, rel=1e-9)
+    assert m["RMSE"] == pytest.approx({"x": 1.0, "y": 2.0, "z": 0.0})
+    assert m["peak"]["z"] == 0.0
+
+
+def test_convergence_time():
+    t = np.arange(0, 10, 0.01)
+    err = np.where((t > 2) & (t < 2.5), 1.0, 0.0)
+    assert convergence_time(t, err, [2.0], tolerance=0.1, horizon=3.0) == [pytest.approx(0.5, abs=0.011)]
