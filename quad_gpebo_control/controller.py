@@ -38,24 +38,65 @@ Position to attitude
 ``U1_d = m sqrt(u_x^2 + u_y^2 + (u_z + g)^2)``,
 ``theta_d = arctan((u_x c_psi + u_y s_psi) / (u_z + g))``,
 ``phi_d = arcsin((u_x s_psi - u_y c_psi) / sqrt(...))`` with the measured yaw.
-Guards: ``u_z + g`` is floored at ``thrust_floor`` (> 0) before all three, so
-the thrust never points down and ``theta_d`` stays in (-pi/2, pi/2); the
-``arcsin`` argument is clipped to [-1, 1] against rounding. ``phi_d``,
-``theta_d`` pass through a :class:`~quad_gpebo_control.command_filter.CommandFilter`
-that provides their first two derivatives.
+``phi_d``, ``theta_d`` pass through a
+:class:`~quad_gpebo_control.command_filter.CommandFilter` that provides their
+first two derivatives.
+
+Numerical guards
+----------------
+* ``u_z + g <= 0`` (the position loop asks for downward thrust): ``u_z + g`` is
+  floored at ``thrust_floor`` (> 0) before ``U1_d``, ``theta_d`` and ``phi_d``,
+  so the thrust never points down, ``theta_d`` stays in (-pi/2, pi/2) and the
+  norm under ``phi_d``'s division is at least ``thrust_floor``.
+* ``arcsin``: its argument is clipped to [-1, 1] (it can exceed 1 by rounding).
+* Finite in, finite out: the tracking errors, ``x2_hat`` and ``eta_hat`` enter
+  the law clipped to ``+-SIGNAL_LIMIT = 1e6`` (SI units: m, m/s, m/s^2, rad,
+  ...), far beyond any flight but small enough that every power and product
+  of the law stays finite. So for finite poses and estimates (any size) and
+  a model with the validated, physically sized coefficients, the rotor speeds
+  are finite.
+* Non-finite estimates are refused, per channel and per run: a channel whose
+  ``x2_hat`` is not finite uses the backward difference of the measured pose
+  (``(y_k - y_{k-1}) / (t_k - t_{k-1})``, 0 at the first call), one whose
+  ``eta_hat`` is not finite uses no disturbance compensation: the plain NFTSM
+  law (the paper's observer-free baseline) until the estimates are finite
+  again. :attr:`ControlOutput.fallback` flags those channels. A non-finite
+  *pose* is the caller's to refuse (the nodes reject such messages); it
+  gives non-finite speeds for that run only (a diverged run of a batch).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
+import numpy as np
+
 from .allocation import allocate
 from .command_filter import CommandFilter
-from .numerics import RealPower, Value, arcsin, arctan, clip, cos, even_power, maximum, odd_power, sat, sin, sqrt
+from .numerics import (RealPower, Value, arcsin, arctan, clip, cos, even_power, is_finite, maximum, odd_power, sat,
+                       select, sin, sqrt)
 from .observers.base import Estimate
 from .trajectories import Reference, make_trajectory
 
-__all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput"]
+__all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "desired_attitude"]
+
+SIGNAL_LIMIT = 1e6
+"""Bound on the errors and estimates entering the law (SI units; see the module docstring)."""
+
+
+def _limit(v: Value) -> Value:
+    return clip(v, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+
+
+def _all_finite(values: list) -> bool:
+    """Are all values (floats, or (B,) arrays) finite? One reduction on the fast path."""
+    try:
+        total = np.concatenate(values).sum() if isinstance(values[0], np.ndarray) else sum(values)
+        return math.isfinite(total)
+    except (TypeError, ValueError):  # mixed floats and arrays
+        return all(bool(np.all(np.isfinite(v))) for v in values)
 
 
 def _exponent(num: int, den: int, odd: bool) -> float:
@@ -64,6 +105,22 @@ def _exponent(num: int, den: int, odd: bool) -> float:
     if power.is_odd != odd:
         raise ValueError(f"{num}/{den} must be an {'odd' if odd else 'even'} power")
     return power.exponent
+
+
+def desired_attitude(ux: Value, uy: Value, uz: Value, psi: Value, gravity: Value,
+                     thrust_floor: float) -> tuple[Value, Value, Value]:
+    """``(U1_d / m, phi_c, theta_c)`` from the position loop's ``u_x, u_y, u_z`` and the yaw ``psi``.
+
+    ``v_z = max(u_z + g, thrust_floor)``, ``|u| = sqrt(u_x^2 + u_y^2 + v_z^2)``,
+    ``phi_c = arcsin(clip((u_x s_psi - u_y c_psi) / |u|, -1, 1))``,
+    ``theta_c = arctan((u_x c_psi + u_y s_psi) / v_z)`` (guards: module docstring).
+    """
+    vz = maximum(uz + gravity, thrust_floor)
+    norm = sqrt(ux * ux + uy * uy + vz * vz)
+    spsi, cpsi = sin(psi), cos(psi)
+    phi_c = arcsin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
+    theta_c = arctan((ux * cpsi + uy * spsi) / vz)
+    return norm, phi_c, theta_c
 
 
 class SlidingModeLoop:
@@ -90,7 +147,11 @@ class SlidingModeLoop:
 
     def law(self, i: int, e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Value,
             eta_hat: Value) -> tuple[Value, Value]:
-        """Required channel input ``b`` of channel i (see the module docstring) and its surface S."""
+        """Required channel input ``b`` of channel i (see the module docstring) and its surface S.
+
+        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` are clipped to ``+-SIGNAL_LIMIT`` first.
+        """
+        e, edot, x2_hat, eta_hat = _limit(e), _limit(edot), _limit(x2_hat), _limit(eta_hat)
         s = self.surface(i, e, edot)
         shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
             1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))
@@ -107,6 +168,7 @@ class ControlOutput:
     reference: list  # x_d, y_d, z_d [m], phi_d, theta_d, psi_d [rad]
     reference_rate: list  # their derivatives
     surface: list  # S per channel (6)
+    fallback: list | None = None  # per channel (6): True where a non-finite estimate was refused; None: none was
 
 
 class Cnftsm:
@@ -129,6 +191,7 @@ class Cnftsm:
         self.filter = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
                                     self.period)
         self.set_gains(params)
+        self._last_pose = None  # (t, y) of the previous call: the fallback's backward difference
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller)."""
@@ -143,6 +206,10 @@ class Cnftsm:
         """Rotor speeds for measured pose ``y`` (6) and observer ``estimate`` at time ``t``."""
         ref = self.trajectory(t)
         x2, eta, a = estimate.velocity, estimate.disturbance, self.drag
+        fallback = None
+        if not _all_finite(list(x2) + list(eta)):
+            x2, eta, fallback = self._refuse(t, y, x2, eta)
+        self._last_pose = (t, list(y))
         pos, vel, acc = list(ref.position), list(ref.velocity), ref.acceleration
 
         # position loop -> u_x, u_y, u_z
@@ -153,12 +220,8 @@ class Cnftsm:
             surface.append(s)
 
         # desired thrust and attitude (guarded, see module docstring)
-        ux, uy = u_pos[0], u_pos[1]
-        vz = maximum(u_pos[2] + self.body.gravity, self.thrust_floor)
-        norm = sqrt(ux * ux + uy * uy + vz * vz)
-        spsi, cpsi = sin(y[5]), cos(y[5])
-        phi_c = arcsin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
-        theta_c = arctan((ux * cpsi + uy * spsi) / vz)
+        norm, phi_c, theta_c = desired_attitude(u_pos[0], u_pos[1], u_pos[2], y[5], self.body.gravity,
+                                                self.thrust_floor)
         att, att_rate, att_acc = self.filter.update((phi_c, theta_c))
         att.append(ref.yaw)
         att_rate.append(ref.yaw_rate)
@@ -173,4 +236,18 @@ class Cnftsm:
             surface.append(s)
 
         omega = allocate(u, self.body, self.params.actuator.mode, self.params.actuator.rotor_speed_max)
-        return ControlOutput(omega=omega, u=u, reference=pos + att, reference_rate=vel + att_rate, surface=surface)
+        return ControlOutput(omega=omega, u=u, reference=pos + att, reference_rate=vel + att_rate, surface=surface,
+                             fallback=fallback)
+
+    def _refuse(self, t: float, y, x2, eta) -> tuple[list, list, list]:
+        """Per channel and run: non-finite ``x2_hat`` -> backward difference of the pose, ``eta_hat`` -> 0."""
+        last = self._last_pose
+        dt = t - last[0] if last is not None else 0.0
+        velocity, disturbance, flags = [], [], []
+        for i in range(6):
+            diff = (y[i] - last[1][i]) / dt if dt > 0.0 else 0.0 * y[i]
+            ok_v, ok_d = is_finite(x2[i]), is_finite(eta[i])
+            velocity.append(select(ok_v, x2[i], diff))
+            disturbance.append(select(ok_d, eta[i], 0.0))
+            flags.append(~(ok_v & ok_d) if isinstance(ok_v & ok_d, np.ndarray) else not (ok_v and ok_d))
+        return velocity, disturbance, flags

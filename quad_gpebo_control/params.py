@@ -32,8 +32,11 @@ refused with a :class:`~quad_gpebo_control.errors.ConfigError` naming it.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
+import numbers
 import re
+import reprlib
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -47,6 +50,27 @@ NODE_NAMES = ("plant", "observer", "controller")
 CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
 # Parameters every rclpy node has; allowed in any section.
 ROS_BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+# ROS 2 integer parameters are 64-bit.
+INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlong = 24
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 8
+
+
+def clean(text: str) -> str:
+    """``text`` for a one-line message: as is if printable, else escaped (``\\n``, ``\\x00``, ...)."""
+    text = str(text)
+    return text if text.isprintable() else repr(text)[1:-1]
+
+
+def show(value: Any) -> str:
+    """A short, one-line ``repr`` of a (possibly huge) value, for error messages."""
+    try:
+        return _REPR.repr(value).replace("\n", " ")
+    except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
+        return f"<{type(value).__name__}>"
 
 
 def param(default: Any, doc: str, *, unit: str = "", low: float | None = None, high: float | None = None,
@@ -126,10 +150,10 @@ class ProfileParams:
         from quad_sim.disturbances import parse_piece  # validation lives with the grammar
 
         if len(self.starts) != len(self.pieces):
-            raise ConfigError("pieces", f"needs one piece per start time ({len(self.starts)} starts, "
-                              f"{len(self.pieces)} pieces)")
+            raise ConfigError("pieces", f"got {len(self.pieces)} pieces for {len(self.starts)} start times; "
+                              "allowed: one piece per start time")
         if any(b <= a for a, b in zip(self.starts, self.starts[1:])):
-            raise ConfigError("starts", "must be strictly increasing")
+            raise ConfigError("starts", f"got {show(self.starts)}; allowed: strictly increasing times in [0, inf)")
         for text in self.pieces:
             parse_piece(text)
 
@@ -199,6 +223,18 @@ class GpeboParams:
     b2: tuple[float, ...] = _positive("b_i2, pole of DREM filter H_2", (2000.0,) * 6, "1/s", read_only=True)
     substeps: int = param(1, "substeps per sample for the DREM products (filters are exact)", low=1,
                           read_only=True)
+    restart_period: float = param(0.0, "T_r, time between restarts of the dynamic extension: two staggered "
+                                  "instances with a smooth hand-over keep adaptation alive in long flights "
+                                  "(observers/restarting.py); 0 = off (the paper)", unit="s", low=0.0,
+                                  read_only=True)
+    handover: float = param(1.0, "length of the smooth blend from the old to the restarted instance "
+                            "(used when restart_period > 0; 0 = switch at once)", unit="s", low=0.0,
+                            read_only=True)
+
+    def __post_init__(self) -> None:
+        if self.restart_period > 0.0 and self.handover >= self.restart_period:
+            raise ConfigError("handover", f"got {self.handover!r} s with restart_period {self.restart_period!r} s; "
+                              "allowed: handover < restart_period")
 
 
 @dataclass(frozen=True)
@@ -234,16 +270,19 @@ class SmcGains:
     k2: tuple[float, float, float] = _positive("k_i2, switching gain", (0.8, 0.8, 0.8))
 
     def __post_init__(self) -> None:
+        rule = "positive odd integers with 1 < p/q < m/n < 2 (each channel)"
         for name in ("m", "n", "p", "q"):
-            for v in getattr(self, name):
-                if v % 2 == 0:
-                    raise ConfigError(name, f"must be positive odd integers, got {getattr(self, name)}")
+            if any(v % 2 == 0 for v in getattr(self, name)):
+                raise ConfigError(name, f"got {show(getattr(self, name))}, not all odd; allowed: {rule}")
         for i in range(3):
             pq = Fraction(self.p[i], self.q[i])
             mn = Fraction(self.m[i], self.n[i])
-            if not (1 < pq < mn < 2):
-                raise ConfigError("p", f"needs 1 < p/q < m/n < 2, got p/q = {self.p[i]}/{self.q[i]}, "
-                                  f"m/n = {self.m[i]}/{self.n[i]}")
+            if 1 < pq < mn < 2:
+                continue
+            # name the ratio that breaks the chain: m/n outside (1, 2), else p/q
+            name = "m" if not 1 < mn < 2 else "p"
+            raise ConfigError(name, f"got p/q = {self.p[i]}/{self.q[i]}, m/n = {self.m[i]}/{self.n[i]} "
+                              f"(channel {i}); allowed: {rule}")
 
 
 def _attitude_gains() -> SmcGains:
@@ -415,7 +454,9 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     """Coerce ``value`` to the parameter's type and check its range.
 
     Returns the coerced value (tuples for arrays); raises ConfigError naming
-    the parameter and the allowed values.
+    the parameter and the allowed values. Numbers are Python (or numpy)
+    reals: floats must be finite, integers fit ROS's int64; ``bool`` is never
+    taken for a number.
     """
     def fail(why: str) -> ConfigError:
         return ConfigError(spec.name, f"{why}; allowed: {spec.allowed()}")
@@ -423,22 +464,31 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     def scalar(v: Any, kind: str) -> Any:
         if kind == "bool":
             if not isinstance(v, bool):
-                raise fail(f"got {v!r}")
+                raise fail(f"got {show(v)}")
             return v
         if kind == "str":
             if not isinstance(v, str):
-                raise fail(f"got {v!r}")
+                raise fail(f"got {show(v)}")
             if spec.choices and v not in spec.choices:
-                raise fail(f"got {v!r}")
+                raise fail(f"got {show(v)}")
             return v
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise fail(f"got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise fail(f"got {show(v)}")
         if kind == "int":
-            if isinstance(v, float) and not v.is_integer():
-                raise fail(f"got {v!r}")
-            v = int(v)
+            if isinstance(v, numbers.Integral):
+                v = int(v)
+            else:
+                f = float(v)
+                if not f.is_integer():  # also nan, inf
+                    raise fail(f"got {show(v)}")
+                v = int(f)
+            if not INT64_MIN <= v <= INT64_MAX:
+                raise fail(f"got {show(v)}, outside the 64-bit integer range")
         else:
-            v = float(v)
+            try:
+                v = float(v)
+            except OverflowError:  # an int beyond the float range
+                raise fail(f"got {show(v)}, beyond the float range") from None
             if not math.isfinite(v):
                 raise fail(f"got {v!r}")
         if spec.low is not None and (v < spec.low or (spec.low_open and v == spec.low)):
@@ -448,8 +498,9 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         return v
 
     if spec.kind in ("floats", "ints", "strs"):
-        if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-            raise fail(f"got {value!r}")
+        if isinstance(value, (str, bytes, dict)) or not isinstance(value, (list, tuple)) and not (
+                hasattr(value, "__len__") and hasattr(value, "__iter__")):
+            raise fail(f"got {show(value)}")
         items = list(value)
         if spec.length is not None and len(items) != spec.length:
             raise fail(f"got {len(items)} values")
@@ -459,26 +510,45 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     return scalar(value, spec.kind)
 
 
+def _unknown(name: str, known: Iterator[str] | set[str], where: str) -> ConfigError:
+    """The error for a name that is no parameter: say if it is a group, suggest a close name."""
+    known = sorted(known)
+    name = clean(name)
+    if any(k.startswith(name + ".") for k in known):
+        return ConfigError(name, f"is a group of parameters, not a value ({where}); give its members, "
+                           f"e.g. '{next(k for k in known if k.startswith(name + '.'))}'")
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else " (see the README's parameter table)"
+    return ConfigError(name, f"unknown parameter {where}{hint}")
+
+
 def build(cls: type, flat: dict[str, Any], prefix: str = "", *, strict: bool = True) -> Any:
     """Build a schema instance from dotted-name values, validating each.
 
     Missing values take the schema default. With ``strict``, a name that is
-    not a parameter of the schema raises ConfigError naming it.
+    not a parameter of the schema raises ConfigError naming it. Every error
+    is a ConfigError with the full dotted name (``prefix`` included).
     """
+    for key in flat:
+        if not isinstance(key, str):
+            raise ConfigError(show(key), "parameter names are strings (dotted ROS names)")
     flat = dict(flat)
     obj = _build(cls, flat, prefix)
     if strict:
         unknown = sorted(k for k in flat if k.startswith(prefix) and k[len(prefix):] not in
                          ROS_BUILTIN_PARAMETERS)
         if unknown:
-            raise ConfigError(unknown[0], "unknown parameter for this node (see the README's parameter table)")
+            known = {prefix + s.name for s in parameter_specs(cls)}
+            raise _unknown(unknown[0], known, "for this node")
     return obj
 
 
 def _build(cls: type, flat: dict[str, Any], prefix: str) -> Any:
     specs = {s.name: s for s in _nested_specs(cls, cls(), prefix)}
     kwargs: dict[str, Any] = {}
+    ros_names = {}
     for f, name in _fields(cls):
+        ros_names[f.name] = name
         if f.metadata.get("section"):
             default = getattr(cls(), f.name)
             sub_prefix = prefix + name + "."
@@ -491,18 +561,29 @@ def _build(cls: type, flat: dict[str, Any], prefix: str) -> Any:
     try:
         return cls(**kwargs)
     except ConfigError as err:
-        if err.parameter.startswith(prefix):
-            raise
-        raise ConfigError(prefix + err.parameter, err.problem) from None
+        # a schema's own checks (__post_init__) name its fields; give the full ROS name
+        raise ConfigError(prefix + ros_names.get(err.parameter, err.parameter), err.problem) from None
 
 
-def flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested YAML mapping -> dotted parameter names."""
+_MAX_DEPTH = 64
+
+
+def flatten(tree: dict[str, Any], prefix: str = "", _parents: tuple = ()) -> dict[str, Any]:
+    """Nested YAML mapping -> dotted parameter names (keys become strings), in file order.
+
+    A self-referencing document (a YAML alias inside its own anchor) or one
+    nested more than 64 levels raises ConfigError instead of recursing forever.
+    """
     out: dict[str, Any] = {}
+    parents = _parents + (tree,)
     for key, value in tree.items():
         name = f"{prefix}{key}"
         if isinstance(value, dict):
-            out.update(flatten(value, name + "."))
+            if any(value is p for p in parents):
+                raise ConfigError(clean(name), "refers to itself (a YAML alias inside its own anchor)")
+            if len(parents) > _MAX_DEPTH:
+                raise ConfigError(clean(name), f"nested too deeply (more than {_MAX_DEPTH} levels)")
+            out.update(flatten(value, name + ".", parents))
         else:
             out[name] = value
     return out
@@ -524,21 +605,32 @@ def _section_regex(pattern: str) -> re.Pattern[str]:
 def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Parse a ROS 2 params file into ``{section name: {dotted name: value}}``."""
     path = Path(path)
+    where = clean(str(path))
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as err:
-        raise ConfigError("params_file", f"cannot read {path}: {err.strerror or err}") from None
+        raise ConfigError("params_file", f"cannot read {where}: {err.strerror or err}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError("params_file", f"{where} is not UTF-8 text (byte {err.start})") from None
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise ConfigError("params_file", f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
+        first = clean((str(err).strip().splitlines() or [type(err).__name__])[0])
+        raise ConfigError("params_file", f"{where} is not valid YAML: {first}") from None
+    except RecursionError:
+        raise ConfigError("params_file", f"{where} is not valid YAML: nested too deeply") from None
+    except Exception as err:  # noqa: BLE001 - PyYAML's scalar constructors raise ValueError, KeyError, ...
+        raise ConfigError("params_file", f"{where} is not valid YAML: bad {type(err).__name__} scalar "
+                          f"({show(str(err))})") from None
     if not isinstance(doc, dict):
-        raise ConfigError("params_file", f"{path} must map node names to 'ros__parameters'")
+        raise ConfigError("params_file", f"{where} must map node names to 'ros__parameters'; "
+                          f"got {type(doc).__name__}")
     sections: dict[str, dict[str, Any]] = {}
     for node, body in doc.items():
         if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(
                 body["ros__parameters"], dict):
-            raise ConfigError(str(node), f"section in {path} must hold exactly one 'ros__parameters' mapping")
+            raise ConfigError(clean(str(node)), f"section in {where} must hold exactly one 'ros__parameters' "
+                              "mapping")
         sections[str(node)] = flatten(body["ros__parameters"])
     return sections
 
@@ -562,7 +654,7 @@ def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: s
             if key in own:
                 values[key] = value
             elif strict and (not shared or key not in everyone):
-                raise ConfigError(key, f"unknown parameter in section '{name}'")
+                raise _unknown(key, own if not shared else everyone, f"in section '{clean(name)}'")
     return values
 
 

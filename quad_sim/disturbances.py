@@ -117,6 +117,7 @@ class Piecewise:
 
 
 _GRAMMAR = {"constant": (Constant, 1, 1), "ramp": (Ramp, 2, 2), "sine": (Sine, 3, 4), "step": (Step, 3, 3)}
+GRAMMAR = "'constant V' | 'ramp OFFSET SLOPE' | 'sine OFFSET AMPLITUDE OMEGA [PHASE]' | 'step T0 BEFORE AFTER'"
 
 
 def parse_piece(text: str) -> Profile:
@@ -125,17 +126,20 @@ def parse_piece(text: str) -> Profile:
     Grammar: ``constant V`` | ``ramp OFFSET SLOPE`` | ``sine OFFSET AMPLITUDE
     OMEGA [PHASE]`` | ``step T0 BEFORE AFTER``.
     """
-    words = str(text).split()
+    text = str(text)
+    shown = repr(text if len(text) <= 60 else text[:57] + "...")
+    words = text.split()
     if not words or words[0] not in _GRAMMAR:
-        raise ConfigError("pieces", f"{text!r}: a piece starts with one of {', '.join(_GRAMMAR)}")
+        raise ConfigError("pieces", f"got {shown}, which does not start with a piece name; allowed: {GRAMMAR}")
     cls, least, most = _GRAMMAR[words[0]]
     try:
         args = [float(w) for w in words[1:]]
     except ValueError:
-        raise ConfigError("pieces", f"{text!r}: arguments must be numbers") from None
+        raise ConfigError("pieces", f"got {shown}, whose arguments are not all numbers; allowed: {GRAMMAR}") \
+            from None
     if not least <= len(args) <= most or not all(math.isfinite(a) for a in args):
-        raise ConfigError("pieces", f"{text!r}: '{words[0]}' takes {least}"
-                          f"{'' if least == most else f'-{most}'} finite numbers")
+        raise ConfigError("pieces", f"got {shown}: '{words[0]}' takes {least}"
+                          f"{'' if least == most else f'-{most}'} finite numbers; allowed: {GRAMMAR}")
     return cls(*args)
 
 

@@ -7,8 +7,12 @@ Publishes (namespace ``/quad`` by default) ``pose``, ``ground_truth/odometry``,
 ``/clock`` and ``diagnostics``; subscribes ``rotor_speeds``. Parameters:
 :class:`~quad_gpebo_control.params.PlantParams`, plus node-local ones given
 with ``-p``: ``trace_path`` (write a ``.npz`` trace at the end, see below),
-``wait_for_subscribers`` (pose subscribers to wait for, default 2: observer
-and controller; 3 with a recorder), ``executor`` (``events`` | ``single``).
+``wait_for_subscribers`` (pose subscribers to wait for; default 0 = the
+observer, plus the controller in ``realtime``, the only mode in which it
+subscribes to pose), ``clock_rate`` (``/clock`` messages per second, default
+100: every 10th step at 1 kHz, as ``ros2 bag play --clock`` publishes at a
+fixed rate; each one costs the sim-time nodes ~75 us of CPU) and
+``executor`` (``events`` | ``single``).
 
 Timing (``timing``)
 -------------------
@@ -58,14 +62,13 @@ from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import PlantParams
 from quad_gpebo_control.ros import topics
 from quad_gpebo_control.ros.conversions import (
-    fill_accel,
-    fill_clock,
-    fill_odometry,
-    fill_pose_stamped,
+    accel_bytes,
+    clock_bytes,
+    odometry_bytes,
     period_ns,
-    read_reference,
-    read_rotor_speeds,
-    step_from_stamp,
+    pose_stamped_bytes,
+    reference_from_bytes,
+    rotor_speeds_from_bytes,
 )
 from quad_gpebo_control.ros.node_params import (
     EXECUTORS,
@@ -89,8 +92,11 @@ GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once 
 
 EXTRAS = (
     extra_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
-    extra_param("wait_for_subscribers", 2, "pose subscribers to wait for before starting", low=1),
+    extra_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the observer, "
+                "plus the controller in realtime (it subscribes to pose only then)", low=0),
     extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
+    extra_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
+                "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
 )
 
 
@@ -129,15 +135,15 @@ def _make_node_class():
             self.hover = [float(self.plant.body.hover_speed())] * 4
             self.trace_path = self.cfg.extra("trace_path")
 
-            self.pose_msg, self.clock_msg = PoseStamped(), Clock()
-            self.gt_odom, self.gt_dist = Odometry(), AccelStamped()
+            self.pose_data = b""
+            self.clock_every = max(1, int(round(self.rate / self.cfg.extra("clock_rate"))))
             qos = loop_qos()
             self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, qos)
             self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
             self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, qos)
             self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name, qos)
             self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
-                                                      qos)
+                                                      qos, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
@@ -165,7 +171,7 @@ def _make_node_class():
             if self.trace_path:
                 self.trace_ref = np.full((n, 6), np.nan)
                 self.ref_sub = self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE.name,
-                                                        self._on_reference, loop_qos(100))
+                                                        self._on_reference, loop_qos(100), raw=True)
 
         def _apply(self, new: PlantParams, changed: set) -> None:
             if any(name.startswith("disturbance.") for name in changed):
@@ -175,16 +181,14 @@ def _make_node_class():
         def _publish_step(self) -> None:
             """Publish step self.k: pose first (the loop's critical path), then the rest."""
             k, pns, st = self.k, self.pns, self.plant.state
-            fill_pose_stamped(self.pose_msg, k, pns, st)
-            self.pose_pub.publish(self.pose_msg)
+            self.pose_data = pose_stamped_bytes(k, pns, st)
+            self.pose_pub.publish(self.pose_data)
             self.t_pub = time.perf_counter()
-            fill_clock(self.clock_msg, k, pns)
-            self.clock_pub.publish(self.clock_msg)
-            fill_odometry(self.gt_odom, k, pns, st, st[6:12])
-            self.gt_odom_pub.publish(self.gt_odom)
+            if k % self.clock_every == 0:
+                self.clock_pub.publish(clock_bytes(k, pns))
+            self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
             eta = self.plant.lumped_disturbance()
-            fill_accel(self.gt_dist, k, pns, eta)
-            self.gt_dist_pub.publish(self.gt_dist)
+            self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
             if k and self.trace_path:
                 self.trace_states.append(st)
                 self.trace_dist.append(eta)
@@ -198,8 +202,7 @@ def _make_node_class():
 
         def _on_command(self, msg) -> None:
             try:
-                j = step_from_stamp(msg.header.stamp, self.pns)
-                omega = read_rotor_speeds(msg)
+                j, omega = rotor_speeds_from_bytes(msg, self.pns)
             except MessageError as err:
                 self._reject(err, "rotor_speeds")
                 return
@@ -233,8 +236,7 @@ def _make_node_class():
 
         def _on_reference(self, msg) -> None:
             try:
-                j = step_from_stamp(msg.header.stamp, self.pns)
-                ref, _ = read_reference(msg)
+                j, ref, _ = reference_from_bytes(msg, self.pns)
             except MessageError as err:
                 self._reject(err, "reference")
                 return
@@ -243,7 +245,8 @@ def _make_node_class():
 
         # ------------------------------------------------------------ run
         def _graph_ready(self) -> bool:
-            return (self.pose_pub.get_subscription_count() >= self.cfg.extra("wait_for_subscribers")
+            wanted = self.cfg.extra("wait_for_subscribers") or (1 if self.lockstep else 2)
+            return (self.pose_pub.get_subscription_count() >= wanted
                     and self.rotor_sub.get_publisher_count() >= 1
                     and self.count_subscribers(topics.ROTOR_SPEEDS.name) >= 2
                     and self.count_publishers(topics.ESTIMATE_ODOMETRY.name) >= 1
@@ -266,6 +269,7 @@ def _make_node_class():
             spin_until(executor, lambda: False, 0.05, time.monotonic() + GRAPH_SETTLE)
             log.info("all topics matched: starting")
             self.wall_start = time.monotonic()
+            self.cpu_start = time.process_time()
             if self.lockstep:
                 self._run_lockstep(executor)
             else:
@@ -285,7 +289,7 @@ def _make_node_class():
                     if self.warn_throttle():
                         self.get_logger().warning(f"no rotor_speeds for step {self.k} after {RESEND_AFTER:g} s: "
                                                   f"publishing its pose again")
-                    self.pose_pub.publish(self.pose_msg)
+                    self.pose_pub.publish(self.pose_data)
                     self.last_pub_wall = time.monotonic()
                 self._update_diagnostics()
 
@@ -343,7 +347,7 @@ def _make_node_class():
         def report(self) -> dict:
             steps = self.k if self.lockstep else self.k
             rep = dict(node=NODE_NAME, timing=self.cfg.params.timing, rate=self.rate, steps=steps,
-                       wall_s=self.wall, cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
+                       wall_s=self.wall, cpu_s=time.process_time() - self.cpu_start, cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
                        latency_ms=_percentiles(self.latency), counts=dict(self.counts),
                        rejected_by_reason=dict(self.rejected_by_reason))
             if not self.lockstep:

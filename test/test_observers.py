@@ -73,7 +73,8 @@ def test_adaptation_step_guards():
     g, gain = adaptation_step(0.44, 1e-200, H)  # Delta -> 0: the limit gamma Delta h, no division
     assert g == 0.0 and gain == pytest.approx(0.44e-203)
     assert adaptation_step(0.44, 0.0, H) == (0.0, 0.0)
-    assert adaptation_step(0.44, 1e200, H) == (0.0, 0.0)  # overflow: no adaptation
+    assert adaptation_step(0.44, 1e200, H) == (1.0, 1e-200)  # gamma Delta^2 h overflows: the limit g = 1
+    assert adaptation_step(0.44, math.inf, H) == (0.0, 0.0)  # Delta itself not finite: no adaptation
 
 
 def test_eso_error_converges_for_a_constant_disturbance():

@@ -6,16 +6,23 @@ from .base import Estimate, LinearStep, Observer
 from .eso import Eso
 from .finite_difference import FiniteDifference
 from .gpebo import Gpebo
+from .restarting import RestartingGpebo
 
-__all__ = ["Estimate", "Observer", "LinearStep", "Gpebo", "Eso", "FiniteDifference", "make_observer",
-           "OBSERVER_KINDS"]
+__all__ = ["Estimate", "Observer", "LinearStep", "Gpebo", "RestartingGpebo", "Eso", "FiniteDifference",
+           "make_observer", "OBSERVER_KINDS"]
 
 OBSERVER_KINDS = {"gpebo": Gpebo, "eso": Eso, "none": FiniteDifference}
 
 
 def make_observer(params, drag, period: float | None = None) -> Observer:
-    """The observer chosen by ``params.kind`` (an ObserverParams)."""
+    """The observer chosen by ``params.kind`` (an ObserverParams).
+
+    ``gpebo`` with ``gpebo.restart_period > 0`` gives the long-flight
+    :class:`~.restarting.RestartingGpebo` (same contract).
+    """
     period = 1.0 / params.control_rate if period is None else period
+    if params.kind == "gpebo" and params.gpebo.restart_period > 0.0:
+        return RestartingGpebo(drag, params.gpebo, period)
     sub = {"gpebo": params.gpebo, "eso": params.eso, "none": None}[params.kind]
     return OBSERVER_KINDS[params.kind](drag, sub, period)
 

@@ -50,16 +50,41 @@ Discretisation (exact, or exact for inputs linear over a step)
   unstable.
 * ``r``, ``delta``: linear filters of products, stepped exactly for products
   linear over the step; ``substeps`` refines this (convergence is tested).
-* ``Delta`` grows to ~1e8 and ``gamma Delta^2`` to ~1e16 1/s within a second,
-  so the update law is stepped *exactly* with ``Delta`` and ``Y`` held over the
-  step: with ``g = -expm1(-gamma Delta^2 h)``::
+* ``Delta`` grows to ~1e6-1e7 and ``gamma Delta^2`` to ~1e12 1/s within a
+  second, so the update law is stepped *exactly* with ``Delta`` and ``Y`` held
+  over the step: with ``g = -expm1(-gamma Delta^2 h)``::
 
       eta_hat <- (1 - g) eta_hat + (g / Delta) Y,      nu <- (1 - g) nu
 
   i.e. ``eta_hat = Y / Delta`` once ``gamma Delta^2 h >> 1``, never overshooting.
-  Guard ``Delta -> 0``: ``g / Delta -> gamma Delta h`` (the limit) is used for
-  ``|Delta| < 1e-150``; at ``Delta = 0`` nothing adapts. A non-finite
-  ``Delta`` or update (overflow) skips adaptation for that step.
+
+Numerical guards
+----------------
+* ``Delta -> 0`` (:func:`adaptation_step`): ``g / Delta -> gamma Delta h`` (the
+  limit, no division) for ``|Delta| < 1e-150``; at ``Delta = 0`` nothing adapts.
+* ``gamma Delta^2 h`` overflowing (finite ``|Delta| > ~1e154``): ``g = 1``, the
+  exact limit, so ``eta_hat = Y / Delta``.
+* Overflow in the regressor or the per-run filters. ``chi = e^{A t}`` grows
+  without bound on a channel with ``A > 0`` (``Ichi``, ``kappa``, ``kappa_f``
+  grow like ``chi``, ``delta`` like ``chi^2``, ``Delta`` like ``chi^4``, until
+  ``inf - inf = nan``), and an extreme run (a pose of 1e300) overflows
+  ``omega``, ``q_f``, ``r`` and so ``Y``. Then: a non-finite ``Delta`` gives
+  ``g = 0`` (no adaptation, ``nu`` kept); an update of ``eta_hat`` that is not
+  finite is skipped, for that run only (the last finite ``eta_hat`` is held);
+  an output (``x2_hat``, ``eta_2_hat``) that is not finite is replaced by the
+  channel's last finite output, again per run. Estimates therefore never
+  become NaN, but after such an overflow they are frozen, i.e. wrong:
+  :attr:`Gpebo.overflowed` says which channels' regressors have left the
+  float range (a restart, :mod:`.restarting`, starts them afresh).
+
+Long flights
+------------
+For ``A < 0`` (drag) the regressor dies out instead: ``chi -> 0``, ``Ichi ->
+1/|A|`` and ``Delta`` decays like ``e^{2 A t}``. On the position channels
+(``A = -k_t/m = -0.0175 1/s``) ``gamma Delta^2`` is ~1e12 1/s at 1 s, ~1 1/s
+at ~7 min and ~2e-6 1/s at 10 min: the estimate stops following disturbance
+changes. :class:`~.restarting.RestartingGpebo` (``gpebo.restart_period > 0``)
+restarts the extension periodically.
 """
 
 from __future__ import annotations
@@ -97,6 +122,10 @@ class DremRegressor:
                 m[k, k], m[k, 2 + col] = -pole, gain
         self._advance = LinearStep(expm(m * h))
         self.weights = scalar_foh_weights(lam, h)
+        self.restart()
+
+    def restart(self) -> None:
+        """The paper's initial conditions (``chi = 1``, all else 0), keeping the compiled step."""
         self.z = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self.delta = [0.0, 0.0, 0.0]  # d11, d12 (= d21), d22
         self.products = [0.0, 0.0, 0.0]
@@ -117,18 +146,47 @@ class DremRegressor:
     def kappa_f(self) -> tuple[float, float, float, float]:
         return self.z[4], self.z[5], self.z[6], self.z[7]
 
+    @property
+    def overflowed(self) -> bool:
+        """True once a signal has left the float range (``A > 0`` channels, long enough)."""
+        return not (math.isfinite(self.det) and all(math.isfinite(v) for v in self.z)
+                    and all(math.isfinite(v) for v in self.delta))
+
 
 def adaptation_step(gamma: float, det: float, h: float) -> tuple[float, float]:
     """``(g, g/Delta)`` of the exact update-law step, ``g = -expm1(-gamma Delta^2 h)``.
 
-    Guards: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150``; an
-    overflowing ``gamma Delta^2 h`` (non-finite) gives ``(0, 0)``: no adaptation.
+    Guards: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150`` (no division
+    by a vanishing ``Delta``; ``(0, 0)`` at ``Delta = 0``); an overflowing
+    ``gamma Delta^2 h`` with finite ``Delta`` gives the limit ``g = 1``; a
+    non-finite ``Delta`` gives ``(0, 0)``: no adaptation. The result is always
+    finite, with ``0 <= g <= 1``.
     """
-    a = gamma * det * det * h
-    if not math.isfinite(a):
+    if not math.isfinite(det):
         return 0.0, 0.0
+    a = gamma * det * det * h  # may be inf: then g = 1 exactly
     g = -math.expm1(-a)
     return g, (gamma * det * h if abs(det) < _TINY_DELTA else g / det)
+
+
+def _all_finite(values: list) -> bool:
+    """Are all values (floats, or (B,) arrays) finite? One reduction on the fast path.
+
+    A sum of finite values that overflows answers False: callers then check element by element.
+    """
+    try:
+        total = np.concatenate(values).sum() if isinstance(values[0], np.ndarray) else sum(values)
+        return math.isfinite(total)
+    except (TypeError, ValueError):  # mixed floats and arrays
+        return all(bool(np.all(np.isfinite(v))) for v in values)
+
+
+def _finite_or(new, old):
+    """``new`` where finite, else ``old`` (elementwise for (B,) arrays): the overflow hold."""
+    if isinstance(new, np.ndarray):
+        ok = np.isfinite(new)
+        return new if ok.all() else np.where(ok, new, old)
+    return new if math.isfinite(new) else old
 
 
 class Gpebo:
@@ -176,8 +234,15 @@ class Gpebo:
         return [unique[(self.drag[i], p.lam, p.a1[i], p.b1[i], p.a2[i], p.b2[i])] for i in range(6)]
 
     def reset(self, y) -> Estimate:
-        """The paper's initial conditions at the first sample ``y`` (6)."""
-        self.regressors = self._make_regressors()
+        """The paper's initial conditions at the first sample ``y`` (6).
+
+        Cheap after the first call (the regressors' compiled steps are kept),
+        so :class:`~.restarting.RestartingGpebo` can restart mid-flight.
+        """
+        if not hasattr(self, "regressors"):
+            self.regressors = self._make_regressors()
+        for reg in self._unique:
+            reg.restart()
         lam = self.params.lam
         zero = 0.0 * y[0]
         self.s = [[zero, lam * y[i], zero, zero] for i in range(6)]
@@ -186,10 +251,12 @@ class Gpebo:
         self.eta_hat = [[zero, zero] for _ in range(6)]
         self.nu = [1.0] * 6
         self.y = list(y)
-        return self.output()
+        self._last = est = self.output()
+        return est
 
     def update(self, y, b0, b1) -> Estimate:
         n = self.substeps
+        old_eta = list(self.eta_hat)
         phi_r, c0, c1 = self.r_weights
         for sub in range(n):
             w0, w1 = sub / n, (sub + 1) / n
@@ -211,17 +278,32 @@ class Gpebo:
                 y_1 = d22 * r[0] - d12 * r[1]
                 y_2 = -d12 * r[0] + d11 * r[1]
                 g, gain = adaptation_step(self.gamma[i], reg.det, self.h)
-                self.nu[i] *= 1.0 - g
-                keep = 1.0 - g
-                e = self.eta_hat[i]
-                self.eta_hat[i] = [keep * e[0] + gain * y_1, keep * e[1] + gain * y_2]
+                if g or gain:  # else nothing adapts (Delta = 0 or not finite)
+                    self.nu[i] *= 1.0 - g
+                    keep = 1.0 - g
+                    e = self.eta_hat[i]
+                    self.eta_hat[i] = [keep * e[0] + gain * y_1, keep * e[1] + gain * y_2]
         self.y = list(y)
-        return self.output()
+        est = self.output()
+        if not _all_finite(est.velocity + est.disturbance):
+            # overflow guard (module docstring): per run, skip the non-finite updates and hold the outputs
+            self.eta_hat = [[_finite_or(e, o) for e, o in zip(new, old)] for new, old in zip(self.eta_hat, old_eta)]
+            est = self.output()
+            last = self._last
+            est = Estimate(velocity=[_finite_or(v, o) for v, o in zip(est.velocity, last.velocity)],
+                           disturbance=[_finite_or(v, o) for v, o in zip(est.disturbance, last.disturbance)])
+        self._last = est
+        return est
 
     @property
     def delta_det(self) -> list[float]:
         """``Delta`` per channel at the current sample."""
         return [reg.det for reg in self.regressors]
+
+    @property
+    def overflowed(self) -> list[bool]:
+        """Per channel: has the regressor left the float range (estimates frozen)?"""
+        return [reg.overflowed for reg in self.regressors]
 
     def output_gain(self, i: int) -> float:
         """``1 / (1 - w_c)``, ``w_c = 1 - rho`` while ``nu > 1 - rho``, else ``nu`` (eta_hat(0) = 0)."""

@@ -3,7 +3,8 @@
     python -m quad_gpebo_control.ros.controller_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
 Subscribes ``estimate/odometry`` and ``estimate/disturbance`` (paired by
-stamp) and ``pose`` (only as a time base for the staleness check); publishes
+stamp) and, with ``timing: realtime`` only, ``pose`` (the time base of the
+stale-estimate check; in lockstep it would only cost CPU); publishes
 ``rotor_speeds`` and ``reference`` stamped with the step they were computed
 for, and ``diagnostics``. It never subscribes to ground truth. Parameters:
 :class:`~quad_gpebo_control.params.ControllerParams` plus node-local
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from quad_gpebo_control.controller import Cnftsm
 from quad_gpebo_control.errors import ConfigError, MessageError
@@ -46,10 +48,10 @@ from quad_gpebo_control.trajectories import make_trajectory
 from quad_sim.dynamics import RigidBody
 
 from . import topics
-from .conversions import fill_reference, fill_rotor_speeds, new_reference, period_ns, read_accel, read_odometry, \
-    step_from_stamp, unwrap
+from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, reference_bytes, rotor_speeds_bytes, \
+    step_from_bytes, unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    make_executor, run_node
+    log_cpu, make_executor, run_node
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
@@ -62,11 +64,11 @@ EXTRAS = (
 
 
 def _make_node_class():
-    from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist
+    from geometry_msgs.msg import AccelStamped, PoseStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     class ControllerNode(Node):
         """The controller node (see the module docstring)."""
@@ -86,14 +88,15 @@ def _make_node_class():
             self.hover = [float(body.hover_speed())] * 4
             self.realtime = self.cfg.extra("timing") == "realtime"
 
-            self.cmd_msg = JointState()
-            self.ref_msg = new_reference(MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint, Transform, Twist)
+            self.cmd_data, self.ref_data = b"", b""
             qos = loop_qos()
             self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, qos)
             self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, qos)
-            self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos)
-            self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos)
-            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos)
+            self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
+            self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
+                                     raw=True)
+            if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (and saves ~60 us/step)
+                self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
@@ -106,6 +109,7 @@ def _make_node_class():
             self.stale_k = -1
             self.counts = dict(commands=0, duplicates=0, fallback_steps=0, stale_steps=0, rejected=0)
             self.rejected_by_reason: dict[str, int] = {}
+            self.cpu0 = 0.0  # process CPU time at the first step
 
         def _apply(self, new: ControllerParams, changed: set) -> None:
             bad = sorted(n for n in changed if n.startswith("command_filter."))
@@ -125,7 +129,7 @@ def _make_node_class():
 
         def _stamp(self, msg, topic: str) -> int | None:
             try:
-                k = step_from_stamp(msg.header.stamp, self.pns)
+                k = step_from_bytes(msg, self.pns)
             except MessageError as err:
                 self._reject(err.reason, f"a {topic} message: {err}")
                 return None
@@ -143,11 +147,12 @@ def _make_node_class():
                 return
             if k == -1:  # the observer repeats a step: repeat our answer (once per pair)
                 self.counts["duplicates"] += 1
-                self.cmd_pub.publish(self.cmd_msg)
-                self.ref_pub.publish(self.ref_msg)
+                self.cmd_pub.publish(self.cmd_data)
+                if self.ref_data:
+                    self.ref_pub.publish(self.ref_data)
                 return
             try:
-                y, velocity = read_odometry(msg)
+                _, y, velocity = odometry_from_bytes(msg, self.pns)
                 y[5] = unwrap(y[5], self.prev_psi)
                 self.odom = (y, velocity)
             except MessageError as err:
@@ -162,7 +167,7 @@ def _make_node_class():
             if k is None or k == -1:
                 return
             try:
-                self.dist = read_accel(msg)
+                self.dist = accel_from_bytes(msg, self.pns)[1]
             except MessageError as err:
                 self._reject(err.reason, f"an estimate/disturbance message: {err}")
                 self.dist = None
@@ -171,10 +176,8 @@ def _make_node_class():
                 self._compute(k)
 
         def _on_pose(self, msg) -> None:
-            if not self.realtime:
-                return
             try:
-                k = step_from_stamp(msg.header.stamp, self.pns)
+                k = step_from_bytes(msg, self.pns)
             except MessageError:
                 return  # the observer counts bad poses
             if self.first_pose_k is None:
@@ -212,13 +215,17 @@ def _make_node_class():
             if k > self.stale_k:
                 self._send(k, omega, out)
             self.counts["commands"] += 1
+            if self.counts["commands"] == 1:
+                self.cpu0 = time.process_time()
 
         def _send(self, k: int, omega, out) -> None:
-            fill_rotor_speeds(self.cmd_msg, k, self.pns, omega)
-            self.cmd_pub.publish(self.cmd_msg)  # first: the loop's critical path
+            self.cmd_data = rotor_speeds_bytes(k, self.pns, omega)
+            self.cmd_pub.publish(self.cmd_data)  # first: the loop's critical path
             if out is not None:
-                fill_reference(self.ref_msg, k, self.pns, out.reference, out.reference_rate)
-                self.ref_pub.publish(self.ref_msg)
+                self.ref_data = reference_bytes(k, self.pns, out.reference, out.reference_rate)
+                self.ref_pub.publish(self.ref_data)
+            else:
+                self.ref_data = b""
 
         # ------------------------------------------------------------ run
         def run(self) -> int:
@@ -229,15 +236,18 @@ def _make_node_class():
             executor = make_executor(self.cfg.extra("executor"))
             executor.add_node(self)
             diag = self.diag
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-                if diag.next <= time.monotonic():
-                    diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
-                                                         self.rejected_by_reason.items()})
-                    diag.warn = bool(self.counts["rejected"] or self.counts["fallback_steps"]
-                                     or self.counts["stale_steps"])
-                    diag.message = "stale estimates: hovering" if self.stale else f"last step {self.last_k}"
-                    diag.publish()
+            try:
+                while rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+                    if diag.next <= time.monotonic():
+                        diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
+                                                             self.rejected_by_reason.items()})
+                        diag.warn = bool(self.counts["rejected"] or self.counts["fallback_steps"]
+                                         or self.counts["stale_steps"])
+                        diag.message = "stale estimates: hovering" if self.stale else f"last step {self.last_k}"
+                        diag.publish()
+            finally:
+                log_cpu(self.get_logger(), self.counts["commands"], "commands", self.cpu0)
             return 0
 
     return ControllerNode

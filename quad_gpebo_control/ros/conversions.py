@@ -66,6 +66,7 @@ from typing import Any, Sequence
 
 from quad_gpebo_control.errors import MessageError
 
+from . import cdr
 from .topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 
 __all__ = [
@@ -75,7 +76,10 @@ __all__ = [
     "fill_pose", "read_pose", "fill_pose_stamped", "read_pose_stamped",
     "fill_odometry", "read_odometry", "fill_accel", "read_accel",
     "fill_rotor_speeds", "read_rotor_speeds", "fill_reference", "read_reference",
-    "fill_clock",
+    "fill_clock", "new_reference",
+    "step_from_bytes", "clock_bytes", "pose_stamped_bytes", "pose_stamped_from_bytes", "odometry_bytes",
+    "odometry_from_bytes", "accel_bytes", "accel_from_bytes", "rotor_speeds_bytes", "rotor_speeds_from_bytes",
+    "reference_bytes", "reference_from_bytes",
 ]
 
 _isfinite = math.isfinite
@@ -206,7 +210,10 @@ def _length(seq: Any, n: int, what: str) -> None:
 
 
 def _read_quaternion(q: Any) -> tuple[float, float, float]:
-    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    return _euler_of(float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def _euler_of(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
     _finite((x, y, z, w), "orientation")
     n2 = x * x + y * y + z * z + w * w
     if abs(n2 - 1.0) > 1e-12:
@@ -234,11 +241,16 @@ def fill_pose(msg: Any, pose: Sequence[float]) -> None:
 
 def read_pose(msg: Any) -> list[float]:
     """``[x, y, z, phi, theta, psi]`` of a ``geometry_msgs/Pose`` (psi wrapped to (-pi, pi])."""
-    p = msg.position
-    xyz = (float(p.x), float(p.y), float(p.z))
-    _finite(xyz, "position")
-    phi, theta, psi = _read_quaternion(msg.orientation)
-    return [xyz[0], xyz[1], xyz[2], phi, theta, psi]
+    p, q = msg.position, msg.orientation
+    return _pose_values((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+
+
+def _pose_values(v: Sequence[float]) -> list[float]:
+    """Pose from ``(x, y, z, qx, qy, qz, qw)``, validated."""
+    x, y, z = float(v[0]), float(v[1]), float(v[2])
+    _finite((x, y, z), "position")
+    phi, theta, psi = _euler_of(float(v[3]), float(v[4]), float(v[5]), float(v[6]))
+    return [x, y, z, phi, theta, psi]
 
 
 def fill_pose_stamped(msg: Any, k: int, period: int, pose: Sequence[float]) -> None:
@@ -266,24 +278,26 @@ def fill_odometry(msg: Any, k: int, period: int, pose: Sequence[float], velocity
     """
     set_stamp(msg.header, k, period, WORLD_FRAME)
     msg.child_frame_id = BODY_FRAME
-    phi, theta, psi = pose[3], pose[4], pose[5]
-    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
     pm = msg.pose.pose
     pos = pm.position
     pos.x, pos.y, pos.z = float(pose[0]), float(pose[1]), float(pose[2])
-    _set_quaternion(pm.orientation, phi, theta, psi)
+    _set_quaternion(pm.orientation, pose[3], pose[4], pose[5])
+    t = _body_twist(pose, velocity)
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = t
+
+
+def _body_twist(pose: Sequence[float], velocity: Sequence[float]) -> tuple[float, ...]:
+    """``(R^T v, p, q, r)`` from the core's velocity (see the module docstring)."""
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
     vx, vy, vz = velocity[0], velocity[1], velocity[2]
     dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
-    # R^T v: columns of R are the rows of R^T
-    a, b = cp * st, sp * st
-    lin = msg.twist.twist.linear
-    lin.x = float(cp * ct * vx + sp * ct * vy - st * vz)
-    lin.y = float((a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz)
-    lin.z = float((a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz)
-    ang = msg.twist.twist.angular
-    ang.x = float(dphi - st * dpsi)
-    ang.y = float(cf * dtheta + sf * ct * dpsi)
-    ang.z = float(-sf * dtheta + cf * ct * dpsi)
+    a, b = cp * st, sp * st  # R^T v: the columns of R dotted with v
+    return (float(cp * ct * vx + sp * ct * vy - st * vz),
+            float((a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz),
+            float((a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz),
+            float(dphi - st * dpsi), float(cf * dtheta + sf * ct * dpsi), float(-sf * dtheta + cf * ct * dpsi))
 
 
 def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
@@ -297,8 +311,12 @@ def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
         raise MessageError("bad_frame", f"child_frame_id is {msg.child_frame_id!r}, expected {BODY_FRAME!r}")
     pose = read_pose(msg.pose.pose)
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    u, v, w = float(lin.x), float(lin.y), float(lin.z)
-    p, q, r = float(ang.x), float(ang.y), float(ang.z)
+    return pose, _core_velocity(pose, (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+
+
+def _core_velocity(pose: Sequence[float], twist: Sequence[float]) -> list[float]:
+    """World velocity + Euler rates from a body twist ``(u, v, w, p, q, r)`` at ``pose``."""
+    u, v, w, p, q, r = (float(a) for a in twist)
     _finite((u, v, w, p, q, r), "twist")
     phi, theta, psi = pose[3], pose[4], pose[5]
     sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
@@ -307,7 +325,7 @@ def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
     vy = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
     vz = -st * u + ct * sf * v + ct * cf * w
     c = sf * q + cf * r
-    return pose, [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
+    return [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
 
 
 # --------------------------------------------------------------------------
@@ -326,9 +344,7 @@ def read_accel(msg: Any) -> list[float]:
     """eta_2 (6) of an AccelStamped in frame ``world``."""
     _frame(msg.header, WORLD_FRAME)
     lin, ang = msg.accel.linear, msg.accel.angular
-    eta = [float(lin.x), float(lin.y), float(lin.z), float(ang.x), float(ang.y), float(ang.z)]
-    _finite(eta, "accel")
-    return eta
+    return _values6((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z), "accel")
 
 
 # --------------------------------------------------------------------------
@@ -347,8 +363,10 @@ _ROTOR_INDEX = {name: i for i, name in enumerate(ROTOR_NAMES)}
 
 def read_rotor_speeds(msg: Any) -> list[float]:
     """4 rotor speeds [rad/s] in ROTOR_NAMES order (reordered by name if needed)."""
-    names = list(msg.name)
-    velocity = msg.velocity
+    return _rotor_values(list(msg.name), msg.velocity)
+
+
+def _rotor_values(names: list, velocity: Sequence[float]) -> list[float]:
     _length(names, 4, "name")
     _length(velocity, 4, "velocity")
     omega = [float(v) for v in velocity]
@@ -400,17 +418,160 @@ def new_reference(msg_class: Any, point_class: Any, transform_class: Any, twist_
 def read_reference(msg: Any) -> tuple[list[float], list[float]]:
     """``(reference, reference_rate)`` (6 + 6) of a reference message."""
     _frame(msg.header, WORLD_FRAME)
-    if list(msg.joint_names) != [BODY_FRAME]:
-        raise MessageError("bad_names", f"joint_names are {list(msg.joint_names)}, expected [{BODY_FRAME!r}]")
+    _reference_names(list(msg.joint_names))
     _length(msg.points, 1, "points")
     point = msg.points[0]
     _length(point.transforms, 1, "points[0].transforms")
     _length(point.velocities, 1, "points[0].velocities")
-    tr = point.transforms[0].translation
-    xyz = (float(tr.x), float(tr.y), float(tr.z))
-    _finite(xyz, "translation")
-    phi, theta, psi = _read_quaternion(point.transforms[0].rotation)
+    tr, q = point.transforms[0].translation, point.transforms[0].rotation
     lin, ang = point.velocities[0].linear, point.velocities[0].angular
-    rate = [float(lin.x), float(lin.y), float(lin.z), float(ang.x), float(ang.y), float(ang.z)]
-    _finite(rate, "velocities[0]")
-    return [xyz[0], xyz[1], xyz[2], phi, theta, psi], rate
+    return _pose_values((tr.x, tr.y, tr.z, q.x, q.y, q.z, q.w)), _values6(
+        (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z), "velocities[0]")
+
+
+def _reference_names(names: list) -> None:
+    if names != [BODY_FRAME]:
+        raise MessageError("bad_names", f"joint_names are {names}, expected [{BODY_FRAME!r}]")
+
+
+def _values6(v: Sequence[float], what: str) -> list[float]:
+    out = [float(a) for a in v]
+    _finite(out, what)
+    return out
+
+
+# --------------------------------------------------------------------------
+# Raw CDR bytes (the nodes' fast path, same conventions and validation)
+# --------------------------------------------------------------------------
+# The nodes subscribe with ``raw=True`` and publish bytes (see :mod:`.cdr`:
+# building rclpy message objects costs more than the control law). Each
+# ``*_bytes`` function returns what ``rclpy.serialization.serialize_message``
+# of the matching ``fill_*`` message deserialises to; each ``*_from_bytes``
+# returns ``(k, values...)`` exactly as ``step_from_stamp`` + ``read_*`` do.
+
+_POSE_T = cdr.pose_stamped_template(WORLD_FRAME)
+_ODOM_T = cdr.odometry_template(WORLD_FRAME, BODY_FRAME)
+_ACCEL_T = cdr.accel_stamped_template(WORLD_FRAME)
+_ROTOR_T = cdr.joint_state_template("", ROTOR_NAMES)
+_REF_T = cdr.reference_template(WORLD_FRAME, BODY_FRAME)
+_CLOCK_T = cdr.clock_template()
+
+
+def _step_of(sec: int, nanosec: int, period: int) -> int:
+    ns = sec * 1_000_000_000 + nanosec
+    k, rest = divmod(ns, period)
+    if rest or ns < 0:
+        raise MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
+    return k
+
+
+def _frame_is(frame: str, expected: str, what: str = "header.frame_id") -> None:
+    if frame != expected:
+        raise MessageError("bad_frame", f"{what} is {frame!r}, expected {expected!r}")
+
+
+def step_from_bytes(data: bytes, period: int) -> int:
+    """Step of a raw message's header stamp (or of a Clock)."""
+    return _step_of(*cdr.decode_stamp(data), period)
+
+
+def clock_bytes(k: int, period: int) -> bytes:
+    """``rosgraph_msgs/Clock`` of step ``k``."""
+    return _CLOCK_T.encode(*divmod(k * period, 1_000_000_000))
+
+
+def pose_stamped_bytes(k: int, period: int, pose: Sequence[float]) -> bytes:
+    """As :func:`fill_pose_stamped`."""
+    return _POSE_T.encode(*divmod(k * period, 1_000_000_000),
+                          (float(pose[0]), float(pose[1]), float(pose[2]),
+                           *euler_to_quaternion(pose[3], pose[4], pose[5])))
+
+
+def pose_stamped_from_bytes(data: bytes, period: int) -> tuple[int, list[float]]:
+    """As :func:`read_pose_stamped`: ``(k, pose)``."""
+    fast = _POSE_T.decode_fast(data)
+    if fast is not None:
+        sec, nanosec, values = fast
+    else:
+        sec, nanosec, frame, values = cdr.decode_pose_stamped(data)
+        _frame_is(frame, WORLD_FRAME)
+    return _step_of(sec, nanosec, period), _pose_values(values)
+
+
+def odometry_bytes(k: int, period: int, pose: Sequence[float], velocity: Sequence[float]) -> bytes:
+    """As :func:`fill_odometry` (zero covariances)."""
+    return _ODOM_T.encode(*divmod(k * period, 1_000_000_000),
+                          (float(pose[0]), float(pose[1]), float(pose[2]),
+                           *euler_to_quaternion(pose[3], pose[4], pose[5])),
+                          _body_twist(pose, velocity))
+
+
+def odometry_from_bytes(data: bytes, period: int) -> tuple[int, list[float], list[float]]:
+    """As :func:`read_odometry`: ``(k, pose, velocity)``."""
+    fast = _ODOM_T.decode_fast(data)
+    if fast is not None:
+        sec, nanosec, pose7, twist = fast
+    else:
+        sec, nanosec, frame, child, pose7, twist = cdr.decode_odometry(data)
+        _frame_is(frame, WORLD_FRAME)
+        _frame_is(child, BODY_FRAME, "child_frame_id")
+    pose = _pose_values(pose7)
+    return _step_of(sec, nanosec, period), pose, _core_velocity(pose, twist)
+
+
+def accel_bytes(k: int, period: int, eta: Sequence[float]) -> bytes:
+    """As :func:`fill_accel`."""
+    return _ACCEL_T.encode(*divmod(k * period, 1_000_000_000), [float(v) for v in eta[:6]])
+
+
+def accel_from_bytes(data: bytes, period: int) -> tuple[int, list[float]]:
+    """As :func:`read_accel`: ``(k, eta)``."""
+    fast = _ACCEL_T.decode_fast(data)
+    if fast is not None:
+        sec, nanosec, values = fast
+    else:
+        sec, nanosec, frame, values = cdr.decode_accel_stamped(data)
+        _frame_is(frame, WORLD_FRAME)
+    return _step_of(sec, nanosec, period), _values6(values, "accel")
+
+
+def rotor_speeds_bytes(k: int, period: int, omega: Sequence[float]) -> bytes:
+    """As :func:`fill_rotor_speeds`."""
+    return _ROTOR_T.encode(*divmod(k * period, 1_000_000_000), [float(w) for w in omega[:4]])
+
+
+def rotor_speeds_from_bytes(data: bytes, period: int) -> tuple[int, list[float]]:
+    """As :func:`read_rotor_speeds`: ``(k, omega)`` in ROTOR_NAMES order."""
+    fast = _ROTOR_T.decode_fast(data)
+    if fast is not None:
+        sec, nanosec, velocity = fast
+        omega = list(velocity)
+        _finite(omega, "velocity")
+        return _step_of(sec, nanosec, period), omega
+    sec, nanosec, _frame_id, names, _position, velocity, _effort = cdr.decode_joint_state(data)
+    return _step_of(sec, nanosec, period), _rotor_values(names, velocity)
+
+
+def reference_bytes(k: int, period: int, reference: Sequence[float], rate: Sequence[float]) -> bytes:
+    """As :func:`fill_reference`."""
+    return _REF_T.encode(*divmod(k * period, 1_000_000_000),
+                         (float(reference[0]), float(reference[1]), float(reference[2]),
+                          *euler_to_quaternion(reference[3], reference[4], reference[5])),
+                         [float(v) for v in rate[:6]])
+
+
+def reference_from_bytes(data: bytes, period: int) -> tuple[int, list[float], list[float]]:
+    """As :func:`read_reference`: ``(k, reference, reference_rate)``."""
+    fast = _REF_T.decode_fast(data)
+    if fast is not None:
+        sec, nanosec, transform, velocity = fast
+        return _step_of(sec, nanosec, period), _pose_values(transform), _values6(velocity, "velocities[0]")
+    sec, nanosec, frame, names, points = cdr.decode_reference(data)
+    _frame_is(frame, WORLD_FRAME)
+    _reference_names(names)
+    _length(points, 1, "points")
+    transforms, velocities, _acc = points[0]
+    _length(transforms, 1, "points[0].transforms")
+    _length(velocities, 1, "points[0].velocities")
+    return (_step_of(sec, nanosec, period), _pose_values(transforms[0]),
+            _values6(velocities[0], "velocities[0]"))

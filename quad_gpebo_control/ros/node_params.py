@@ -47,12 +47,14 @@ diagnostics                 reliable, keep_last 10, volatile       ROS default
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Any, Callable, Iterable, Sequence
 
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import (
+    NODE_SCHEMAS,
     ROS_BUILTIN_PARAMETERS,
     ParamSpec,
     build,
@@ -65,7 +67,7 @@ from quad_gpebo_control.params import (
 from . import dds
 
 __all__ = ["SchemaParameters", "extra_param", "loop_qos", "clock_qos", "params_files_in", "run_node",
-           "spin_until", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle"]
+           "spin_until", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
 
 EXECUTORS = ("events", "single")
 TIMINGS = ("lockstep", "realtime")
@@ -174,8 +176,10 @@ class SchemaParameters:
         for path in params_files_in(args):
             sections = read_params_file(path)
             build(schema, node_parameters(sections, node_name, namespace, strict=True))
+        # -p overrides of names no node has are typos (shared /** sections may hold other nodes' names)
         overrides = getattr(node, "_parameter_overrides", {}) or {}
         known = set(self.specs) | set(self.extra_specs) | ROS_BUILTIN_PARAMETERS
+        known.update(s.name for cls in NODE_SCHEMAS.values() for s in parameter_specs(cls))
         for name in overrides:
             if name not in known and not name.startswith("qos_overrides."):
                 raise ConfigError(name, f"unknown parameter for node '{node_name}'")
@@ -265,6 +269,16 @@ def spin_until(executor, done: Callable[[], bool], timeout_sec: float = 0.1,
     return False
 
 
+def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
+    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run."""
+    cpu = time.process_time() - since
+    text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
+    try:
+        logger.info(text)
+    except Exception:  # noqa: BLE001 - logging after shutdown may fail; the number is not essential
+        print(text, file=sys.stderr, flush=True)
+
+
 class Throttle:
     """At most one call per ``period`` seconds of wall time (for warnings)."""
 
@@ -337,7 +351,17 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
     try:
         node = factory()
         node.configure(args)
-        code = node.run()
+        profile = os.environ.get("QUAD_GPEBO_PROFILE")  # development aid: cProfile stats per node
+        if profile:
+            import cProfile
+
+            prof = cProfile.Profile()
+            try:
+                code = prof.runcall(node.run)
+            finally:
+                prof.dump_stats(f"{profile}.{node.get_name()}.prof")
+        else:
+            code = node.run()
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = 2

@@ -35,6 +35,7 @@ already processed is answered with the cached estimate (idempotent).
 from __future__ import annotations
 
 import sys
+import time
 
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.observers import gains_of, make_observer
@@ -43,10 +44,10 @@ from quad_gpebo_control.simulation import ObserverStage
 from quad_sim.dynamics import RigidBody
 
 from . import topics
-from .conversions import fill_accel, fill_odometry, period_ns, read_pose_stamped, read_rotor_speeds, \
-    step_from_stamp, unwrap
+from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
+    unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    make_executor, run_node
+    log_cpu, make_executor, run_node
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
@@ -79,12 +80,12 @@ def _make_node_class():
             self.pns = period_ns(p.control_rate)
             self.lockstep = self.cfg.extra("timing") == "lockstep"
 
-            self.odom_msg, self.dist_msg = Odometry(), AccelStamped()
+            self.odom_data, self.dist_data = b"", b""
             qos = loop_qos()
             self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, qos)
             self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, qos)
-            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos)
-            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, qos)
+            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
+            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, qos, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
@@ -94,6 +95,7 @@ def _make_node_class():
             self.commands: dict[int, list] = {}
             self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
             self.rejected_by_reason: dict[str, int] = {}
+            self.cpu0 = 0.0  # process CPU time at the first step
 
         def _apply(self, new: ObserverParams, changed: set) -> None:
             if any(name.startswith(new.kind + ".") for name in changed):
@@ -108,8 +110,7 @@ def _make_node_class():
 
         def _on_pose(self, msg) -> None:
             try:
-                k = step_from_stamp(msg.header.stamp, self.pns)
-                y = read_pose_stamped(msg)
+                k, y = pose_stamped_from_bytes(msg, self.pns)
             except MessageError as err:
                 self._reject(err.reason, f"a pose message: {err}")
                 return
@@ -117,8 +118,8 @@ def _make_node_class():
             if last is not None and k <= last:
                 if k == last:
                     self.counts["duplicates"] += 1
-                    self.odom_pub.publish(self.odom_msg)
-                    self.dist_pub.publish(self.dist_msg)
+                    self.odom_pub.publish(self.odom_data)
+                    self.dist_pub.publish(self.dist_data)
                 else:
                     self._reject("out_of_order", f"pose {k}: already at {last}")
                 return
@@ -145,8 +146,7 @@ def _make_node_class():
 
         def _on_command(self, msg) -> None:
             try:
-                j = step_from_stamp(msg.header.stamp, self.pns)
-                omega = read_rotor_speeds(msg)
+                j, omega = rotor_speeds_from_bytes(msg, self.pns)
             except MessageError as err:
                 self._reject(err.reason, f"a rotor_speeds message: {err}")
                 return
@@ -179,13 +179,15 @@ def _make_node_class():
                 self.counts["gaps"] += 1
             est = self.stage.step(y, omega)
             pns = self.pns
-            fill_odometry(self.odom_msg, k, pns, y, est.velocity)
-            self.odom_pub.publish(self.odom_msg)
-            fill_accel(self.dist_msg, k, pns, est.disturbance)
-            self.dist_pub.publish(self.dist_msg)
+            self.odom_data = odometry_bytes(k, pns, y, est.velocity)
+            self.odom_pub.publish(self.odom_data)
+            self.dist_data = accel_bytes(k, pns, est.disturbance)
+            self.dist_pub.publish(self.dist_data)
             self.commands.pop(k - 2, None)
             self.last_k = k
             self.counts["estimates"] += 1
+            if self.counts["estimates"] == 1:
+                self.cpu0 = time.process_time()
 
         # ------------------------------------------------------------ run
         def run(self) -> int:
@@ -194,14 +196,17 @@ def _make_node_class():
             executor = make_executor(self.cfg.extra("executor"))
             executor.add_node(self)
             diag = self.diag
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-                if diag.next <= _now():
-                    diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
-                                                         self.rejected_by_reason.items()})
-                    diag.warn = bool(self.counts["rejected"] or self.counts["held_commands"])
-                    diag.message = f"kind {self.cfg.params.kind}, last step {self.last_k}"
-                    diag.publish()
+            try:
+                while rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+                    if diag.next <= _now():
+                        diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
+                                                             self.rejected_by_reason.items()})
+                        diag.warn = bool(self.counts["rejected"] or self.counts["held_commands"])
+                        diag.message = f"kind {self.cfg.params.kind}, last step {self.last_k}"
+                        diag.publish()
+            finally:
+                log_cpu(self.get_logger(), self.counts["estimates"], "estimates", self.cpu0)
             return 0
 
     return ObserverNode

@@ -1,0 +1,230 @@
+"""What a sweep writes: per-scheme tables, per-run CSV and JSON, box and CDF plots.
+
+Statistics of a scheme (:func:`summarise`) are taken over the runs that
+stayed bounded; the runs that diverged are counted separately with their
+reasons (a diverged run has no meaningful ISE). ``p95`` is numpy's linearly
+interpolated 95th percentile; ``worst`` the largest bounded value.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from pathlib import Path
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from ..experiment import LABELS
+from ..metrics import AXES
+from .sampling import Variant
+
+__all__ = ["summarise", "format_summary", "format_run", "write_csv", "write_json", "save_plots", "METRICS",
+           "flat_row", "compare_runs"]
+
+METRICS = ("ISE", "IAE")
+ALL_METRICS = ("ISE", "IAE", "RMSE", "peak")
+
+
+def _by_scheme(results: Iterable[dict]) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for r in results:
+        out.setdefault(r["scheme"], []).append(r)
+    return out
+
+
+def summarise(results: Iterable[dict]) -> dict[str, dict]:
+    """Per scheme: run count, divergences (count, reasons) and median/p95/worst of ISE and IAE per axis."""
+    out = {}
+    for scheme, runs in _by_scheme(results).items():
+        bounded = [r for r in runs if not r["diverged"]]
+        stats: dict = {}
+        for metric in ALL_METRICS:
+            stats[metric] = {}
+            for axis in AXES:
+                v = np.array([r[metric][axis] for r in bounded], dtype=float)
+                stats[metric][axis] = ({"median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+                                        "worst": float(v.max())} if len(v) else
+                                       {"median": math.nan, "p95": math.nan, "worst": math.nan})
+        reasons = Counter(r["reason"] for r in runs if r["diverged"])
+        out[scheme] = {"runs": len(runs), "diverged": len(runs) - len(bounded), "reasons": dict(reasons), **stats}
+    return out
+
+
+def format_summary(summary: dict[str, dict], metrics: Sequence[str] = METRICS) -> str:
+    """One table per scheme: median, p95 and worst of each metric and axis, and the divergences."""
+    lines = []
+    for scheme, s in summary.items():
+        bounded = s["runs"] - s["diverged"]
+        lines.append(f"{LABELS.get(scheme, scheme)} ({scheme}): {s['runs']} runs, {s['diverged']} diverged"
+                     + (" (" + ", ".join(f"{why}: {n}" for why, n in sorted(s["reasons"].items())) + ")"
+                        if s["diverged"] else "")
+                     + (f"; statistics over the {bounded} bounded runs" if s["diverged"] else ""))
+        lines.append(f"{'':8s}{'median':>12s}{'p95':>12s}{'worst':>12s}")
+        for metric in metrics:
+            for axis in AXES:
+                st = s[metric][axis]
+                lines.append(f"{metric + ' ' + axis:8s}" + "".join(f"{st[k]:12.4g}" for k in ("median", "p95", "worst")))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def format_run(variant: Variant, result: dict) -> str:
+    """The metrics of one run (as a sweep row) and the variant it ran."""
+    head = f"{LABELS.get(result['scheme'], result['scheme'])} ({result['scheme']}), run seed {variant.seed}"
+    if variant.index >= 0:
+        head += f", run index {variant.index}"
+    lines = [head]
+    if result["diverged"]:
+        lines.append(f"  diverged at t = {result['t_diverged']:.4g} s: {result['reason']}")
+    lines.append(f"{'':8s}" + "".join(f"{a:>14s}" for a in AXES))
+    for metric in ALL_METRICS:
+        lines.append(f"{metric:8s}" + "".join(f"{result[metric][a]:14.8g}" for a in AXES))
+    return "\n".join(lines)
+
+
+def format_variant(variant: Variant) -> str:
+    v = variant.flat()
+    return "variant: " + ", ".join(f"{k}={_short(x)}" for k, x in v.items() if k not in ("seed", "index"))
+
+
+def _short(x) -> str:
+    return f"{x:.6g}" if isinstance(x, float) else str(x)
+
+
+def flat_row(result: dict, variant: Variant) -> dict:
+    """One CSV row: identity, outcome, metrics per axis, then the sampled parameters."""
+    row = {"index": result["index"], "seed": result["seed"], "scheme": result["scheme"],
+           "diverged": int(result["diverged"]), "reason": result["reason"], "t_diverged": result["t_diverged"]}
+    for metric in ALL_METRICS:
+        for axis in AXES:
+            row[f"{metric}_{axis}"] = result[metric][axis]
+    for k, x in variant.flat().items():
+        if k not in ("seed", "index"):
+            row[k] = x
+    return row
+
+
+def write_csv(path: str | Path, results: Sequence[dict], variants: dict[int, Variant]) -> Path:
+    """Per-run CSV (one row per scheme and run); floats with ``repr`` precision."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = [flat_row(r, variants[r["seed"]]) for r in results]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+    return path
+
+
+def _clean(obj):
+    """JSON-safe: NaN and inf become null."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: str | Path, payload: dict) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_clean(payload), indent=1) + "\n")
+    return path
+
+
+def _missing(x) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+def compare_runs(stored: dict, fresh: dict) -> float:
+    """Largest relative difference between two results' metrics (0.0: identical; inf: outcome differs)."""
+    if bool(stored["diverged"]) != bool(fresh["diverged"]):
+        return math.inf
+    worst = 0.0
+    for metric in ALL_METRICS:
+        for axis in AXES:
+            a, b = stored[metric][axis], fresh[metric][axis]
+            if _missing(a) or _missing(b):
+                if not (_missing(a) and _missing(b)):
+                    return math.inf
+                continue
+            worst = max(worst, abs(a - b) / max(abs(a), abs(b), 1e-300))
+    return worst
+
+
+def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_") -> list[Path]:
+    """``{prefix}box.png`` and ``{prefix}cdf.png``: ISE and IAE per axis, one box / curve per scheme.
+
+    Boxes show the bounded runs (whiskers 5-95 %); the CDFs count diverged runs
+    as +inf, so a scheme's curve ends at its bounded fraction.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    def log_ticks(axis) -> None:
+        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    groups = _by_scheme(results)
+    schemes = list(groups)
+    paths = []
+
+    fig, axes = plt.subplots(len(METRICS), len(AXES), figsize=(11, 6.5), squeeze=False)
+    for row, metric in enumerate(METRICS):
+        for col, axis in enumerate(AXES):
+            ax = axes[row, col]
+            data, labels = [], []
+            for s in schemes:
+                v = [r[metric][axis] for r in groups[s] if not r["diverged"]]
+                data.append(v if v else [math.nan])
+                div = sum(r["diverged"] for r in groups[s])
+                labels.append(LABELS.get(s, s) + (f"\n({div} div.)" if div else ""))
+            ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops=dict(markersize=2))
+            ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+            ax.set_yscale("log")
+            log_ticks(ax.yaxis)
+            ax.set_title(f"{metric} {axis}", fontsize=9)
+            ax.grid(alpha=0.3, which="both", axis="y")
+    fig.suptitle(f"{len(groups[schemes[0]])} randomised runs per scheme (bounded runs; whiskers 5-95 %)",
+                 fontsize=10)
+    fig.tight_layout()
+    paths.append(out / f"{prefix}box.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(len(METRICS), len(AXES), figsize=(11, 6.5), squeeze=False)
+    for row, metric in enumerate(METRICS):
+        for col, axis in enumerate(AXES):
+            ax = axes[row, col]
+            for s in schemes:
+                v = np.sort([math.inf if r["diverged"] else r[metric][axis] for r in groups[s]])
+                frac = np.arange(1, len(v) + 1) / len(v)
+                finite = np.isfinite(v)
+                ax.step(v[finite], frac[finite], where="post", label=LABELS.get(s, s))
+            ax.set_xscale("log")
+            log_ticks(ax.xaxis)
+            ax.set_ylim(0, 1.02)
+            ax.set_title(f"{metric} {axis}", fontsize=9)
+            ax.set_ylabel("fraction of runs", fontsize=8)
+            ax.grid(alpha=0.3, which="both")
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Empirical CDF (diverged runs count as +inf)", fontsize=10)
+    fig.tight_layout()
+    paths.append(out / f"{prefix}cdf.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

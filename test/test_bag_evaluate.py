@@ -1,0 +1,52 @@
+"""Evaluation from a bag alone equals evaluation of the same run in memory."""
+
+import numpy as np
+import pytest
+
+from quad_gpebo_control.bag.evaluate import evaluate_bags, load_run, reestimate
+from quad_gpebo_control.bag.export import write_run
+from quad_gpebo_control.experiment import metrics_of
+from quad_gpebo_control.params import default_config_path, load_scenario
+from quad_gpebo_control.simulation import simulate
+
+SCENARIO = load_scenario(default_config_path())
+
+
+@pytest.fixture(scope="module")
+def run_and_bag(tmp_path_factory):
+    log = simulate(SCENARIO, duration=6.0)  # RMSE and peak are taken after 5 s
+    bag = write_run(log, tmp_path_factory.mktemp("bags") / "gpebo-test", SCENARIO.plant.control_rate)
+    return log, bag
+
+
+def test_metrics_from_the_bag_equal_the_live_metrics(run_and_bag):
+    log, bag = run_and_bag
+    live = metrics_of(log)
+    from_bag = evaluate_bags([bag])["schemes"]["gpebo"]
+    for metric in ("ISE", "IAE", "RMSE", "peak"):
+        for axis in "xyz":
+            assert from_bag[metric][axis] == pytest.approx(live[metric][axis], rel=1e-9)
+
+
+def test_bag_run_log_reproduces_the_series(run_and_bag):
+    log, bag = run_and_bag
+    back = load_run(bag)
+    assert np.allclose(back.t, log.t, atol=1e-12)
+    assert np.allclose(back.state, log.state, rtol=1e-9, atol=1e-12)  # via quaternions and body twists
+    assert np.allclose(back.velocity_hat, log.velocity_hat, rtol=1e-9, atol=1e-12)
+    assert np.array_equal(back.disturbance_hat, log.disturbance_hat)
+    assert np.array_equal(back.omega, log.omega)
+
+
+def test_reestimating_with_the_same_observer_reproduces_the_estimates(run_and_bag):
+    log, bag = run_and_bag
+    again, errors = reestimate(bag, SCENARIO)
+    assert np.allclose(again.velocity_hat, log.velocity_hat, rtol=1e-6, atol=1e-9)
+    assert np.allclose(again.disturbance_hat, log.disturbance_hat, rtol=1e-6, atol=1e-6)
+    assert set(errors["velocity_rms"]) == {"x", "y", "z", "phi", "theta", "psi"}
+
+
+def test_reestimating_with_another_observer_scores_it(run_and_bag):
+    _, bag = run_and_bag
+    _, errors = reestimate(bag, SCENARIO.with_observer("eso"))
+    assert all(np.isfinite(v) for v in errors["velocity_rms"].values())
