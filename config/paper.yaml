@@ -67,6 +67,12 @@
       a2: [250.0, 250.0, 250.0, 250.0, 250.0, 250.0]      # paper
       b2: [2000.0, 2000.0, 2000.0, 2000.0, 2000.0, 2000.0]  # paper
       substeps: 1               # DREM product substeps (filters are exact); 2 changes ISE < 0.1 %
+      # Not in the paper: restart the dynamic extension every restart_period seconds,
+      # with a smooth hand-over (0 = never, as the paper). Without restarts the position
+      # channels stop adapting after ~6-7 min (Delta ~ e^{2At}, A = -k_t/m): see
+      # observers/restarting.py and scripts/long_flight.py. 60 s suits long flights.
+      restart_period: 0.0       # [s]
+      handover: 1.0             # [s] blend from the old to the restarted instance
     eso:
       # OPEN (paper: no ESO gains). Scheme-neutral rule: the same bandwidth on the
       # measured pose as the GPEBO's measurement filter, w_o = lambda = 500 rad/s.

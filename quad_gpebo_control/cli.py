@@ -222,7 +222,8 @@ def run_params(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="quad-gpebo", description="ARGPEBO + CNFTSM quadcopter control: the paper's experiment, ROS 2 nodes, bags, studies.")
+        prog="quad-gpebo",
+        description="ARGPEBO + CNFTSM quadcopter control: the paper's experiment, ROS 2 nodes, bags, studies.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, add, run, help_text) in COMMANDS.items():
         try:

@@ -69,14 +69,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import math
-
 import numpy as np
 
 from .allocation import allocate
 from .command_filter import CommandFilter
-from .numerics import (RealPower, Value, arcsin, arctan, clip, cos, even_power, is_finite, maximum, odd_power, sat,
-                       select, sin, sqrt)
+from .numerics import (RealPower, Value, all_finite, arcsin, arctan, clip, cos, even_power, is_finite, maximum,
+                       odd_power, sat, select, sin, sqrt)
 from .observers.base import Estimate
 from .trajectories import Reference, make_trajectory
 
@@ -88,15 +86,6 @@ SIGNAL_LIMIT = 1e6
 
 def _limit(v: Value) -> Value:
     return clip(v, -SIGNAL_LIMIT, SIGNAL_LIMIT)
-
-
-def _all_finite(values: list) -> bool:
-    """Are all values (floats, or (B,) arrays) finite? One reduction on the fast path."""
-    try:
-        total = np.concatenate(values).sum() if isinstance(values[0], np.ndarray) else sum(values)
-        return math.isfinite(total)
-    except (TypeError, ValueError):  # mixed floats and arrays
-        return all(bool(np.all(np.isfinite(v))) for v in values)
 
 
 def _exponent(num: int, den: int, odd: bool) -> float:
@@ -207,7 +196,7 @@ class Cnftsm:
         ref = self.trajectory(t)
         x2, eta, a = estimate.velocity, estimate.disturbance, self.drag
         fallback = None
-        if not _all_finite(list(x2) + list(eta)):
+        if not all_finite(list(x2) + list(eta)):
             x2, eta, fallback = self._refuse(t, y, x2, eta)
         self._last_pose = (t, list(y))
         pos, vel, acc = list(ref.position), list(ref.velocity), ref.acceleration

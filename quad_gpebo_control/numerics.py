@@ -37,7 +37,7 @@ import numpy as np
 from scipy.linalg import expm
 
 __all__ = ["RealPower", "odd_power", "even_power", "sat", "foh_discretise", "scalar_foh_weights", "sin", "cos",
-           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "Value"]
+           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "all_finite", "Value"]
 
 Value = Union[float, np.ndarray]
 """A quantity of the core: a float for one run, or an array (B,) for B runs stepping together.
@@ -96,6 +96,19 @@ def select(condition, if_true: Value, if_false: Value) -> Value:
 
 def is_finite(v: Value):
     return np.isfinite(v) if isinstance(v, np.ndarray) else math.isfinite(v)
+
+
+def all_finite(values: list) -> bool:
+    """Are all values (floats, or (B,) arrays) finite? One reduction on the fast path.
+
+    A sum of finite values that overflows answers False: callers then check
+    element by element (a slow path, never a wrong answer).
+    """
+    try:
+        total = np.concatenate(values).sum() if isinstance(values[0], np.ndarray) else sum(values)
+        return math.isfinite(total)
+    except (TypeError, ValueError):  # mixed floats and arrays
+        return all(bool(np.all(np.isfinite(v))) for v in values)
 
 
 def odd_power(v: Value, r: float) -> Value:

@@ -25,9 +25,12 @@ pose is published again (the other nodes answer a duplicate stamp with
 their cached output). The run ends after ``duration``: the final state
 (step N) is published, a summary logged, exit 0.
 
-``realtime``: a wall-clock schedule at ``control_rate``; at each tick the
-last received command is held over the period (hover speed before the
-first one). Counted: ``missed_deadlines`` (ticks run more than one period
+``realtime``: after an arming handshake (pose 0 is answered by command 0
+before the clock starts: the first message over a new connection can take
+tens of milliseconds), a wall-clock schedule at ``control_rate`` (tick k+1
+at ``start + (k+1)/control_rate``; a late tick runs at once, so sim time
+never slips against the schedule); at each tick the last received command
+is held over the period. Counted: ``missed_deadlines`` (ticks run more than one period
 late), ``late`` (commands that arrived after their period had been
 integrated), ``missing`` (steps whose command never arrived), ``stale_ticks``
 (periods integrated with an older command), ``out_of_order``. Watchdog: no
@@ -52,6 +55,7 @@ from __future__ import annotations
 
 import json
 import math
+from array import array
 import sys
 import time
 from types import SimpleNamespace
@@ -80,6 +84,7 @@ from quad_gpebo_control.ros.node_params import (
     loop_qos,
     make_executor,
     run_node,
+    spin_for,
     spin_until,
 )
 
@@ -111,6 +116,7 @@ def _make_node_class():
     from geometry_msgs.msg import AccelStamped, PoseStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
+    from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -148,6 +154,7 @@ def _make_node_class():
             self.warn_throttle = Throttle(1.0)
 
             n = self.steps
+            self.done = Future()  # completed by the last step (lockstep)
             self.k = 0
             self.finished = False
             self.t_pub = 0.0
@@ -162,6 +169,7 @@ def _make_node_class():
             self.cmd_k = -1
             self.cmd_wall = None
             self.received = bytearray(n + 1)
+            self.t_pubs = array("d", bytes(8 * (n + 1)))  # realtime: when pose k was published
             self.lateness: list[float] = []
             self.watchdog_active = False
             # trace
@@ -184,6 +192,8 @@ def _make_node_class():
             self.pose_data = pose_stamped_bytes(k, pns, st)
             self.pose_pub.publish(self.pose_data)
             self.t_pub = time.perf_counter()
+            if not self.lockstep:
+                self.t_pubs[k] = self.t_pub
             if k % self.clock_every == 0:
                 self.clock_pub.publish(clock_bytes(k, pns))
             self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
@@ -218,11 +228,12 @@ def _make_node_class():
                 self._publish_step()
                 if self.k >= self.steps:
                     self.finished = True
+                    self.done.set_result(True)
                 return
             # realtime: remember the newest command; the tick integrates it
-            if j < len(self.received):
-                if j == self.k:
-                    self.latency.append(time.perf_counter() - self.t_pub)
+            if 0 <= j < len(self.received):
+                if not self.received[j] and j <= self.k:
+                    self.latency.append(time.perf_counter() - self.t_pubs[j])
                 self.received[j] = 1
             if j <= self.cmd_k:
                 self.counts["out_of_order" if j < self.cmd_k else "duplicate_commands"] += 1
@@ -283,7 +294,7 @@ def _make_node_class():
         def _run_lockstep(self, executor) -> None:
             self._publish_step()
             while _ok() and not self.finished:
-                executor.spin_once(timeout_sec=0.1)
+                spin_for(executor, 0.25, self.done)
                 if time.monotonic() - self.last_pub_wall > RESEND_AFTER and not self.finished:
                     self.counts["republished"] += 1
                     if self.warn_throttle():
@@ -294,15 +305,23 @@ def _make_node_class():
                 self._update_diagnostics()
 
         def _run_realtime(self, executor) -> None:
-            h, start = self.h, self.wall_start
-            wd = self.cfg.params.watchdog
-            self.cmd_wall = start
+            # arming: step 0 is a lockstep handshake, so every connection has carried one message (the
+            # first one over a new connection can take tens of ms) before the wall-clock schedule starts
             self._publish_step()
+            while _ok() and self.cmd_k < 0:
+                executor.spin_once(timeout_sec=0.1)
+                if time.monotonic() - self.last_pub_wall > RESEND_AFTER:
+                    self.counts["republished"] += 1
+                    self.pose_pub.publish(self.pose_data)
+                    self.last_pub_wall = time.monotonic()
+            h = self.h
+            start = self.wall_start = self.cmd_wall = time.monotonic()
+            self.cpu_start = time.process_time()
             while _ok() and self.k < self.steps:
                 deadline = start + (self.k + 1) * h
                 now = time.monotonic()
                 while now < deadline:
-                    executor.spin_once(timeout_sec=deadline - now)
+                    spin_for(executor, deadline - now)
                     now = time.monotonic()
                 late_by = now - deadline
                 self.lateness.append(late_by)
@@ -345,9 +364,10 @@ def _make_node_class():
                 self.diag.publish()
 
         def report(self) -> dict:
-            steps = self.k if self.lockstep else self.k
+            steps = self.k
             rep = dict(node=NODE_NAME, timing=self.cfg.params.timing, rate=self.rate, steps=steps,
-                       wall_s=self.wall, cpu_s=time.process_time() - self.cpu_start, cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
+                       wall_s=self.wall, cpu_s=time.process_time() - self.cpu_start,
+                       cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
                        latency_ms=_percentiles(self.latency), counts=dict(self.counts),
                        rejected_by_reason=dict(self.rejected_by_reason))
             if not self.lockstep:

@@ -35,9 +35,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quad_gpebo_control.metrics import convergence_time  # noqa: E402
-from quad_gpebo_control.params import ProfileParams, Scenario, default_config_path, load_scenario  # noqa: E402
-from quad_gpebo_control.simulation import simulate  # noqa: E402
+from quad_gpebo_control.metrics import convergence_time
+from quad_gpebo_control.params import ProfileParams, Scenario, default_config_path, load_scenario
+from quad_gpebo_control.simulation import simulate
 
 FORCE_CYCLE = ("constant 3", "ramp", "sine 1 1 0.3", "constant -2", "constant 1", "constant 0")
 TORQUE_CYCLE = ("constant 1", "constant -1", "sine 0 1 0.3", "constant 0.5", "ramp", "constant 0")
@@ -81,7 +81,7 @@ def fly(scenario: Scenario) -> dict:
 
 
 def torque_jumps(run: dict, handovers: list[float], changes: list[float], handover: float) -> dict[str, float]:
-    """max |U_j(t_k) - U_j(t_{k-1})| (j = 2..4) in three disjoint sets of steps."""
+    """max (99th percentile, median) of |U_j(t_k) - U_j(t_{k-1})|, j = 2..4, in three disjoint sets of steps."""
     t, du = run["t"][1:], np.abs(np.diff(run["u"][:, 1:], axis=0)).max(axis=1)
     near_change = np.zeros(len(t), bool)
     for tc in changes:
@@ -93,7 +93,9 @@ def torque_jumps(run: dict, handovers: list[float], changes: list[float], handov
     steady = ~near_change & ~in_handover & (t > 5.0)  # after the take-off transient
 
     def peak(mask):
-        return float(du[mask].max()) if mask.any() else float("nan")
+        if not mask.any():
+            return "-"
+        return f"{du[mask].max():.3g} (p99 {np.percentile(du[mask], 99):.3g}, median {np.median(du[mask]):.3g})"
 
     return {"hand-over windows": peak(in_handover), "2 s after a change": peak(near_change),
             "elsewhere (t > 5 s)": peak(steady)}
@@ -143,7 +145,7 @@ def main(argv=None) -> int:
     print("\nmax |U_j(t_k) - U_j(t_k-1)| per step, j = 2..4 [N m]:")
     for name, run in runs.items():
         jumps = torque_jumps(run, handovers, changes, args.handover)
-        print(f"  {name:>26s}: " + ", ".join(f"{k} {v:.3g}" for k, v in jumps.items()))
+        print(f"  {name}:\n" + "".join(f"      {k:>20s}: {v}\n" for k, v in jumps.items()), end="")
     if handovers:
         # the two runs are identical until the first restart: their difference is the hand-over's doing
         paper, restarted = runs.values()

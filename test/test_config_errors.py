@@ -119,7 +119,7 @@ def test_a_bad_value_is_refused_naming_the_parameter(tmp_path, section, key, val
 
 
 def test_every_value_error_says_what_is_allowed(tmp_path):
-    for section, key, value, name, _ in OUT_OF_RANGE + WRONG_TYPE:
+    for section, key, value, _name, _ in OUT_OF_RANGE + WRONG_TYPE:
         with pytest.raises(ConfigError, match="allowed: "):
             load_scenario(write_with(tmp_path, section, key, value))
 

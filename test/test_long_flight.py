@@ -10,6 +10,7 @@ The closed-loop, 1 kHz version of the same demonstration is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -89,9 +90,8 @@ def test_with_restarts_minute_ten_settles_as_fast_as_minute_one(flights):
     assert np.all(minute1 < 1.0)
     assert minute10.max() <= 1.2 * minute1.max()
     restarting = flights["restarting"]["observer"]
-    assert restarting.restarts == int(DURATION // 60.0) - (DURATION % 60.0 == 0)
-    assert restarting.gamma[0] if hasattr(restarting, "gamma") else True
-    assert min(restarting.slots[restarting.serving].gamma) * restarting.delta_det[0] ** 2 > 1e6
+    assert restarting.restarts == 9  # at 60, 120, ..., 540 s
+    assert min(restarting.slots[restarting.serving].gamma) * restarting.delta_det[0] ** 2 > 1e6  # still adapting
     # and the velocity estimate is exact between changes, as at take-off
     t, ev = flights["t"], flights["restarting"]["velocity_error"]
     late = np.zeros(len(t), bool)
@@ -120,8 +120,6 @@ def test_hand_overs_do_not_make_the_estimate_jump(flights):
 
 def test_make_observer_restarts_only_when_asked():
     assert type(make_observer(SCENARIO.observer, [A] * 6)) is Gpebo  # the paper scenario: unchanged
-    import dataclasses
-
     on = dataclasses.replace(SCENARIO.observer, gpebo=dataclasses.replace(SCENARIO.observer.gpebo,
                                                                           restart_period=60.0))
     assert type(make_observer(on, [A] * 6)) is RestartingGpebo

@@ -29,7 +29,7 @@ def channel_run(observer, steps, x1=0.5, x2=-0.4, sub=100):
     for k in range(1, steps):
         b = exciting_input((k - 1) * H)
 
-        def f(p, v):
+        def f(p, v, b=b):
             return v, A * v + b + ETA
 
         for _ in range(sub):

@@ -66,7 +66,8 @@ def format_summary(summary: dict[str, dict], metrics: Sequence[str] = METRICS) -
         for metric in metrics:
             for axis in AXES:
                 st = s[metric][axis]
-                lines.append(f"{metric + ' ' + axis:8s}" + "".join(f"{st[k]:12.4g}" for k in ("median", "p95", "worst")))
+                cells = "".join(f"{st[k]:12.4g}" for k in ("median", "p95", "worst"))
+                lines.append(f"{metric + ' ' + axis:8s}{cells}")
         lines.append("")
     return "\n".join(lines)
 
@@ -172,8 +173,10 @@ def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_"
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    def log_ticks(axis) -> None:
-        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    def log_ticks(axis, limits) -> None:
+        lo, hi = (max(v, 1e-300) for v in limits)
+        few = math.log10(hi / lo) < 2.5  # label 1, 2, 5 within narrow ranges, decades otherwise
+        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0) if few else (1.0,)))
         axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         axis.set_minor_formatter(NullFormatter())
 
@@ -196,7 +199,7 @@ def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_"
             ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops=dict(markersize=2))
             ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
             ax.set_yscale("log")
-            log_ticks(ax.yaxis)
+            log_ticks(ax.yaxis, ax.get_ylim())
             ax.set_title(f"{metric} {axis}", fontsize=9)
             ax.grid(alpha=0.3, which="both", axis="y")
     fig.suptitle(f"{len(groups[schemes[0]])} randomised runs per scheme (bounded runs; whiskers 5-95 %)",
@@ -216,7 +219,7 @@ def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_"
                 finite = np.isfinite(v)
                 ax.step(v[finite], frac[finite], where="post", label=LABELS.get(s, s))
             ax.set_xscale("log")
-            log_ticks(ax.xaxis)
+            log_ticks(ax.xaxis, ax.get_xlim())
             ax.set_ylim(0, 1.02)
             ax.set_title(f"{metric} {axis}", fontsize=9)
             ax.set_ylabel("fraction of runs", fontsize=8)

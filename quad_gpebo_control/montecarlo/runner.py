@@ -16,9 +16,10 @@ series are kept: ``simulate(record=False)``) and checks every run for
 divergence after every step: a non-finite state, ``|phi|`` or ``|theta|``
 beyond ``divergence.attitude``, or ``|p - p_d|`` beyond
 ``divergence.position_error``. A diverged run is frozen at its last good
-state and its rotors are stopped, so it costs nothing and cannot poison the
-other runs of its batch (every operation of the core is elementwise over
-the batch); its metrics are reported as NaN with the reason and the time.
+state and its rotors are stopped, so it cannot poison the other runs of its
+batch (every operation of the core is elementwise over the batch); its
+metrics are reported as NaN with the reason and the time. Once every run of
+a batch (or the one run) has diverged, the simulation stops early.
 
 The same code with ``batch=None`` (floats) runs one variant alone
 (:func:`run_variant`) and gives the batched numbers exactly.
@@ -59,6 +60,10 @@ __all__ = ["Job", "MonitoredPlant", "PoseCorruption", "FamilyDisturbance", "plan
            "run_variant", "execute", "group_scenario", "REASONS", "EXECUTORS"]
 
 REASONS = {0: "", 1: "non-finite state", 2: "attitude limit", 3: "position error limit"}
+
+
+class AllDiverged(Exception):
+    """Raised by :class:`MonitoredPlant` once every run it steps has diverged: nothing is left to simulate."""
 EXECUTORS = ("serial", "process", "dask")
 
 
@@ -207,6 +212,7 @@ class MonitoredPlant(Plant):
             if reason:
                 self.alive, self.all_alive, self.reason, self.t_diverged = False, False, reason, t1
                 self.state = x
+                raise AllDiverged
             return self.state
         finite = np.isfinite(sum(new))
         attitude_ok = (np.abs(new[3]) <= self.att_limit) & (np.abs(new[4]) <= self.att_limit)
@@ -219,6 +225,9 @@ class MonitoredPlant(Plant):
             self.t_diverged[bad] = t1
             self.alive = self.alive & ~bad
             self.all_alive = False
+            if not self.alive.any():
+                self.state = x
+                raise AllDiverged
         if not self.all_alive:
             self.state = [np.where(self.alive, n, o) for n, o in zip(new, x)]
         return self.state
@@ -367,6 +376,8 @@ def simulate_job(job: Job, progress: Callable[[int], None] | None = None,
         try:
             simulate(scenario, job.spec.run_duration, batch, plant=plant, measurement=measurement,
                      progress=None if progress is None else tick, record=False)
+        except AllDiverged:
+            pass  # the remaining steps would change nothing
         except (OverflowError, ValueError, ZeroDivisionError):
             if batch is not None:
                 raise

@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..errors import ConfigError
-from ..experiment import LABELS, format_table, ordering_holds
+from ..experiment import LABELS, format_table
 from ..metrics import AXES
 from ..params import Scenario
 from .runner import Job, MonitoredPlant, execute, simulate_job
@@ -153,6 +153,7 @@ def run_tune_jobs(plan: TunePlan, **execute_kwargs) -> list[dict]:
                      "lambda": gpebo.lam if s.scheme == "gpebo" else None,
                      "command_noise": math.inf if diverged else command_noise(w_clean, w_noisy, rate, plan.settle),
                      "diverged": diverged, "reason": noisy["reason"] or clean["reason"],
+                     "t_diverged": noisy["t_diverged"] if noisy["diverged"] else clean["t_diverged"],
                      "noisy": {m: noisy[m] for m in ("ISE", "IAE", "RMSE", "peak")},
                      "clean": {m: clean[m] for m in ("ISE", "IAE", "RMSE", "peak")}})
     return rows
@@ -214,22 +215,51 @@ def format_tune(rows: Sequence[dict], choice: dict) -> str:
     for scheme in ("eso", "gpebo"):
         lines.append(f"  {LABELS[scheme]}: {_setting(choice['chosen'][scheme])}")
     nf = choice["chosen"]["nftsm"]
-    if nf is not None:
+    if nf is not None and nf["diverged"]:
+        lines.append(f"  NFTSM (nothing to tune): diverged under this noise ({nf['reason']}, "
+                     f"t = {nf['t_diverged']:.4g} s)")
+    elif nf is not None:
         lines.append(f"  NFTSM (nothing to tune): command noise {nf['command_noise']:.4g} rad/s, "
                      + ("within" if nf["command_noise"] <= bound else "beyond") + " the bound")
     picked = {s: r for s, r in choice["chosen"].items() if r is not None}
     for which, title in (("noisy", "with the pose noise (the rule's condition)"),
                          ("clean", "noise-free, same settings")):
-        results = {s: {**r[which], "diverged_at": None} for s, r in picked.items()}
+        results = {s: {**r[which], "diverged_at": _diverged_at(r, which)} for s, r in picked.items()}
         lines += ["", f"The paper's table under the rule, {title}:", format_table(results)]
-        if len(picked) == 3 and not any(r["diverged"] for r in picked.values()):
+        if len(picked) == 3:
+            note = (" (a diverged run counts as the worst)"
+                    if any(r["diverged_at"] is not None for r in results.values()) else "")
             for metric in ("ISE", "IAE"):
-                held = ordering_holds(results, metric)
+                held = ranking_holds(results, metric)
                 verdict = "survives" if all(held.values()) else (
                     "partly survives" if any(held.values()) else "does not survive")
-                lines.append(f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) {verdict}: "
-                             + ", ".join(f"{a}: {'holds' if ok else 'fails'}" for a, ok in held.items()))
+                worst = ranking_holds(results, metric, ("nftsm", "eso")) and ranking_holds(
+                    results, metric, ("nftsm", "gpebo"))
+                best = ranking_holds(results, metric, ("eso", "gpebo"))
+                lines.append(f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) {verdict}{note}: "
+                             + ", ".join(f"{a} {'holds' if ok else 'fails'}" for a, ok in held.items())
+                             + "; NFTSM worst: " + _axes(worst) + "; ARGPEBO better than ESO: " + _axes(best))
     return "\n".join(lines)
+
+
+def _axes(held: dict[str, bool]) -> str:
+    yes = [a for a, ok in held.items() if ok]
+    return "on every axis" if len(yes) == len(held) else ("on no axis" if not yes else "on " + ", ".join(yes))
+
+
+def _diverged_at(row: dict, which: str) -> float | None:
+    m = row[which]["ISE"]["x"]
+    return row.get("t_diverged") if (m is None or math.isnan(m)) else None
+
+
+def ranking_holds(results: dict[str, dict], metric: str = "ISE",
+                  order: Sequence[str] = ("nftsm", "eso", "gpebo")) -> dict[str, bool]:
+    """Per axis: is ``metric`` strictly decreasing along ``order`` (worst first)? Diverged counts as +inf."""
+    def value(s: str, a: str) -> float:
+        v = results[s][metric][a]
+        return math.inf if results[s].get("diverged_at") is not None or v is None or math.isnan(v) else v
+
+    return {a: all(value(p, a) > value(q, a) for p, q in zip(order, order[1:])) for a in AXES}
 
 
 def save_tune_plot(rows: Sequence[dict], choice: dict, out_dir: str | Path, name: str = "mc_tune.png") -> Path:
@@ -255,6 +285,11 @@ def save_tune_plot(rows: Sequence[dict], choice: dict, out_dir: str | Path, name
         c = choice["chosen"].get(scheme)
         if c is not None and not c["diverged"]:
             ax.plot([c["command_noise"]], [_total(c)], marker="o", ms=14, mfc="none", mec="k")
+    for scheme in ("nftsm", "eso", "gpebo"):
+        lost = [r for r in rows if r["scheme"] == scheme and r["diverged"]]
+        if lost:
+            what = "" if scheme == "nftsm" else " at " + ", ".join(f"{r['value']:g}" for r in lost)
+            ax.plot([], [], ls="", label=f"{LABELS[scheme]} diverged{what}")
     ax.axvline(choice["bound"], color="k", ls="--", lw=1, label=f"bound {choice['bound']:.3g} rad/s")
     ax.set_xscale("log")
     ax.set_yscale("log")

@@ -94,7 +94,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from ..numerics import foh_discretise, scalar_foh_weights
+from ..numerics import all_finite, foh_discretise, scalar_foh_weights
 from .base import Estimate, LinearStep
 
 __all__ = ["Gpebo", "DremRegressor", "adaptation_step"]
@@ -169,18 +169,6 @@ def adaptation_step(gamma: float, det: float, h: float) -> tuple[float, float]:
     return g, (gamma * det * h if abs(det) < _TINY_DELTA else g / det)
 
 
-def _all_finite(values: list) -> bool:
-    """Are all values (floats, or (B,) arrays) finite? One reduction on the fast path.
-
-    A sum of finite values that overflows answers False: callers then check element by element.
-    """
-    try:
-        total = np.concatenate(values).sum() if isinstance(values[0], np.ndarray) else sum(values)
-        return math.isfinite(total)
-    except (TypeError, ValueError):  # mixed floats and arrays
-        return all(bool(np.all(np.isfinite(v))) for v in values)
-
-
 def _finite_or(new, old):
     """``new`` where finite, else ``old`` (elementwise for (B,) arrays): the overflow hold."""
     if isinstance(new, np.ndarray):
@@ -216,6 +204,7 @@ class Gpebo:
             bc = np.array([[1, 0], [0, lam * lam], [0, a1 * lam], [0, a2 * lam]], float)
             self.steps.append(LinearStep(*foh_discretise(ac, bc, self.h)))
         self.r_weights = scalar_foh_weights(params.lam, self.h)
+        self.regressors = self._make_regressors()  # compiled once: reset() only restarts them
 
     def set_gains(self, gamma, rho: float) -> None:
         """Gains that may change at run time (validated by the caller)."""
@@ -236,11 +225,9 @@ class Gpebo:
     def reset(self, y) -> Estimate:
         """The paper's initial conditions at the first sample ``y`` (6).
 
-        Cheap after the first call (the regressors' compiled steps are kept),
+        Cheap (tens of us: the regressors keep their compiled steps),
         so :class:`~.restarting.RestartingGpebo` can restart mid-flight.
         """
-        if not hasattr(self, "regressors"):
-            self.regressors = self._make_regressors()
         for reg in self._unique:
             reg.restart()
         lam = self.params.lam
@@ -285,7 +272,7 @@ class Gpebo:
                     self.eta_hat[i] = [keep * e[0] + gain * y_1, keep * e[1] + gain * y_2]
         self.y = list(y)
         est = self.output()
-        if not _all_finite(est.velocity + est.disturbance):
+        if not all_finite(est.velocity + est.disturbance):
             # overflow guard (module docstring): per run, skip the non-finite updates and hold the outputs
             self.eta_hat = [[_finite_or(e, o) for e, o in zip(new, old)] for new, old in zip(self.eta_hat, old_eta)]
             est = self.output()

@@ -111,20 +111,28 @@ class Template:
         self.slots = slots
         self._stamp = slots["stamp"]
         self._rest = [slot for name, slot in slots.items() if name != "stamp"]
-        self._prefix_end = self._rest[0][0] if self._rest else len(data)
-        self._prefix = data[12:self._prefix_end]
-        self._min_len = max((off + st.size for off, st in self._rest), default=len(data))
+        # the constant bytes: everything but the stamp and the value groups
+        cuts = sorted([slots["stamp"]] + self._rest, key=lambda slot: slot[0])
+        self._constant, start = [], 0
+        for off, st in cuts:
+            self._constant.append((start, off, data[start:off]))
+            start = off + st.size
+        self._constant.append((start, len(data), data[start:]))
 
     def decode_fast(self, buf: bytes) -> tuple | None:
-        """``(sec, nanosec, *groups)`` if ``buf`` has this template's strings and sizes, else None.
+        """``(sec, nanosec, *groups)`` if ``buf`` is this template with other numbers, else None.
 
-        Only a message whose bytes before the first value group (frames, names,
-        counts and padding) equal the template's takes this path: what
-        :meth:`encode` produced does. Anything else (e.g. rmw's undefined
-        padding bytes) returns None and needs the general decoder.
+        Only a message of the template's length whose every other byte (frames,
+        names, counts, padding, fixed fields) equals the template's takes this
+        path: what :meth:`encode` produced does. Anything else (e.g. rmw's
+        undefined padding bytes, other frames or sizes) returns None and needs
+        the general decoder.
         """
-        if len(buf) < self._min_len or buf[:4] != ENCAPSULATION or buf[12:self._prefix_end] != self._prefix:
+        if len(buf) != len(self.data):
             return None
+        for start, end, const in self._constant:
+            if buf[start:end] != const:
+                return None
         off, st = self._stamp
         return (*st.unpack_from(buf, off), *(s.unpack_from(buf, o) for o, s in self._rest))
 

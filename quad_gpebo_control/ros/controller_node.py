@@ -28,7 +28,9 @@ Safe behaviours (all counted on ``diagnostics``)
   estimate is more than ``estimate_timeout`` older (by stamps, i.e. sim
   time), the hover speed is sent for that pose's step (``stale_steps``),
   until estimates return; then the law resumes (its command filter continues
-  from where it stopped). In lockstep the plant waits for every command, so
+  from where it stopped). Estimates that arrive more than ``estimate_timeout``
+  behind the newest pose (a backlog after a stall) are dropped
+  (``stale_estimates``). In lockstep the plant waits for every command, so
   estimates cannot go stale.
 * A repeated estimate stamp is answered with the cached command and
   reference (idempotent); older stamps are rejected.
@@ -51,7 +53,7 @@ from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, reference_bytes, rotor_speeds_bytes, \
     step_from_bytes, unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    log_cpu, make_executor, run_node
+    log_cpu, make_executor, run_node, spin_for
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
@@ -105,11 +107,16 @@ def _make_node_class():
             self.odom_k, self.odom = -1, None  # (y, velocity) or None if unusable
             self.dist_k, self.dist = -1, None
             self.first_pose_k: int | None = None
+            self.latest_pose_k = -1
             self.stale = False
             self.stale_k = -1
-            self.counts = dict(commands=0, duplicates=0, fallback_steps=0, stale_steps=0, rejected=0)
+            self.counts = dict(commands=0, duplicates=0, fallback_steps=0, stale_steps=0, stale_estimates=0,
+                               rejected=0)
             self.rejected_by_reason: dict[str, int] = {}
             self.cpu0 = 0.0  # process CPU time at the first step
+            # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
+            self.get_logger().info(f"ready: trajectory {p.trajectory.kind}, {self.cfg.extra('timing')}, "
+                                   f"{p.control_rate:g} Hz")
 
         def _apply(self, new: ControllerParams, changed: set) -> None:
             bad = sorted(n for n in changed if n.startswith("command_filter."))
@@ -182,6 +189,7 @@ def _make_node_class():
                 return  # the observer counts bad poses
             if self.first_pose_k is None:
                 self.first_pose_k = k
+            self.latest_pose_k = max(self.latest_pose_k, k)
             since = self.last_k if self.last_k is not None else self.first_pose_k
             if (k - since) * self.h > self.cfg.params.estimate_timeout and k > self.stale_k:
                 if not self.stale:
@@ -193,6 +201,9 @@ def _make_node_class():
 
         # ------------------------------------------------------------ the command
         def _compute(self, k: int) -> None:
+            if self.realtime and (self.latest_pose_k - k) * self.h > self.cfg.params.estimate_timeout:
+                self.counts["stale_estimates"] += 1  # a backlog after a stall: too old to act on
+                return
             out = None
             odom, dist = self.odom, self.dist
             if odom is not None and dist is not None:
@@ -238,7 +249,7 @@ def _make_node_class():
             diag = self.diag
             try:
                 while rclpy.ok():
-                    executor.spin_once(timeout_sec=0.1)
+                    spin_for(executor, 1.0)
                     if diag.next <= time.monotonic():
                         diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
                                                              self.rejected_by_reason.items()})

@@ -55,7 +55,7 @@ from . import dds
 from .topics import DEFAULT_NAMESPACE
 
 __all__ = ["LaunchResult", "launch", "run_via_nodes", "bench_nodes", "add_launch_arguments", "run_launch",
-           "main_launch", "NODE_MODULES", "REPORT_PREFIX"]
+           "main_launch", "NODE_MODULES", "REPORT_PREFIX", "SCHEME_KINDS"]
 
 NODE_MODULES = {
     "plant": "quad_sim.plant_node",
@@ -149,7 +149,7 @@ class _Child:
 
 
 def _stop(children: list[_Child]) -> None:
-    """SIGINT everyone still running, then SIGTERM, then SIGKILL."""
+    """SIGINT everyone still running, then SIGTERM, then SIGKILL (a second Ctrl-C skips a stage)."""
     for sig, wait in ((signal.SIGINT, SIGINT_WAIT), (signal.SIGTERM, SIGTERM_WAIT), (signal.SIGKILL, 5.0)):
         alive = [c for c in children if c.proc.poll() is None]
         if not alive:
@@ -157,11 +157,14 @@ def _stop(children: list[_Child]) -> None:
         for c in alive:
             c.signal(sig)
         deadline = time.monotonic() + wait
-        for c in alive:
-            try:
-                c.proc.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
+        try:
+            for c in alive:
+                try:
+                    c.proc.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        except KeyboardInterrupt:
+            continue
     for c in children:
         c.join_output()
 
@@ -209,7 +212,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     Parameters
     ----------
     config_path : the scenario params file (e.g. ``config/paper.yaml``).
-    scheme : observer kind, ``gpebo`` | ``eso`` | ``none``.
+    scheme : observer kind, ``gpebo`` | ``eso`` | ``none`` (``nftsm`` is accepted for ``none``).
     domain_id : ROS domain (default: random in 10..99).
     timing : ``lockstep`` | ``realtime``.
     record : None/False (no bag); True or a dict (``output_dir``, ``storage``, any recorder parameter) to
@@ -222,18 +225,21 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_sim.plant_node`).
     timeout : wall-clock limit for the whole run (None: none).
     ready_timeout : the plant must report "all topics matched" within this many seconds.
-    stream : where the prefixed child output goes (default ``sys.stdout``); ``quiet`` drops it.
+    stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its
+        stderr -- where ROS logs go -- and the launcher's errors to ``sys.stderr``); ``quiet`` drops it.
     log_prefix : prefix each line with ``[node]``.
     """
     if timing not in ("lockstep", "realtime"):
         raise ConfigError("timing", f"got {timing!r}; allowed: 'lockstep', 'realtime'")
+    if scheme not in SCHEME_KINDS:
+        raise ConfigError("kind", f"got {scheme!r}; allowed: 'gpebo', 'eso', 'none'")
+    scheme = SCHEME_KINDS[scheme]
     config_path = Path(config_path)
     if not config_path.is_file():
         raise ConfigError("params_file", f"cannot read {config_path}")
     domain_id = _free_domain() if domain_id is None else domain_id
     env = dds.child_environment(domain_id)
     _child_pythonpath(env)
-    stream = stream or sys.stdout
 
     sections = _split_extra(extra_params)
     sections["observer"] = {**sections["observer"], "kind": scheme}
@@ -266,7 +272,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         with lock:
             lines.append(text)
             if not quiet:
-                print(text, file=stream, flush=True)
+                print(text, file=stream or (sys.stderr if is_err else sys.stdout), flush=True)
 
     children: list[_Child] = []
     failed: str | None = None
@@ -291,14 +297,13 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             for node in ("observer", "controller", "plant"):
                 children.append(_Child(node, argv(node), env, sink))
             plant = children[-1]
-            nodes = [c for c in children if c.name in NODE_MODULES]
             while True:
                 if plant.proc.poll() is not None:
                     rc = plant.proc.returncode
                     if rc != 0:
                         failed, code = "plant", rc
                     break
-                dead = [c for c in nodes if c is not plant and c.proc.poll() is not None]
+                dead = [c for c in children if c is not plant and c.proc.poll() is not None]
                 if dead:
                     failed, code = dead[0].name, dead[0].proc.returncode or 1
                     break
@@ -318,7 +323,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             # stop the loop nodes first, the recorder last (it drains and closes its bag)
             _stop([c for c in children if c.name != "recorder"])
             _stop([c for c in children if c.name == "recorder"])
-    if failed in NODE_MODULES:
+    if failed in NODE_MODULES or failed == "recorder":
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
     return LaunchResult(returncode=code, report=report, failed=failed, domain_id=domain_id,
                         returncodes={c.name: c.proc.returncode for c in children}, output=lines)
@@ -342,10 +347,15 @@ def _recorder_argv(record: Any, env: dict[str, str], namespace: str, scheme: str
 # Evaluation and benchmark
 # --------------------------------------------------------------------------
 
+# scheme ids of the offline runner (quad_gpebo_control.experiment.SCHEMES) -> observer kind
+SCHEME_KINDS = {"nftsm": "none", "gpebo": "gpebo", "eso": "eso", "none": "none"}
+
+
 def _metrics_from_trace(path: Path) -> dict:
+    """What ``experiment.metrics_of`` gives offline: tracking_metrics + ``diverged_at``."""
     import numpy as np
 
-    from quad_gpebo_control.metrics import tracking_metrics
+    from quad_gpebo_control.metrics import divergence_time, tracking_metrics
 
     data = np.load(path)
     t, state, ref = data["t"], data["state"], data["reference"]
@@ -354,7 +364,9 @@ def _metrics_from_trace(path: Path) -> dict:
         missing = int(np.isnan(ref[:, 0]).sum())
         raise RuntimeError(f"incomplete trace {path}: {state.shape[0] - 1} of {n} steps, "
                            f"{missing} references missing")
-    return tracking_metrics(t, state[:n, :3] - ref[:, :3])
+    out = tracking_metrics(t, state[:n, :3] - ref[:, :3])
+    out["diverged_at"] = divergence_time(t, state[:n], ref)
+    return out
 
 
 def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), duration: float | None = None, *,
@@ -362,16 +374,22 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
                   **launch_kwargs) -> dict:
     """Run each scheme through the three nodes in lockstep; metrics as the offline runner gives them.
 
-    Returns ``{"schemes": {scheme: tracking_metrics(...)}, "runs": {scheme: plant report}}``; the
-    metrics dict holds ``ISE``, ``IAE``, ``RMSE``, ``peak`` per axis x, y, z. Raises RuntimeError
-    naming the scheme and node if a run fails.
+    ``schemes`` are the offline runner's ids (``gpebo``, ``eso``, ``nftsm`` = observer ``none``)
+    or observer kinds. Returns ``{"schemes": {scheme: metrics}, "runs": {scheme: plant report}}``
+    where ``metrics`` is what ``experiment.metrics_of`` gives offline: ``ISE``, ``IAE``, ``RMSE``,
+    ``peak`` per axis x, y, z (:func:`~quad_gpebo_control.metrics.tracking_metrics` of the true
+    position minus the ``reference`` messages, per step) and ``diverged_at``. The data come from
+    the plant's trace (``trace_path``), not from a bag. Raises RuntimeError naming the scheme and
+    node if a run fails.
     """
     out: dict = {"schemes": {}, "runs": {}}
     for scheme in schemes:
+        if scheme not in SCHEME_KINDS:
+            raise ConfigError("schemes", f"got {scheme!r}; allowed: {', '.join(SCHEME_KINDS)}")
         with tempfile.TemporaryDirectory(prefix="quad_gpebo_trace_") as tmp:
             trace = Path(tmp) / "trace.npz"
-            result = launch(config_path, scheme, domain_id=domain_id, timing="lockstep", duration=duration,
-                            trace_path=trace, quiet=quiet, timeout=timeout, **launch_kwargs)
+            result = launch(config_path, SCHEME_KINDS[scheme], domain_id=domain_id, timing="lockstep",
+                            duration=duration, trace_path=trace, quiet=quiet, timeout=timeout, **launch_kwargs)
             if result.returncode != 0 or not trace.exists():
                 tail = "\n".join(result.output[-20:])
                 raise RuntimeError(f"scheme {scheme}: run failed ({result.failed}, code {result.returncode})\n{tail}")
@@ -422,7 +440,8 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     """The ``quad-gpebo launch`` arguments."""
     parser.add_argument("config", nargs="?", default=None,
                         help="scenario params file (default: the packaged paper.yaml)")
-    parser.add_argument("--scheme", choices=("gpebo", "eso", "none"), default="gpebo", help="observer kind")
+    parser.add_argument("--scheme", choices=("gpebo", "eso", "none", "nftsm"), default="gpebo",
+                        help="observer kind (nftsm = none)")
     parser.add_argument("--timing", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the config's)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 10..99)")
@@ -439,10 +458,7 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
 def _default_config() -> Path:
     from quad_gpebo_control.params import default_config_path
 
-    try:
-        return default_config_path()
-    except IndexError:  # default_config_path() indexes parents[3], which a shallow source tree lacks
-        return Path(__file__).resolve().parents[2] / "config" / "paper.yaml"
+    return default_config_path()
 
 
 def _parse_set(items: list[str]) -> dict:

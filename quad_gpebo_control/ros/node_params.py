@@ -30,22 +30,31 @@ validator serves both paths: :func:`~quad_gpebo_control.params.check_value`.
 
 QoS
 ---
-==========================  =====================================  ==========================
+==========================  =====================================  ==============================
 topic                       profile                                why
-==========================  =====================================  ==========================
-pose, rotor_speeds,         reliable, keep_last 10, volatile       a lost sample would stall
-estimate/*, reference,                                             the lockstep loop; depth
-ground_truth/*                                                     10 absorbs short bursts
+==========================  =====================================  ==============================
+pose, rotor_speeds,         reliable, keep_last 10, volatile       a lost sample would stall the
+estimate/odometry,                                                 lockstep loop; depth 10 absorbs
+estimate/disturbance,                                              short bursts (in real time a
+reference, ground_truth/*                                          longer stall drops the oldest)
 ``/clock``                  reliable, keep_last 1, volatile        ROS convention is depth 1;
                                                                    reliable matches rclpy's
                                                                    best-effort TimeSource and
-                                                                   reliable recorders alike
+                                                                   reliable recorders alike;
+                                                                   100 Hz by default (plant
+                                                                   ``clock_rate``)
 diagnostics                 reliable, keep_last 10, volatile       ROS default
-==========================  =====================================  ==========================
+reference (plant, only      reliable, keep_last 100, volatile      evaluation only: never lose one
+with ``trace_path``)
+==========================  =====================================  ==============================
+
+The loop topics are subscribed with ``raw=True`` and published as bytes
+(:mod:`.cdr`): same wire format, a fraction of the Python cost.
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import sys
@@ -67,7 +76,7 @@ from quad_gpebo_control.params import (
 from . import dds
 
 __all__ = ["SchemaParameters", "extra_param", "loop_qos", "clock_qos", "params_files_in", "run_node",
-           "spin_until", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
+           "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
 
 EXECUTORS = ("events", "single")
 TIMINGS = ("lockstep", "realtime")
@@ -173,9 +182,10 @@ class SchemaParameters:
         node.add_on_set_parameters_callback(self._on_set)  # before declaring: see module docstring
 
         namespace = node.get_namespace()
-        for path in params_files_in(args):
-            sections = read_params_file(path)
-            build(schema, node_parameters(sections, node_name, namespace, strict=True))
+        from_files: dict[str, Any] = {}
+        for path in params_files_in(args):  # later files win, as in rcl
+            from_files.update(node_parameters(read_params_file(path), node_name, namespace, strict=True))
+        build(schema, from_files)
         # -p overrides of names no node has are typos (shared /** sections may hold other nodes' names)
         overrides = getattr(node, "_parameter_overrides", {}) or {}
         known = set(self.specs) | set(self.extra_specs) | ROS_BUILTIN_PARAMETERS
@@ -251,6 +261,29 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
+def spin_for(executor, seconds: float, future=None) -> None:
+    """Process callbacks for ``seconds`` (or until ``future`` completes).
+
+    ``spin_until_future_complete`` keeps the EventsExecutor's loop in C++: about
+    35 us less CPU per message than a Python loop of ``spin_once`` calls (which
+    cost ~60 us each even when idle). (Its ``spin()`` did not process callbacks
+    here.)
+    """
+    if future is None:
+        future = _NEVER[0] if _NEVER else _never()
+    executor.spin_until_future_complete(future, timeout_sec=max(0.0, seconds))
+
+
+_NEVER: list = []
+
+
+def _never():
+    from rclpy.task import Future
+
+    _NEVER.append(Future())
+    return _NEVER[0]
+
+
 def spin_until(executor, done: Callable[[], bool], timeout_sec: float = 0.1,
                deadline: float | None = None) -> bool:
     """``spin_once`` until ``done()`` (True) or the monotonic ``deadline`` / shutdown (False)."""
@@ -273,10 +306,12 @@ def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
     """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run."""
     cpu = time.process_time() - since
     text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
-    try:
+    import rclpy
+
+    if rclpy.ok():
         logger.info(text)
-    except Exception:  # noqa: BLE001 - logging after shutdown may fail; the number is not essential
-        print(text, file=sys.stderr, flush=True)
+    else:  # after SIGINT the context is gone: rclpy would complain that /rosout cannot be published
+        print(f"[INFO] [{logger.name}]: {text}", file=sys.stderr, flush=True)
 
 
 class Throttle:
@@ -351,6 +386,10 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
     try:
         node = factory()
         node.configure(args)
+        # the start-up objects (imports, node) go to the permanent generation: otherwise the first
+        # full collection, a few steps into the run, stops the process for ~50-100 ms
+        gc.collect()
+        gc.freeze()
         profile = os.environ.get("QUAD_GPEBO_PROFILE")  # development aid: cProfile stats per node
         if profile:
             import cProfile

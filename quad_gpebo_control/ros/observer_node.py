@@ -47,7 +47,7 @@ from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    log_cpu, make_executor, run_node
+    log_cpu, make_executor, run_node, spin_for
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
@@ -96,6 +96,8 @@ def _make_node_class():
             self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
             self.rejected_by_reason: dict[str, int] = {}
             self.cpu0 = 0.0  # process CPU time at the first step
+            # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
+            self.get_logger().info(f"ready: kind {p.kind}, {self.cfg.extra('timing')}, {p.control_rate:g} Hz")
 
         def _apply(self, new: ObserverParams, changed: set) -> None:
             if any(name.startswith(new.kind + ".") for name in changed):
@@ -171,7 +173,7 @@ def _make_node_class():
                 if omega is None:
                     omega = self._held(k)
                     self.counts["held_commands"] += 1
-                    if self.warn_throttle():
+                    if self.lockstep and self.warn_throttle():  # in realtime a late command is routine
                         self.get_logger().warning(f"no command for step {k - 1}: using the newest older one"
                                                   if omega is not None else
                                                   f"no command before step {k}: observer reset")
@@ -198,7 +200,7 @@ def _make_node_class():
             diag = self.diag
             try:
                 while rclpy.ok():
-                    executor.spin_once(timeout_sec=0.1)
+                    spin_for(executor, 1.0)
                     if diag.next <= _now():
                         diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
                                                              self.rejected_by_reason.items()})

@@ -1,0 +1,270 @@
+"""The three nodes as real processes over DDS (loopback, one ROS domain per test).
+
+* lockstep through the nodes reproduces the offline loop (:func:`simulation.simulate`);
+* a plain rclpy node that knows only the standard message types sees consistent stamps;
+* a bad parameter ends a node with exit code 2 and one ``error:`` line;
+* run-time parameter changes go through the on-set callback;
+* a real-time run completes and reports its counters; a dead node ends a launch.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from quad_gpebo_control import simulation
+from quad_gpebo_control.metrics import tracking_metrics
+from quad_gpebo_control.params import load_scenario
+from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.ros.launcher import launch, run_via_nodes
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config" / "paper.yaml"
+
+pytestmark = pytest.mark.integration
+
+
+# ----------------------------------------------------------------------------- equality with offline
+
+@pytest.mark.parametrize("scheme", ["gpebo", pytest.param("eso", marks=pytest.mark.slow),
+                                    pytest.param("nftsm", marks=pytest.mark.slow)])
+def test_lockstep_through_the_nodes_equals_the_offline_loop(ros_env, scheme):
+    duration = 10.0
+    nodes = run_via_nodes(CONFIG, [scheme], duration=duration, domain_id=ros_env.domain_id, timeout=120)
+    kind = {"nftsm": "none"}.get(scheme, scheme)
+    log = simulation.simulate(load_scenario(CONFIG).with_observer(kind), duration=duration)
+    offline = tracking_metrics(log.t, log.position_error[:, 0])
+    got = nodes["schemes"][scheme]
+    for metric in ("ISE", "IAE"):
+        for axis in "xyz":
+            assert got[metric][axis] == pytest.approx(offline[metric][axis], rel=1e-6), (metric, axis)
+    run = nodes["runs"][scheme]
+    assert run["steps"] == 10_000
+    assert run["counts"]["republished"] == 0 and run["counts"]["rejected"] == 0
+
+
+# ----------------------------------------------------------------------------- another stack
+
+class _Listener:
+    """A plain rclpy node in this process: standard message types only, its own context and domain."""
+
+    TOPICS = ("pose", "estimate/odometry", "estimate/disturbance", "reference", "rotor_speeds")
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from geometry_msgs.msg import AccelStamped, PoseStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("other_stack", namespace="/quad", context=self.context)
+        self.got = {t: [] for t in self.TOPICS}
+        types = dict(zip(self.TOPICS, (PoseStamped, Odometry, AccelStamped, MultiDOFJointTrajectory,
+                                       JointState)))
+        for topic, cls in types.items():
+            self.node.create_subscription(cls, topic, lambda m, t=topic: self.got[t].append(m), 1000)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self.stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self, settle: float = 1.0):
+        time.sleep(settle)
+        self.stop.set()
+        self.thread.join(5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
+    period = conv.period_ns(1000.0)
+    listener = _Listener(ros_env.domain_id)
+    try:
+        # the plant waits for the listener too (observer + listener on pose)
+        result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=1.0, quiet=True, timeout=60,
+                        node_params={"plant": {"wait_for_subscribers": 2}})
+    finally:
+        listener.close()
+    assert result.returncode == 0, "\n".join(result.output[-20:])
+    got = listener.got
+    poses = {conv.step_from_stamp(m.header.stamp, period): conv.read_pose_stamped(m) for m in got["pose"]}
+    estimates = {}
+    for m in got["estimate/odometry"]:
+        estimates[conv.step_from_stamp(m.header.stamp, period)] = conv.read_odometry(m)
+    disturbances = {conv.step_from_stamp(m.header.stamp, period) for m in got["estimate/disturbance"]}
+    commands = {conv.step_from_stamp(m.header.stamp, period): conv.read_rotor_speeds(m) for m in got["rotor_speeds"]}
+    references = {conv.step_from_stamp(m.header.stamp, period): conv.read_reference(m) for m in got["reference"]}
+
+    steps = set(range(1000))  # commands for steps 0..999; the plant also publishes the final pose 1000
+    assert set(poses) == steps | {1000}
+    assert steps <= set(estimates) <= set(poses)
+    assert steps <= disturbances <= set(poses)
+    assert steps <= set(commands) <= set(estimates)
+    assert steps <= set(references) <= set(estimates)
+    for k in steps:
+        # the estimate carries the very pose it was computed from
+        assert estimates[k][0][:5] == pytest.approx(poses[k][:5], abs=1e-12)
+        assert conv.unwrap(estimates[k][0][5], poses[k][5]) == pytest.approx(poses[k][5], abs=1e-12)
+    # one message per step and topic (no duplicates in a clean lockstep run)
+    for topic in listener.TOPICS:
+        stamps = [conv.stamp_to_ns(m.header.stamp) for m in got[topic]]
+        assert len(stamps) == len(set(stamps)), topic
+
+
+# ----------------------------------------------------------------------------- parameters
+
+def _run_node(module: str, ros_env, *params: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG), "-r", "__ns:=/quad"]
+    for p in params:
+        argv += ["-p", p]
+    return subprocess.run(argv, env=ros_env.env, cwd=REPO, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("module", ["quad_sim.plant_node", "quad_gpebo_control.ros.observer_node",
+                                    "quad_gpebo_control.ros.controller_node"])
+def test_bad_parameter_exits_2_with_one_error_line(ros_env, module):
+    proc = _run_node(module, ros_env, "model.mass:=-1.0")
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: parameter 'model.mass': got -1.0; allowed:")
+    assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_unknown_parameter_and_bad_params_file_are_refused(ros_env, tmp_path):
+    proc = _run_node("quad_gpebo_control.ros.observer_node", ros_env, "gpebo.gama:=[0.4,0.4,0.4,0.4,0.4,0.4]")
+    assert proc.returncode == 2 and proc.stderr.startswith("error: parameter 'gpebo.gama'"), proc.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(CONFIG.read_text().replace("    kind: gpebo", "    kind: gpebo\n    knd: eso"))
+    argv = [sys.executable, "-m", "quad_gpebo_control.ros.observer_node", "--ros-args", "--params-file", str(bad)]
+    proc = subprocess.run(argv, env=ros_env.env, cwd=REPO, capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: parameter 'knd'"), proc.stderr
+
+
+def test_run_time_parameter_changes_are_validated(ros_env):
+    import rclpy
+    from rclpy.parameter import Parameter, parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = [sys.executable, "-m", "quad_gpebo_control.ros.observer_node", "--ros-args", "--params-file",
+            str(CONFIG), "-r", "__ns:=/quad"]
+    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_env.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("param_test", context=context)
+    try:
+        client = AsyncParameterClient(node, "/quad/observer")
+        assert client.wait_for_services(timeout_sec=20.0)
+
+        def set_(name, value):
+            future = client.set_parameters([Parameter(name, value=value)])
+            rclpy.spin_until_future_complete(node, future, timeout_sec=10.0,
+                                             executor=rclpy.executors.SingleThreadedExecutor(context=context))
+            return future.result().results[0]
+
+        def get(name):
+            future = client.get_parameters([name])
+            rclpy.spin_until_future_complete(node, future, timeout_sec=10.0,
+                                             executor=rclpy.executors.SingleThreadedExecutor(context=context))
+            return parameter_value_to_python(future.result().values[0])
+
+        bad = set_("gpebo.gamma", [0.4, 0.4, -1.0, 0.4, 0.4, 0.4])
+        assert not bad.successful and "gpebo.gamma" in bad.reason
+        bad = set_("gpebo.rho", 1.5)
+        assert not bad.successful
+        ro = set_("kind", "eso")
+        assert not ro.successful and "read-only" in ro.reason
+        ok = set_("gpebo.rho", 0.3)
+        assert ok.successful, ok.reason
+        assert get("gpebo.rho") == pytest.approx(0.3)
+        ok = set_("gpebo.gamma", [0.4] * 6)
+        assert ok.successful, ok.reason
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        proc.send_signal(2)
+        out, _ = proc.communicate(timeout=15)
+    assert proc.returncode == 0, out
+
+
+# ----------------------------------------------------------------------------- launcher
+
+def test_realtime_run_reports_its_counters(ros_env):
+    result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, timing="realtime", duration=2.0, quiet=True,
+                    extra_params={"all": {"control_rate": 500.0}}, timeout=60)
+    assert result.returncode == 0, "\n".join(result.output[-20:])
+    rep = result.report
+    assert rep["timing"] == "realtime" and rep["steps"] == 1000
+    assert 1.9 < rep["wall_s"] < 2.5
+    counts = rep["counts"]
+    for key in ("missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks"):
+        assert key in counts
+    assert counts["missing"] < 100  # a loaded 2-core machine loses some, not most
+
+
+def test_a_node_that_dies_ends_the_launch_naming_it(ros_env):
+    result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=1.0, quiet=True, timeout=60,
+                    extra_params={"controller": {"model.mass": -1.0}})
+    assert result.returncode == 2 and result.failed == "controller"
+    assert any("error: node 'controller' exited with code 2" in line for line in result.output)
+    assert any("error: parameter 'model.mass'" in line for line in result.output)
+    assert all(code is not None for code in result.returncodes.values())  # everyone was stopped
+
+
+@pytest.mark.parametrize("module, node, timing, expected", [
+    ("quad_gpebo_control.ros.controller_node", "controller", "lockstep",
+     {"/quad/estimate/odometry", "/quad/estimate/disturbance", "/clock"}),
+    ("quad_gpebo_control.ros.controller_node", "controller", "realtime",
+     {"/quad/estimate/odometry", "/quad/estimate/disturbance", "/quad/pose"}),
+    ("quad_gpebo_control.ros.observer_node", "observer", "lockstep", {"/quad/pose", "/quad/rotor_speeds", "/clock"}),
+])
+def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expected):
+    """What each node subscribes to (the controller never to ground truth)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    params = ["-p", f"timing:={timing}"] + (["-p", "use_sim_time:=true"] if timing == "lockstep" else [])
+    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG), "-r", "__ns:=/quad", *params]
+    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_env.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    probe = rclpy.create_node("graph_probe", context=context)
+    try:
+        deadline = time.monotonic() + 20
+        subscribed: set = set()
+        while time.monotonic() < deadline:
+            try:
+                subscribed = {name for name, _ in probe.get_subscriber_names_and_types_by_node(node, "/quad")}
+            except Exception:  # noqa: BLE001 - node not discovered yet
+                subscribed = set()
+            if subscribed >= expected:
+                time.sleep(0.5)  # anything else would have been created together
+                subscribed = {name for name, _ in probe.get_subscriber_names_and_types_by_node(node, "/quad")}
+                break
+            time.sleep(0.1)
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        proc.send_signal(2)
+        proc.communicate(timeout=15)
+    assert subscribed == expected
+    assert not any("ground_truth" in name for name in subscribed)
