@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import QuadGpeboError
+from .errors import ConfigError, QuadGpeboError
 
 COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "experiment": (__name__, "add_experiment_arguments", "run_experiment",
@@ -67,7 +67,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="directory for the PNG figures (default: results/figures)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--via-nodes", action="store_true",
-                        help="run every scheme through the three ROS 2 nodes (lockstep over DDS)")
+                        help="run every scheme through the three ROS 2 nodes (lockstep over DDS), recorded to bags")
+    parser.add_argument("--bags", type=Path, default=Path("bags"),
+                        help="with --via-nodes: where the bags go (default: bags/<scheme>-<UTC time>)")
+    parser.add_argument("--no-record", action="store_true", help="with --via-nodes: no bags (and no figures)")
     parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
     parser.add_argument("--actuator", choices=("signed", "limited"), default=None,
@@ -87,6 +90,42 @@ def with_actuator(scenario, mode: str | None):
     return dataclasses.replace(scenario, plant=plant, controller=controller)
 
 
+def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dict]:
+    """Each scheme through the three nodes (lockstep over DDS), recorded to a bag under ``--bags``.
+
+    The table uses the live metrics (the plant's trace); the figures come from
+    the bags, and the metrics recomputed from each bag are checked against
+    the live ones (same samples: equal to rounding).
+    """
+    from datetime import datetime, timezone
+
+    from .bag.evaluate import load_run
+    from .experiment import metrics_of
+    from .ros.launcher import run_via_nodes
+
+    config = args.config or scenario.source
+    results, logs = {}, {}
+    for scheme in args.schemes:
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        bag = args.bags / f"{scheme}-{stamp}"
+        print(f"{scheme}: running plant, observer, controller{', recorder' if not args.no_record else ''} ...",
+              flush=True)
+        record = None if args.no_record else {"bag_path": str(bag)}
+        run = run_via_nodes(config, [scheme], duration=duration, record=record)
+        results[scheme] = run["schemes"][scheme]
+        report = run["runs"][scheme] or {}
+        print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
+              f"cycles/s" + ("" if args.no_record else f", bag {bag}"), flush=True)
+        if record is not None:
+            logs[scheme] = load_run(bag)
+            from_bag = metrics_of(logs[scheme])
+            worst = max(abs(from_bag[m][a] - results[scheme][m][a]) / abs(results[scheme][m][a])
+                        for m in ("ISE", "IAE") for a in "xyz")
+            print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "
+                  "(relative, worst axis)", flush=True)
+    return results, logs
+
+
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
@@ -96,10 +135,10 @@ def run_experiment(args) -> int:
     scenario = with_actuator(_load(args), args.actuator)
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
-        from .ros.launcher import run_via_nodes
-
-        payload = run_via_nodes(args.config or scenario.source, args.schemes, duration=duration)
-        results, logs = payload["schemes"], {}
+        if args.actuator:
+            raise ConfigError("actuator.mode", "--actuator is for the offline runner; set it in the params file")
+        results, logs = run_experiment_via_nodes(args, scenario, duration)
+        payload = {"schemes": results}
     else:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:

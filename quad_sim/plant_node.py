@@ -83,6 +83,7 @@ from quad_gpebo_control.ros.node_params import (
     extra_param,
     loop_qos,
     make_executor,
+    publisher_qos,
     run_node,
     spin_for,
     spin_until,
@@ -144,10 +145,11 @@ def _make_node_class():
             self.pose_data = b""
             self.clock_every = max(1, int(round(self.rate / self.cfg.extra("clock_rate"))))
             qos = loop_qos()
-            self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, qos)
+            self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, publisher_qos())
             self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
-            self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, qos)
-            self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name, qos)
+            self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, publisher_qos())
+            self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name,
+                                                     publisher_qos())
             self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
                                                       qos, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)

@@ -37,13 +37,18 @@ def _topic(namespace: str, topic) -> str:
 
 
 def _scheme_of(bag_path: Path, metadata: dict) -> str:
+    """The scheme id of a bag (``nftsm`` for observer kind ``none``), from its metadata or its name."""
     custom = metadata.get("custom_data") or {}
-    return str(custom.get("scheme") or bag_path.name.split("-")[0])
+    name = str(custom.get("quad_gpebo_control.scheme") or custom.get("scheme") or bag_path.name.split("-")[0])
+    return {"none": "nftsm"}.get(name, name)
 
 
 def load_run(path: str | Path, namespace: str = "/quad") -> RunLog:
     """A bag -> RunLog (batch of 1) on the steps where truth and reference were both recorded.
 
+    The last recorded step is left out: it is the plant's final state,
+    published after the last command was applied (a run of N steps records
+    N + 1 states), so the log covers the same N samples as the offline runner.
     Series missing from the bag (e.g. no estimate topics) are NaN. Messages
     that do not decode (:class:`~quad_gpebo_control.errors.MessageError`) are skipped.
     """
@@ -69,7 +74,7 @@ def load_run(path: str | Path, namespace: str = "/quad") -> RunLog:
                 series[name][conv.stamp_to_ns(m.msg.header.stamp)] = read(m.msg)
             except MessageError:
                 continue
-    stamps = sorted(set(series["truth"]) & set(series["reference"]))
+    stamps = sorted(set(series["truth"]) & set(series["reference"]))[:-1]
     if len(stamps) < 2:
         raise BagError(f"{path}: fewer than two steps with both truth and reference")
     t = (np.array(stamps, dtype=np.int64) - stamps[0]) * 1e-9

@@ -44,7 +44,7 @@ def write_run(log: RunLog, path: str | Path, rate: float, *, run: int = 0, names
             topics.REFERENCE: conv.new_reference(MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint, Transform,
                                                  Twist)}
     with BagWriter(path, storage=storage) as bag:
-        bag.set_custom_data("scheme", scheme or log.scheme)
+        bag.set_custom_data("quad_gpebo_control.scheme", scheme or log.scheme)
         for topic in msgs:
             bag.add_topic(name(topic), topic.type)
         for k in range(0, len(log.t), every):

@@ -12,6 +12,10 @@ both; it must not exist. ``storage``: ``mcap`` (default) or ``sqlite3``.
 ``time_source``: ``header`` (default) or ``receive``. ``flush_interval``
 (0.5 s): data reach the file at least this often (bounds what a SIGKILL
 loses, see ``writer``). ``depth`` (1000): subscription queue depth.
+``compress`` (false): zstd chunk compression (about 10x smaller; costs CPU).
+``gate_topic`` (default "": off): subscribe to this topic only once every
+other topic has a matched publisher (or after ``gate_timeout`` s); the
+launcher gates ``pose``, so a lockstep plant waits for a fully matched recorder.
 ``topics`` (default: all of ``topics.ALL_TOPICS``): relative or absolute
 names, resolved in the node's namespace. ``executor``: ``events`` (default,
 ``rclpy.experimental.EventsExecutor`` driven by a ``spin_once`` loop) or
@@ -30,8 +34,9 @@ types, ``clock`` for ``/clock`` -- read from the CDR bytes without
 deserialising. The nodes stamp with sim time, so the bag's timeline *is* sim
 time and replay timing follows the simulation, independent of how fast the
 lockstep simulation ran or how late messages were delivered. Messages with a
-zero stamp (or types without a leading stamp) get the latest non-zero stamp
-seen on any topic (0 before the first one), which keeps a single time base.
+zero stamp (or types without a leading stamp, and ``diagnostics``, which each
+node stamps with its own clock) get the latest non-zero stamp seen on any
+topic (0 before the first one), which keeps a single time base.
 ``receive``: the node clock at reception (wall time, or sim time with
 ``use_sim_time:=true``), as ``ros2 bag record`` does.
 
@@ -71,6 +76,7 @@ NODE_NAME = "recorder"
 TIME_SOURCES = ("header", "receive")
 EXECUTORS = ("events", "single")
 DRAIN_QUIET = 0.1  # s without a message that ends the drain after a signal
+GATE_SETTLE = 0.5  # s between "every subscription matched" and opening the gate topic
 
 
 def default_bag_path(output_dir: str | Path, scheme: str, now: datetime | None = None) -> Path:
@@ -120,6 +126,8 @@ def _make_node_class():
             names = list(p("topics", [""]).value or [])
             self.drain_timeout = float(p("drain_timeout", 0.5).value)
             self.executor_kind = p("executor", "events").value
+            gate = p("gate_topic", "").value
+            self.gate_timeout = float(p("gate_timeout", 10.0).value)
             if self.executor_kind not in EXECUTORS:
                 raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)}, "
                                   f"got {self.executor_kind!r}")
@@ -140,9 +148,11 @@ def _make_node_class():
                 raise ConfigError("topics", f"not in the topic contract: {', '.join(unknown)}")
 
             path = Path(bag_path) if bag_path else default_bag_path(output_dir, scheme)
-            self.writer = BagWriter(path, storage=storage, flush_interval=flush_interval)
+            self.writer = BagWriter(path, storage=storage, flush_interval=flush_interval,
+                                    compress=bool(p("compress", False).value))
             self.writer.open()
             self.writer.set_custom_data("quad_gpebo_control.time_source", self.time_source)
+            self.writer.set_custom_data("quad_gpebo_control.scheme", scheme)
             self.writer.set_custom_data("quad_gpebo_control.namespace", self.get_namespace())
             self.writer.set_custom_data(
                 "quad_gpebo_control.recorded_at", datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"))
@@ -158,18 +168,60 @@ def _make_node_class():
             self._last_stamp = 0
             self._pending: dict[str, str] = {}  # resolved name -> type, not yet in the bag
             self._subs = []
+            self._qos = qos
+            self._gate = None  # (name, type): subscribed once every other topic has a matched publisher
             for name in names:
-                resolved = self.resolve_topic_name(name)
-                msgtype = types[name]
-                self._pending[resolved] = msgtype
-                cb = self._make_callback(resolved, msgtype)
-                self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, qos, raw=True))
+                if gate and name == gate:
+                    self._gate = (name, types[name])
+                else:
+                    self._subscribe(name, types[name])
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self._flush_timer = self.create_timer(flush_interval / 2, self.writer.maybe_flush, clock=steady)
+            if self._gate is not None:
+                self._gate_deadline = time.monotonic() + self.gate_timeout
+                self._gate_settled = None
+                self._gate_timer = self.create_timer(0.02, self._open_gate, clock=steady)
+
+        def _subscribe(self, name: str, msgtype: str) -> None:
+            resolved = self.resolve_topic_name(name)
+            self._pending[resolved] = msgtype
+            cb = self._make_callback(resolved, msgtype)
+            self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, self._qos, raw=True))
+
+        def _open_gate(self) -> None:
+            """Subscribe to the gate topic once every other subscription is matched (or on timeout).
+
+            The plant starts a lockstep run only when its pose topic has all its
+            subscribers; gating the recorder's pose subscription this way makes
+            the plant wait until the recorder is matched to every publisher, so
+            the bag holds the run from its first step.
+            """
+            names = [s.topic_name for s in self._subs if s.get_publisher_count() < 1
+                     and not s.topic_name.endswith(contract.DIAGNOSTICS.name)]
+            now = time.monotonic()
+            timed_out = now > self._gate_deadline
+            if names and not timed_out:
+                return
+            if not names:
+                # our readers see every writer; give the writers' side of the match (which
+                # decides delivery of the first samples) a moment to complete too
+                self._gate_settled = self._gate_settled or now + GATE_SETTLE
+                if now < self._gate_settled:
+                    return
+            else:
+                self.get_logger().warning(f"no publisher after {self.gate_timeout:g} s on {', '.join(names)}")
+            self._gate_timer.cancel()
+            for name in list(self._pending):  # add the topics now, not on the first message mid-run
+                if self.count_publishers(name):
+                    self._add_topic(name)
+            self._subscribe(*self._gate)
 
         def _make_callback(self, name: str, msgtype: str):
             writer = self.writer
-            stamp_of = leading_stamp_reader(msgtype) if self.time_source == "header" else None
+            # diagnostics are stamped with each node's own clock (wall time for the plant): like
+            # unstamped types, they take the latest loop stamp, so the bag keeps one time base
+            stamp_of = leading_stamp_reader(msgtype) if (self.time_source == "header"
+                                                          and msgtype != contract.DIAGNOSTICS.type) else None
             clock = self.get_clock()
             perf = time.perf_counter
 

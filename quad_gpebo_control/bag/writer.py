@@ -61,7 +61,7 @@ from pathlib import Path
 from typing import Self
 
 from rosbags.interfaces import Connection, Qos
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 from ..errors import BagError
@@ -142,6 +142,7 @@ class BagWriter:
             ``KeyboardInterrupt``/``SystemExit`` at a write boundary.
         typestore: rosbags typestore for definitions and type hashes
             (default: ROS 2 Jazzy).
+        compress: zstd-compress the storage (MCAP chunks; sqlite3 per message).
     """
 
     def __init__(
@@ -153,6 +154,7 @@ class BagWriter:
         fsync: bool = False,
         handle_signals: bool = False,
         typestore=None,
+        compress: bool = False,
     ) -> None:
         if storage not in STORAGES:
             raise BagError(f"unknown bag storage {storage!r}; expected one of {sorted(STORAGES)}")
@@ -164,6 +166,7 @@ class BagWriter:
         self.fsync = fsync
         self.handle_signals = handle_signals
         self.typestore = typestore or jazzy_typestore()
+        self.compress = compress
         self.counts: dict[str, int] = {}
         self.flushes = 0
         self._writer: Writer | None = None
@@ -191,6 +194,8 @@ class BagWriter:
         if self.path.exists():
             raise BagError(f"bag directory {self.path} exists already; refusing to overwrite it")
         writer = Writer(self.path, version=9, storage_plugin=STORAGES[self.storage])
+        if self.compress:  # MCAP: zstd chunk compression ("storage" mode), read by rosbag2 and mcap alike
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         try:
             writer.open()
         except (WriterError, OSError) as exc:

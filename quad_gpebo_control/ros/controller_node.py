@@ -53,7 +53,7 @@ from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, reference_bytes, rotor_speeds_bytes, \
     step_from_bytes, unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    log_cpu, make_executor, run_node, spin_for
+    log_cpu, make_executor, publisher_qos, run_node, spin_for
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
@@ -92,8 +92,8 @@ def _make_node_class():
 
             self.cmd_data, self.ref_data = b"", b""
             qos = loop_qos()
-            self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, qos)
-            self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, qos)
+            self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
+            self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
             self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
             self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
                                      raw=True)

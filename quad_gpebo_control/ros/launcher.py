@@ -336,7 +336,10 @@ def _recorder_argv(record: Any, env: dict[str, str], namespace: str, scheme: str
         return list(record(env, namespace, scheme))
     if importlib.util.find_spec(RECORDER_MODULE) is None:
         raise ConfigError("record", f"{RECORDER_MODULE} is not available")
-    params = {"scheme": scheme, **(record if isinstance(record, dict) else {})}
+    # gate the recorder's pose subscription: the plant then starts only once the recorder is matched
+    # a deep reader queue and a long drain: on a busy machine the recorder may fall seconds behind
+    params = {"scheme": scheme, "gate_topic": "pose", "depth": 20000, "drain_timeout": 30.0,
+              **(record if isinstance(record, dict) else {})}
     out = [sys.executable, "-m", RECORDER_MODULE, "--ros-args", "-r", f"__ns:={namespace}"]
     for name, value in params.items():
         out += ["-p", _param_arg(name, value)]
@@ -445,9 +448,10 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--timing", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the config's)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 10..99)")
-    parser.add_argument("--record", action="store_true", help="also record a bag (bag/recorder_node)")
-    parser.add_argument("--output-dir", default="bags", help="bag directory (with --record)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (with --record)")
+    parser.add_argument("--no-record", dest="record", action="store_false",
+                        help="do not record (by default every run is recorded to OUTPUT_DIR/<scheme>-<UTC time>)")
+    parser.add_argument("--output-dir", default="bags", help="bag directory (default: bags)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default: mcap)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE",
                         help="override a parameter, e.g. plant:duration=10 or all:control_rate=500 (YAML value)")
     parser.add_argument("--executor", choices=("events", "single"), default=None, help="rclpy executor of the nodes")

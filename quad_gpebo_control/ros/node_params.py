@@ -34,6 +34,9 @@ QoS
 topic                       profile                                why
 ==========================  =====================================  ==============================
 pose, rotor_speeds,         reliable, keep_last 10, volatile       a lost sample would stall the
+                            (publishers: keep_last 1000, so a
+                            recorder that falls behind does not
+                            lose samples)
 estimate/odometry,                                                 lockstep loop; depth 10 absorbs
 estimate/disturbance,                                              short bursts (in real time a
 reference, ground_truth/*                                          longer stall drops the oldest)
@@ -75,7 +78,7 @@ from quad_gpebo_control.params import (
 
 from . import dds
 
-__all__ = ["SchemaParameters", "extra_param", "loop_qos", "clock_qos", "params_files_in", "run_node",
+__all__ = ["SchemaParameters", "extra_param", "loop_qos", "publisher_qos", "clock_qos", "params_files_in", "run_node",
            "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
 
 EXECUTORS = ("events", "single")
@@ -94,6 +97,19 @@ def extra_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] |
     kind = {bool: "bool", int: "int", float: "float", str: "str"}[type(default)]
     return ParamSpec(name=name, default=default, kind=kind, doc=doc, unit=unit, low=low, high=None,
                      low_open=False, high_open=False, choices=choices, read_only=read_only, length=None)
+
+
+PUBLISHER_DEPTH = 1000
+
+
+def publisher_qos():
+    """The loop topics' publishers: as :func:`loop_qos`, but a history of 1000 samples (1 s at 1 kHz).
+
+    A reliable writer drops a sample for a reader that has not acknowledged it
+    once ``depth`` newer samples exist; the loop's own readers keep up, but a
+    recorder on a busy machine may fall behind by more than 10 for a moment.
+    """
+    return loop_qos(PUBLISHER_DEPTH)
 
 
 def loop_qos(depth: int = 10):

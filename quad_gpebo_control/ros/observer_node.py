@@ -47,7 +47,7 @@ from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    log_cpu, make_executor, run_node, spin_for
+    log_cpu, make_executor, publisher_qos, run_node, spin_for
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
@@ -82,8 +82,8 @@ def _make_node_class():
 
             self.odom_data, self.dist_data = b"", b""
             qos = loop_qos()
-            self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, qos)
-            self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, qos)
+            self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, publisher_qos())
+            self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, publisher_qos())
             self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
             self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, qos, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)
