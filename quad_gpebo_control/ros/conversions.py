@@ -325,7 +325,9 @@ def _core_velocity(pose: Sequence[float], twist: Sequence[float]) -> list[float]
     vy = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
     vz = -st * u + ct * sf * v + ct * cf * w
     c = sf * q + cf * r
-    return [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
+    out = [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
+    _finite(out, "velocity (from the twist)")  # a huge finite twist can overflow (or theta = +-90 deg)
+    return out
 
 
 # --------------------------------------------------------------------------

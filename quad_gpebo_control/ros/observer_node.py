@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.observers import gains_of, make_observer
@@ -51,6 +52,7 @@ from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Thro
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
+MAX_PENDING = 32  # lockstep: poses waiting for their command before the oldest is taken as lost
 
 EXTRAS = (
     extra_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
@@ -84,14 +86,19 @@ def _make_node_class():
             qos = loop_qos()
             self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, publisher_qos())
             self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, publisher_qos())
-            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
-            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, qos, raw=True)
+            # every pose and command is needed (the filters integrate them): a deep queue, so that a
+            # burst (a replayed bag, a stalled machine) is processed late rather than dropped
+            inputs = loop_qos(1000)
+            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, inputs, raw=True)
+            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
             self.last_k: int | None = None  # last pose processed
             self.prev_psi: float | None = None
-            self.pending: tuple[int, list] | None = None  # pose waiting for its command
+            # lockstep: poses waiting for the command held before them, oldest first. With the plant
+            # at most one waits; a replayed bag may deliver pose k+1 before command k-1 arrives
+            self.pending: deque[tuple[int, list]] = deque()
             self.commands: dict[int, list] = {}
             self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
             self.rejected_by_reason: dict[str, int] = {}
@@ -126,25 +133,25 @@ def _make_node_class():
                     self._reject("out_of_order", f"pose {k}: already at {last}")
                 return
             pending = self.pending
-            if pending is not None:
-                if k < pending[0]:
-                    self._reject("out_of_order", f"pose {k}: pose {pending[0]} is waiting")
-                    return
-                self._process(pending[0], pending[1], hold=True)  # its command was lost
-                if k == pending[0]:
-                    return
+            if pending and k == pending[-1][0]:  # the plant republished: the command we wait for was lost
+                while pending:
+                    self._process(*pending.popleft(), hold=True)
+                return
+            if pending and k < pending[-1][0]:
+                self._reject("out_of_order", f"pose {k}: pose {pending[-1][0]} is waiting")
+                return
             y[5] = unwrap(y[5], self.prev_psi)
             self.prev_psi = y[5]
-            if self.last_k is None:
+            if self.last_k is None and not pending:
                 self._process(k, y, hold=False)
-                return
-            omega = self.commands.get(k - 1)
-            if omega is not None:
-                self._process(k, y, omega=omega)
-            elif self.lockstep:
-                self.pending = (k, y)
-            else:
+            elif not self.lockstep:
                 self._process(k, y, hold=True)
+            else:
+                pending.append((k, y))
+                self._drain()
+                while len(pending) > MAX_PENDING:  # the oldest pose's command was lost
+                    self._process(*pending.popleft(), hold=True)
+                    self._drain()
 
         def _on_command(self, msg) -> None:
             try:
@@ -157,9 +164,17 @@ def _make_node_class():
             if len(commands) > COMMAND_MEMORY:
                 for old in sorted(commands)[:-COMMAND_MEMORY // 2]:
                     del commands[old]
+            self._drain()
+
+        def _drain(self) -> None:
+            """Estimate, in order, every waiting pose whose held command has arrived."""
             pending = self.pending
-            if pending is not None and pending[0] == j + 1:
-                self._process(pending[0], pending[1], omega=omega)
+            while pending:
+                omega = self.commands.get(pending[0][0] - 1)
+                if omega is None:
+                    return
+                k, y = pending.popleft()
+                self._process(k, y, omega=omega)
 
         # ------------------------------------------------------------ the estimate
         def _held(self, k: int):
@@ -167,7 +182,6 @@ def _make_node_class():
             return self.commands[max(older)] if older else None
 
         def _process(self, k: int, y: list, *, omega=None, hold: bool = False) -> None:
-            self.pending = None
             if hold and self.last_k is not None:
                 omega = self.commands.get(k - 1)
                 if omega is None:

@@ -1,0 +1,563 @@
+"""Faults injected into running node loops (real processes, loopback DDS, one ROS domain per test).
+
+* Bad messages (lockstep and real time): a probe publisher injects NaN / inf rotor speeds, wrong,
+  repeated and missing rotor names, wrong array lengths, truncated CDR, duplicate stamps (an echo
+  of the controller's command) and stale stamps on ``rotor_speeds``, and NaN poses on ``pose``.
+  Must happen: the plant (its report) and the observer (``diagnostics``) count each kind under its
+  reason, the run finishes all its steps. Must not happen: a non-finite or malformed command from
+  the controller (every ``rotor_speeds`` message it publishes is checked).
+* Controller SIGKILLed in a real-time run: the plant's watchdog holds the last command for
+  ``watchdog.timeout``, then applies ``watchdog.action`` (the paper config's ``hover``) until the
+  end (report, log and trace). Launched, the same crash ends the launch non-zero naming ``controller``.
+* Observer SIGKILLed and restarted in a real-time run: the controller falls back to the hover
+  speed on all rotors while estimates are stale, and resumes the control law when they return.
+* A loop node SIGKILLed during a recording launch: the bag is readable with rosbags (the
+  launcher stops the recorder last, so it closes its bag).
+
+Nodes that must outlive a crashed sibling are started directly (the launcher would stop them).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.params import load_scenario
+from quad_gpebo_control.ros import cdr
+from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.ros.launcher import NODE_MODULES, REPORT_PREFIX, launch
+from quad_gpebo_control.ros.topics import ROTOR_NAMES
+from quad_sim.dynamics import RigidBody
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config" / "paper.yaml"
+SCENARIO = load_scenario(CONFIG)
+HOVER = float(RigidBody.from_params(SCENARIO.plant.model).hover_speed())
+INJECTOR_FRAME = "fault_injector"  # header.frame_id of every injected rotor_speeds message
+RT_RATE = 500.0  # real-time runs: 2 ms periods leave headroom on 2 cores
+
+
+# ----------------------------------------------------------------------------- processes
+
+def _children(module: str) -> list[int]:
+    """PIDs of this process's children running ``python -m module`` (the launcher's nodes)."""
+    me, out = os.getpid(), []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                argv = f.read().decode(errors="replace").split("\0")
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == me and module in argv:
+            out.append(int(entry))
+    return out
+
+
+class _Lines:
+    """A ``stream`` for :func:`launch` (or a pipe reader): keeps lines, wakes waiters."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self.cond = threading.Condition()
+        self._part = ""
+
+    def write(self, text: str) -> None:
+        with self.cond:
+            self._part += text
+            *done, self._part = self._part.split("\n")
+            self.lines.extend(done)
+            self.cond.notify_all()
+
+    def flush(self) -> None:
+        pass
+
+    def wait_for(self, text: str, timeout: float) -> str:
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while True:
+                for line in self.lines:
+                    if text in line:
+                        return line
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"no line with {text!r} within {timeout:g} s:\n" + "\n".join(self.lines[-30:]))
+                self.cond.wait(left)
+
+    def text(self) -> str:
+        with self.cond:
+            return "\n".join(self.lines + [self._part])
+
+
+class _Node:
+    """One node as a direct child process (stdout + stderr merged into ``out``)."""
+
+    def __init__(self, name: str, ros_env, overrides: Path, *params: str):
+        argv = [sys.executable, "-m", NODE_MODULES[name], "--ros-args", "--params-file", str(CONFIG),
+                "--params-file", str(overrides), "-r", "__ns:=/quad"]
+        for p in params:
+            argv += ["-p", p]
+        self.name = name
+        self.out = _Lines()
+        self.proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
+        self.thread = threading.Thread(target=self._pump, daemon=True)
+        self.thread.start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            self.out.write(line)
+
+    def kill(self) -> None:
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(10)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, then SIGKILL if it does not exit within ``timeout``; returns the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self.thread.join(5)
+        return self.proc.returncode
+
+    def report(self) -> dict | None:
+        import json
+
+        for line in self.out.text().splitlines():
+            if line.startswith(REPORT_PREFIX):
+                return json.loads(line[len(REPORT_PREFIX):])
+        return None
+
+
+def _realtime_overrides(tmp_path: Path, duration: float) -> Path:
+    """Per-node sections after the config (as the launcher writes them): real time at RT_RATE."""
+    doc = {f"/quad/{node}": {"ros__parameters": {"control_rate": RT_RATE}} for node in NODE_MODULES}
+    doc["/quad/plant"]["ros__parameters"].update(timing="realtime", duration=float(duration))
+    path = tmp_path / "overrides.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _stop_all(nodes) -> None:
+    for node in nodes:
+        node.stop()
+    # SIGKILLed Fast DDS participants leave shared-memory segments behind; nothing to clean for the
+    # processes stopped with SIGINT
+
+
+# ----------------------------------------------------------------------------- the probe
+
+class _Probe:
+    """An rclpy node in this process (own context, the test's domain).
+
+    Records every ``rotor_speeds`` message (raw CDR) and the nodes' ``diagnostics``; optionally
+    subscribes to ``pose`` (for the current step) and injects faults from a 5 ms timer, so the
+    injections are built from the newest pose stamp and controller command at the time they go out.
+    """
+
+    def __init__(self, domain_id: int, *, pose: bool = False, inject: bool = False):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+
+        from quad_gpebo_control.ros.node_params import loop_qos
+
+        self.rclpy = rclpy
+        self.JointState, self.PoseStamped = JointState, PoseStamped
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("fault_probe", namespace="/quad", context=self.context)
+        self.lock = threading.Lock()
+        self.commands: list[tuple] = []  # (frame, k, names, velocity) of every rotor_speeds message
+        self.diagnostics: dict[str, dict[str, str]] = {}  # status name -> newest counters
+        self.pose_k = -1
+        self.period = conv.period_ns(RT_RATE)
+        qos = loop_qos(1000)
+        self.node.create_subscription(JointState, "rotor_speeds", self._on_rotor, qos, raw=True)
+        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, qos)
+        if pose:
+            self.node.create_subscription(PoseStamped, "pose", self._on_pose, qos, raw=True)
+        self.schedule: deque = deque()
+        self.sent: dict[str, int] = {}
+        if inject:
+            self.rotor_pub = self.node.create_publisher(JointState, "rotor_speeds", loop_qos())
+            self.pose_pub = self.node.create_publisher(PoseStamped, "pose", loop_qos())
+            self.node.create_timer(0.005, self._inject)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop_flag = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stop_flag.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def drain(self, quiet: float = 0.5, timeout: float = 15.0) -> None:
+        """Wait until no rotor_speeds message arrived for ``quiet`` s (the probe may lag behind)."""
+        deadline = time.monotonic() + timeout
+        last, since = -1, time.monotonic()
+        while time.monotonic() < deadline:
+            with self.lock:
+                n = len(self.commands)
+            now = time.monotonic()
+            if n != last:
+                last, since = n, now
+            elif now - since >= quiet:
+                return
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        self.stop_flag.set()
+        self.thread.join(5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+    # --- recording
+    def _on_rotor(self, data: bytes) -> None:
+        try:
+            sec, nanosec, frame, names, _pos, velocity, _eff = cdr.decode_joint_state(data)
+        except MessageError:  # our own truncated injections (the controller's are checked by count)
+            return
+        with self.lock:
+            self.commands.append((frame, sec * 1_000_000_000 + nanosec, names, velocity))
+
+    def _on_pose(self, data: bytes) -> None:
+        sec, nanosec = cdr.decode_stamp(data)
+        self.pose_k = max(self.pose_k, (sec * 1_000_000_000 + nanosec) // self.period)
+
+    def _on_diagnostics(self, msg) -> None:
+        with self.lock:
+            for status in msg.status:
+                self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def controller_commands(self) -> list[tuple]:
+        """``(stamp_ns, names, velocity)`` of every rotor_speeds message the probe did not inject."""
+        with self.lock:
+            return [(t, names, v) for frame, t, names, v in self.commands if frame != INJECTOR_FRAME]
+
+    def counter(self, node: str, key: str) -> int:
+        with self.lock:
+            return int(float(self.diagnostics.get(f"/quad/{node}", {}).get(key, 0)))
+
+    # --- injection
+    def _joint_state(self, k: int, names, velocity):
+        msg = self.JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * self.period, 1_000_000_000)
+        msg.header.frame_id = INJECTOR_FRAME
+        msg.name = list(names)
+        msg.velocity = [float(v) for v in velocity]
+        return msg
+
+    def _inject(self) -> None:
+        if not self.schedule or self.pose_k < 0:
+            return
+        kind = self.schedule[0]
+        k, w = self.pose_k, [HOVER] * 4
+        i = self.sent.get(kind, 0)
+        rotor = ["rotor_1", "rotor_2", "rotor_3", "rotor_4"]
+        if kind == "non_finite_speeds":
+            bad = [math.nan, math.inf, -math.inf][i % 3]
+            msg = self._joint_state(k, rotor, [w[0], bad, w[2], w[3]])
+        elif kind == "bad_names":
+            names = [["rotor_1", "rotor_2", "rotor_3", "rotor_5"], ["rotor_1", "rotor_1", "rotor_3", "rotor_4"],
+                     ["front", "rear", "left", "right"]][i % 3]
+            msg = self._joint_state(k, names, w)
+        elif kind == "bad_length":  # 3 or 5 speeds, or names missing (none, or 3 of 4)
+            names, velocity = [(rotor, w[:3]), (rotor, w + [HOVER]), ([], w), (rotor[:3], w)][i % 4]
+            msg = self._joint_state(k, names, velocity)
+        elif kind == "truncated":
+            from rclpy.serialization import serialize_message
+
+            msg = serialize_message(self._joint_state(k, rotor, w))[:20 + i % 40]
+        elif kind == "duplicate_stamp":  # the controller's newest command again, byte-equal values
+            own = self.controller_commands()
+            if not own:
+                return
+            t, names, velocity = own[-1]
+            msg = self._joint_state(t // self.period, names, velocity)
+        elif kind == "stale_stamp":  # a valid command for a step long gone
+            msg = self._joint_state(max(0, k - 200), rotor, [0.0] * 4)
+        elif kind == "nan_pose":
+            msg = self.PoseStamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * self.period, 1_000_000_000)
+            msg.header.frame_id = "world"
+            msg.pose.orientation.w = 1.0
+            setattr(msg.pose.position if i % 2 else msg.pose.orientation, "x", math.nan)
+            self.pose_pub.publish(msg)
+            self._sent(kind)
+            return
+        else:
+            raise AssertionError(kind)
+        self.rotor_pub.publish(msg)
+        self._sent(kind)
+
+    def _sent(self, kind: str) -> None:
+        self.schedule.popleft()
+        self.sent[kind] = self.sent.get(kind, 0) + 1
+
+
+def _warnings(lines) -> str:
+    """The WARN / ERROR lines of a run's output (for assertion messages)."""
+    return "\n".join(line for line in lines if "WARN" in line or "ERROR" in line or "error" in line)[-4000:]
+
+
+def _assert_commands_finite(commands, minimum: int) -> None:
+    assert len(commands) >= minimum, f"only {len(commands)} controller commands"
+    for t, names, velocity in commands:
+        assert list(names) == list(ROTOR_NAMES) and len(velocity) == 4, (t, names, velocity)
+        assert all(math.isfinite(v) for v in velocity), f"non-finite command at {t} ns: {velocity}"
+
+
+# ----------------------------------------------------------------------------- bad messages
+
+KINDS = ("non_finite_speeds", "bad_names", "bad_length", "truncated", "duplicate_stamp", "stale_stamp", "nan_pose")
+PER_KIND = 12
+
+
+@pytest.mark.parametrize("timing", ["lockstep", "realtime"])
+def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
+    """Injects every kind of bad message PER_KIND times into a running loop (see the module docstring)."""
+    realtime = timing == "realtime"
+    duration = 4.0
+    rate = RT_RATE if realtime else SCENARIO.plant.control_rate
+    probe = _Probe(ros_env.domain_id, pose=True, inject=True)
+    probe.period = conv.period_ns(rate)
+    out = _Lines()
+    result: dict = {}
+    extra = {"all": {"control_rate": rate}}
+    # the probe subscribes to pose too: the plant waits for it and the observer (+ the controller)
+    node_params = {"plant": {"wait_for_subscribers": 3 if realtime else 2}}
+    run = threading.Thread(target=lambda: result.update(res=launch(
+        CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
+        node_params=node_params, stream=out, timeout=90)))
+    try:
+        run.start()
+        out.wait_for("all topics matched", 60)
+        deadline = time.monotonic() + 10
+        while probe.pose_k < 5 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for _ in range(PER_KIND):  # interleaved: every kind meets the loop in a different state
+            probe.schedule.extend(KINDS)
+        run.join(120)
+        probe.drain()
+    finally:
+        probe.close()
+    res = result["res"]
+    assert res.returncode == 0, "\n".join(res.output[-30:])
+    assert not probe.schedule, f"injection incomplete: {probe.sent}"
+    sent = probe.sent
+    assert all(sent.get(k) == PER_KIND for k in KINDS), sent
+
+    # the run finished every step
+    rep = res.report
+    assert rep["steps"] == int(round(duration * rate)), rep
+    log = _warnings(res.output)
+    # the plant counted each bad command under its reason, and used none
+    by_reason = rep["rejected_by_reason"]
+    assert by_reason.get("non_finite") == PER_KIND, by_reason
+    assert by_reason.get("bad_names") == PER_KIND, by_reason
+    assert by_reason.get("bad_length") == PER_KIND, by_reason
+    assert by_reason.get("malformed") == PER_KIND, by_reason
+    assert rep["counts"]["rejected"] == 4 * PER_KIND, rep["counts"]
+    counts = rep["counts"]
+    old = counts["duplicate_commands"] + counts["out_of_order"]
+    assert old >= 2 * PER_KIND, counts  # the echoes (or the originals they overtook) and the stale ones
+    if not realtime:
+        assert counts["duplicate_commands"] == 2 * PER_KIND, counts
+        assert counts["future_commands"] == 0 and counts["republished"] == 0, (counts, log)
+    # the observer too (its diagnostics; NaN poses count as non_finite)
+    observer = {k: probe.counter("observer", f"rejected_{k}") for k in ("non_finite", "bad_names", "bad_length",
+                                                                         "malformed")}
+    assert observer == {"non_finite": 2 * PER_KIND, "bad_names": PER_KIND, "bad_length": PER_KIND,
+                        "malformed": PER_KIND}, (observer, probe.diagnostics)
+    # the controller: every command it published is finite and well formed
+    steps = rep["steps"]
+    _assert_commands_finite(probe.controller_commands(), minimum=steps if not realtime else steps // 2)
+
+
+# ----------------------------------------------------------------------------- controller killed
+
+def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp_path):
+    """SIGKILL the controller 1 s into a 4 s real-time run (watchdog: 0.1 s, hover, as in the config)."""
+    wd = SCENARIO.plant.watchdog
+    assert wd.action == "hover"
+    duration = 4.0
+    overrides = _realtime_overrides(tmp_path, duration)
+    trace = tmp_path / "trace.npz"
+    nodes = [_Node("observer", ros_env, overrides, "timing:=realtime"),
+             _Node("controller", ros_env, overrides, "timing:=realtime")]
+    plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}")
+    nodes.append(plant)
+    try:
+        plant.out.wait_for("all topics matched", 60)
+        time.sleep(1.0)
+        nodes[1].kill()
+        plant.proc.wait(30)
+    finally:
+        _stop_all(nodes)
+    assert plant.proc.returncode == 0, plant.out.text()[-3000:]
+    rep = plant.report()
+    n = int(round(duration * RT_RATE))
+    assert rep["steps"] == n
+    ticks = rep["counts"]["watchdog_ticks"]
+    assert ticks > 0, rep["counts"]
+    line = plant.out.wait_for("watchdog: no fresh command", 0)
+    assert f"for {wd.timeout:g} s" in line and line.endswith(": hover"), line
+
+    omega = np.load(trace)["omega"]
+    assert omega.shape == (n, 4) and np.isfinite(omega).all()
+    hover = np.all(omega == HOVER, axis=1)
+    first = int(np.argmax(hover))
+    assert hover[first:].all(), "hover until the end of the run (the controller never came back)"
+    assert int(hover.sum()) == ticks  # one watchdog tick = one period integrated at hover speed
+    # before it, the last command was held for watchdog.timeout (ticks are wall-clock periods)
+    last_fresh = first - 1
+    while last_fresh > 0 and np.array_equal(omega[last_fresh - 1], omega[first - 1]):
+        last_fresh -= 1
+    held = first - last_fresh
+    expected = wd.timeout * RT_RATE
+    assert 0.8 * expected <= held <= 1.3 * expected + 2, (held, expected)
+    assert 0.5 * RT_RATE < first < n - 0.5 * RT_RATE  # the kill was mid-run
+
+
+def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
+    out = _Lines()
+    result: dict = {}
+    run = threading.Thread(target=lambda: result.update(res=launch(
+        CONFIG, "gpebo", domain_id=ros_env.domain_id, timing="realtime", duration=20.0, stream=out, timeout=60,
+        extra_params={"all": {"control_rate": RT_RATE}})))
+    run.start()
+    try:
+        out.wait_for("all topics matched", 60)
+        time.sleep(1.0)
+        pids = _children(NODE_MODULES["controller"])
+        assert len(pids) == 1, pids
+        os.kill(pids[0], signal.SIGKILL)
+    finally:
+        run.join(60)
+    res = result["res"]
+    assert res.failed == "controller" and res.returncode == -signal.SIGKILL, (res.failed, res.returncode)
+    assert any("error: node 'controller' exited with code -9" in line for line in res.output)
+    assert res.returncodes["controller"] == -signal.SIGKILL
+    assert all(code is not None for code in res.returncodes.values()), res.returncodes  # all stopped
+    assert res.returncodes["plant"] == 0 and res.returncodes["observer"] == 0, res.returncodes
+
+
+# ----------------------------------------------------------------------------- observer restarted
+
+def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_env, tmp_path):
+    """SIGKILL the observer 1 s into an 8 s real-time run, start a new one 0.5 s later."""
+    duration = 8.0
+    overrides = _realtime_overrides(tmp_path, duration)
+    probe = _Probe(ros_env.domain_id)
+    observer = _Node("observer", ros_env, overrides, "timing:=realtime")
+    controller = _Node("controller", ros_env, overrides, "timing:=realtime")
+    plant = _Node("plant", ros_env, overrides)
+    nodes = [observer, controller, plant]
+    try:
+        plant.out.wait_for("all topics matched", 60)
+        time.sleep(1.0)
+        observer.kill()
+        killed_at = len(probe.controller_commands())
+        controller.out.wait_for("estimates stale at step", 5)
+        time.sleep(0.5)
+        restarted = _Node("observer", ros_env, overrides, "timing:=realtime")
+        nodes.append(restarted)
+        back = controller.out.wait_for("control resumed", 20)
+        plant.proc.wait(30)
+        time.sleep(1.2)  # one more diagnostics period
+        stale_steps = probe.counter("controller", "stale_steps")
+    finally:
+        _stop_all(nodes)
+        probe.close()
+    assert plant.proc.returncode == 0, plant.out.text()[-3000:]
+    rep = plant.report()
+    assert rep["steps"] == int(round(duration * RT_RATE))
+
+    k_stale = int(controller.out.wait_for("estimates stale at step", 0).split("step ")[1].split()[0])
+    k_back = int(back.split("step ")[1].split(":")[0])
+    cmds = sorted((t // conv.period_ns(RT_RATE), tuple(v)) for t, _, v in probe.controller_commands())
+    _assert_commands_finite([(k, list(ROTOR_NAMES), v) for k, v in cmds], minimum=rep["steps"] // 2)
+    is_hover = {k: all(w == HOVER for w in v) for k, v in cmds}
+    before = [h for k, h in is_hover.items() if k < k_stale]
+    during = [h for k, h in is_hover.items() if k_stale <= k < k_back]
+    after = [h for k, h in is_hover.items() if k >= k_back]
+    assert before and not any(before), "the control law ran before the observer was killed"
+    assert during and all(during), "hover speed on all rotors while the estimates were stale"
+    assert after and not any(after), "the control law resumed with the restarted observer"
+    # the outage lasted from the kill to the new observer's first estimate, and was counted
+    assert len(during) >= 0.5 * RT_RATE, (len(during), k_stale, k_back, killed_at)
+    assert stale_steps >= len(during) - 1, (stale_steps, len(during))
+    # the hover commands kept the plant fed: its watchdog did not act
+    assert rep["counts"]["watchdog_ticks"] == 0, rep["counts"]
+
+
+# ----------------------------------------------------------------------------- recording + crash
+
+@pytest.mark.parametrize("victim, storage", [("plant", "mcap"), ("observer", "sqlite3")])
+def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, storage):
+    """SIGKILL one loop node 2 s into a recorded lockstep launch: the bag still opens with rosbags."""
+    from rosbags.rosbag2 import Reader
+
+    from quad_gpebo_control.bag import open_bag, repair_bag
+
+    bag = tmp_path / "bag"
+    out = _Lines()
+    result: dict = {}
+    run = threading.Thread(target=lambda: result.update(res=launch(
+        CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=30.0, stream=out, timeout=90,
+        record={"bag_path": str(bag), "storage": storage})))
+    run.start()
+    try:
+        out.wait_for("all topics matched", 60)
+        time.sleep(2.0)
+        pids = _children(NODE_MODULES[victim])
+        assert len(pids) == 1, pids
+        os.kill(pids[0], signal.SIGKILL)
+    finally:
+        run.join(90)
+    res = result["res"]
+    assert res.failed == victim and res.returncode == -signal.SIGKILL, (res.failed, res.returncode)
+    assert res.returncodes["recorder"] == 0, "\n".join(res.output[-30:])
+
+    report = repair_bag(bag)  # a no-op on a bag that opens
+    assert report.status == "intact", report
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert sum(1 for _ in reader.messages()) == reader.message_count
+    assert counts["/quad/pose"] > 500, counts
+    for topic in ("/quad/rotor_speeds", "/quad/estimate/odometry", "/quad/ground_truth/odometry"):
+        assert counts[topic] > 0, counts
+    period = conv.period_ns(SCENARIO.plant.control_rate)
+    with open_bag(bag) as b:
+        steps = []
+        for t_ns, msg in b.topic_messages("/quad/pose"):
+            assert all(math.isfinite(v) for v in conv.read_pose_stamped(msg))
+            steps.append(conv.step_from_stamp(msg.header.stamp, period))
+    assert steps == sorted(steps) and steps[0] == 0, steps[:5]
