@@ -25,7 +25,7 @@ test: $(STAMP)
 	$(VPY) -m pytest -q $(PYTEST_ARGS)
 
 experiment: $(STAMP)
-	$(VENV)/bin/quad-gpebo experiment
+	$(VENV)/bin/quad-gpebo experiment --via-nodes --json results/paper.json
 
 bench: $(STAMP)
 	$(VENV)/bin/quad-gpebo bench

@@ -209,9 +209,26 @@ def run_bench(args) -> int:
     if not args.skip_nodes:
         from .ros.launcher import bench_nodes
 
-        report = bench_nodes(args.config or scenario.source, duration=duration)
+        config = args.config or scenario.source
+        report = bench_nodes(config, duration=duration)
+        report["lockstep_recording"] = bench_recording(config, duration)
         print_node_bench(report)
     return 0
+
+
+def bench_recording(config, duration: float) -> dict:
+    """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
+    import tempfile
+
+    from .ros.launcher import launch
+
+    with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
+        bag = Path(tmp) / "bench"
+        result = launch(config, "gpebo", duration=duration, record={"bag_path": str(bag)}, quiet=True)
+        size = sum(f.stat().st_size for f in bag.glob("*") if f.is_file()) if bag.exists() else 0
+    report = result.report or {}
+    return {"cycles_per_s": report.get("cycles_per_s"), "latency_ms": report.get("latency_ms"),
+            "bag_MB": size / 1e6, "bytes_per_s": size / duration, "returncode": result.returncode}
 
 
 def print_node_bench(report: dict) -> None:

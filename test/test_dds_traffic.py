@@ -52,12 +52,12 @@ def _without_our_variables(env: dict[str, str]) -> dict[str, str]:
     return {k: v for k, v in env.items() if k not in OUR_VARIABLES}
 
 
-def _probe(env: dict[str, str], *args: str, netns: bool = False) -> dict:
-    cmd = [sys.executable, str(PROBE), "--duration", str(DURATION_S), *args]
+def _probe(env: dict[str, str], *args: str, netns: bool = False, duration: float = DURATION_S) -> dict:
+    cmd = [sys.executable, str(PROBE), "--duration", str(duration), *args]
     if netns:
         cmd = ["unshare", "-n", "sh", "-c", NETNS_SETUP, "sh", *cmd]
     proc = subprocess.run(cmd, check=False, env=env, capture_output=True, text=True,
-                          timeout=DURATION_S + 30)
+                          timeout=duration + 30)
     if proc.returncode == 77:
         pytest.skip(proc.stderr.strip())
     assert proc.returncode == 0, f"probe failed ({proc.returncode}):\n{proc.stderr}"
@@ -98,7 +98,9 @@ def test_capture_sees_dds_only_when_defaults_are_off(ros_env, netns_available, m
     """Private network namespace: QUAD_GPEBO_DDS=network sends RTPS on the veth, the default does not."""
     env = _without_our_variables(ros_env.env)
     env[dds.MODE_VARIABLE] = mode
-    result = _probe(env, "--pub-apply", "--sub-apply", netns=True)
+    # multicast discovery without our profile can take seconds on a loaded machine: give it time
+    result = _probe(env, "--pub-apply", "--sub-apply", netns=True,
+                    duration=3 * DURATION_S if mode == "network" else DURATION_S)
 
     assert result["returncodes"] == [0, 0], result
     assert result["received"] > 0, result

@@ -50,8 +50,8 @@ from quad_gpebo_control.trajectories import make_trajectory
 from quad_sim.dynamics import RigidBody
 
 from . import topics
-from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, reference_bytes, rotor_speeds_bytes, \
-    step_from_bytes, unwrap
+from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
+    rotor_speeds_bytes, step_from_bytes, unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
     log_cpu, make_executor, publisher_qos, run_node, spin_for
 
@@ -183,8 +183,8 @@ def _make_node_class():
                 self._compute(k)
 
         def _on_pose(self, msg) -> None:
-            try:
-                k = step_from_bytes(msg, self.pns)
+            try:  # the whole pose, not only its stamp: a bad pose must not move the stale-estimate time base
+                k, _ = pose_stamped_from_bytes(msg, self.pns)
             except MessageError:
                 return  # the observer counts bad poses
             if self.first_pose_k is None:

@@ -83,7 +83,6 @@ def _make_node_class():
             self.lockstep = self.cfg.extra("timing") == "lockstep"
 
             self.odom_data, self.dist_data = b"", b""
-            qos = loop_qos()
             self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, publisher_qos())
             self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, publisher_qos())
             # every pose and command is needed (the filters integrate them): a deep queue, so that a
