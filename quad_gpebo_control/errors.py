@@ -33,3 +33,7 @@ class MessageError(QuadGpeboError, ValueError):
 
 class BagError(QuadGpeboError, OSError):
     """A bag cannot be read, written or repaired."""
+
+
+class DivergedError(QuadGpeboError, RuntimeError):
+    """The simulated vehicle left the float range: the run cannot go on."""

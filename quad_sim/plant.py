@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_gpebo_control.errors import DivergedError
 from quad_gpebo_control.numerics import Value, clip
 
 from .disturbances import ExternalDisturbance
@@ -69,11 +70,26 @@ class Plant:
         return self.body.lumped_disturbance(self.state, self.disturbance(self.t))
 
     def step(self, omega) -> list[Value]:
-        """Hold rotor speeds ``omega`` (4) for one period; return the new state."""
+        """Hold rotor speeds ``omega`` (4) for one period; return the new state.
+
+        Raises :class:`~quad_gpebo_control.errors.DivergedError` when a single
+        run's state leaves the float range (a batch's arrays carry NaN instead,
+        and the Monte Carlo runner masks that run).
+        """
         u = mixer(self.apply_limits(omega), self.body)
         h = self.period / self.substeps
         f = self.body.derivative
         x = self.state
+        try:
+            x = self._integrate(x, u, h, f)
+        except (ValueError, OverflowError) as err:  # math.sin(inf) etc.: one run's state left the float range
+            raise DivergedError(f"the simulated vehicle diverged at t = {self.t:g} s: {err}") from None
+        self.k += 1
+        self.state, self.t = x, self.k * self.period
+        return x
+
+    def _integrate(self, x, u, h, f):
+        """``substeps`` RK4 steps of ``f`` from ``x`` with ``u`` held."""
         d1 = self.disturbance(self.t)
         for i in range(self.substeps):
             t0 = self.t + i * h
@@ -83,6 +99,4 @@ class Plant:
             k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], u, dm)
             k4 = f([a + h * b for a, b in zip(x, k3)], u, d1)
             x = [a + (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-        self.k += 1
-        self.state, self.t = x, self.k * self.period
         return x

@@ -62,7 +62,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.errors import DivergedError, MessageError
 from quad_gpebo_control.params import PlantParams
 from quad_gpebo_control.ros import topics
 from quad_gpebo_control.ros.conversions import (
@@ -191,6 +191,9 @@ def _make_node_class():
         def _publish_step(self) -> None:
             """Publish step self.k: pose first (the loop's critical path), then the rest."""
             k, pns, st = self.k, self.pns, self.plant.state
+            if not math.isfinite(sum(st)):  # the vehicle diverged: end the run with one line, not a traceback
+                raise DivergedError(f"the simulated vehicle diverged at step {k} (t = {k / self.rate:g} s): "
+                                    "its state is no longer finite")
             self.pose_data = pose_stamped_bytes(k, pns, st)
             self.pose_pub.publish(self.pose_data)
             self.t_pub = time.perf_counter()

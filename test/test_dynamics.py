@@ -78,3 +78,12 @@ def test_batched_plant_equals_single_runs():
         for p in singles:
             p.step(omega)
     assert np.array(batch.state).T == pytest.approx(np.array([p.state for p in singles]), rel=1e-14, abs=1e-14)
+
+
+def test_a_diverged_single_run_raises_a_clear_error():
+    from quad_gpebo_control.errors import DivergedError
+
+    plant = Plant(BODY, no_disturbance, 1e-3, initial_state=[0.0] * 9 + [1e300] * 3)
+    with pytest.raises(DivergedError, match="diverged at t = "):
+        for _ in range(10):
+            plant.step([BODY.hover_speed()] * 4)

@@ -635,3 +635,17 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
             steps.append(conv.step_from_stamp(msg.header.stamp, period))
     assert steps == sorted(steps) and steps[0] == 0, steps[:5]
 
+
+
+@pytest.mark.integration
+def test_a_diverging_plant_ends_the_run_with_one_error_line(ros_env):
+    """Injected: an initial state whose rates overflow within a step. Must: exit 3, one 'error:' line, no traceback."""
+    from quad_gpebo_control.ros.launcher import launch
+
+    result = launch(REPO / "config" / "paper.yaml", "gpebo", duration=1.0, domain_id=ros_env.domain_id, quiet=True,
+                    extra_params={"plant": {"initial_state": [0.0] * 9 + [1e300] * 3}})
+    plant_lines = [line for line in result.output if line.startswith("[plant]")]
+    assert result.returncode != 0 and result.failed == "plant"
+    assert result.returncodes["plant"] == 3
+    assert any("error: the simulated vehicle diverged at t = " in line for line in plant_lines)
+    assert not any("Traceback" in line for line in plant_lines)

@@ -64,7 +64,7 @@ import sys
 import time
 from typing import Any, Callable, Iterable, Sequence
 
-from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.errors import ConfigError, DivergedError
 from quad_gpebo_control.params import (
     NODE_SCHEMAS,
     ROS_BUILTIN_PARAMETERS,
@@ -420,6 +420,9 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = 2
+    except DivergedError as err:
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        code = 3
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except RCLError:
