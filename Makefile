@@ -9,7 +9,7 @@ VPY    := $(VENV)/bin/python
 STAMP  := $(VENV)/.quad_gpebo_installed.stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup test experiment bench lint clean distclean
+.PHONY: setup test test-timing experiment bench lint clean distclean
 
 setup: $(STAMP)
 
@@ -23,6 +23,9 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(VPY)
 
 test: $(STAMP)
 	$(VPY) -m pytest -q $(PYTEST_ARGS)
+
+test-timing: $(STAMP)
+	$(VPY) -m pytest -q -m timing_sensitive $(PYTEST_ARGS)
 
 experiment: $(STAMP)
 	$(VENV)/bin/quad-gpebo experiment --via-nodes --json results/paper.json

@@ -19,10 +19,10 @@ Nodes that must outlive a crashed sibling are started directly: :func:`launch` s
 (SIGINT) within its 50 ms poll of a death, before a 0.1 s watchdog can act, and a plant stopped by
 SIGINT prints no report.
 
-Seen on 2 cores (Fast DDS 2.14, not our code): after a SIGKILLed observer is restarted, the
-controller's commands stop once for ~0.34 s, 1-3 s after the new observer starts, in about 2 of 3
-runs (not after a clean stop and restart, nor after a SIGKILL without restart); the plant's
-watchdog then acts. The restart test therefore does not require zero watchdog ticks.
+Seen on 2 cores after a SIGKILL (Fast DDS 2.14, not our code; not after a clean stop): the new
+observer of a restart gets its first pose 1-6 s after it is up; once it is back, the controller's
+commands stop for ~0.34 s in about 2 of 3 runs, and the plant's watchdog acts; a plant whose
+controller was just killed may stall for ~0.1 s. The tests allow for all three.
 """
 
 from __future__ import annotations
@@ -536,55 +536,73 @@ def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
 
 # ----------------------------------------------------------------------------- observer restarted
 
+@pytest.mark.timing_sensitive
 def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_env, tmp_path):
-    """SIGKILL the observer 1 s into a 9 s real-time run, start a new one 0.5 s later."""
-    duration = 9.0
-    overrides = _realtime_overrides(tmp_path, duration)
+    """SIGKILL the observer 1 s into a real-time run, start a new one 0.5 s later.
+
+    The run (30 s planned) is stopped once the law has run 1 s again: how long the new observer
+    takes to receive its first pose varies (seen: 1-6 s after it is up; Fast DDS discovery after a
+    SIGKILL), so a fixed duration could end before it.
+    """
+    period = conv.period_ns(RT_RATE)
+    overrides = _realtime_overrides(tmp_path, 30.0)
     probe = _Probe(ros_env.domain_id, gate_pose=3)  # the plant waits for it, the observer and the controller
     observer = _Node("observer", ros_env, overrides, "timing:=realtime")
     controller = _Node("controller", ros_env, overrides, "timing:=realtime")
     plant = _Node("plant", ros_env, overrides, "wait_for_subscribers:=3")
     nodes = [observer, controller, plant]
+
+    def law_commands_since(k0: int) -> int:
+        return sum(1 for t, _, v in probe.controller_commands() if t // period >= k0 and any(w != HOVER for w in v))
+
+    def law_at_the_end() -> bool:
+        newest = sorted(probe.controller_commands(), key=lambda c: c[0])[-int(RT_RATE // 2):]
+        return all(any(w != HOVER for w in v) for _, _, v in newest)
+
     try:
         plant.out.wait_for("all topics matched", 60)
         time.sleep(1.0)
+        k_kill = probe.k
         observer.kill()
         controller.out.wait_for("estimates stale at step", 5)
         time.sleep(0.5)
         restarted = _Node("observer", ros_env, overrides, "timing:=realtime")
         nodes.append(restarted)
         back = controller.out.wait_for("control resumed", 20)
-        plant.proc.wait(30)
-        time.sleep(1.2)  # one more diagnostics period
+        k_back = int(back.split("step ")[1].split(":")[0])
+        deadline = time.monotonic() + 10  # the law for 1 s, the newest 0.5 s of it uninterrupted
+        while not (law_commands_since(k_back) >= RT_RATE and law_at_the_end()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        commands = probe.controller_commands()
+        time.sleep(1.2)  # one more diagnostics period: the counters cover these commands
         stale_steps = probe.counter("controller", "stale_steps")
         fallback_steps = probe.counter("controller", "fallback_steps")
+        assert plant.proc.poll() is None, "the plant kept running throughout\n" + plant.out.text()[-3000:]
     finally:
         _stop_all(nodes)
         probe.close()
-    assert plant.proc.returncode == 0, plant.out.text()[-3000:]
-    rep = plant.report()
-    assert rep["steps"] == int(round(duration * RT_RATE))
 
-    k_stale = int(controller.out.wait_for("estimates stale at step", 0).split("step ")[1].split()[0])
-    k_back = int(back.split("step ")[1].split(":")[0])
-    cmds = sorted((t // conv.period_ns(RT_RATE), tuple(v)) for t, _, v in probe.controller_commands())
-    _assert_commands_finite([(k, list(ROTOR_NAMES), v) for k, v in cmds], minimum=rep["steps"] // 2)
+    cmds = sorted((t // period, tuple(v)) for t, _, v in commands)
+    _assert_commands_finite([(k, list(ROTOR_NAMES), v) for k, v in cmds], minimum=int(0.9 * cmds[-1][0]))
+    # the stale episodes (their first step) the controller reported from the kill to the snapshot
+    stale_at = [int(line.split("step ")[1].split()[0]) for line in controller.out.text().splitlines()
+                if "estimates stale at step" in line]
+    stale_at = [k for k in stale_at if k_kill <= k <= cmds[-1][0]]
+    assert stale_at, controller.out.text()[-3000:]
+    k_stale = stale_at[0]
     is_hover = {k: all(w == HOVER for w in v) for k, v in cmds}
-    before = [h for k, h in is_hover.items() if k < k_stale]
+    before = [h for k, h in is_hover.items() if k_kill - 0.2 * RT_RATE <= k < k_kill]
     assert before and not any(before), "the control law ran before the observer was killed"
-    # from the first stale pose: hover on all rotors until the first new estimate, then the law (the
-    # poses that came before their estimates were answered with hover already: at most
-    # estimate_timeout behind, or the controller drops the estimate)
+    # from the first stale pose: hover on all rotors until the first new estimate, then the law
+    # (from a little later: the poses that came before their estimates were answered with hover)
     later = [k for k in sorted(is_hover) if k >= k_stale]
     first_law = next(k for k in later if not is_hover[k])
-    lag = SCENARIO.controller.estimate_timeout * RT_RATE
-    assert k_back <= first_law <= k_back + lag + 1, (k_stale, k_back, first_law)
-    assert k_back - k_stale >= 0.5 * RT_RATE, "the outage lasted from the kill to the new observer"
+    runs = [(h, sum(1 for _ in g)) for h, g in itertools.groupby(is_hover[k] for k in later)]
+    assert first_law >= k_back, (k_stale, k_back, first_law)
+    assert runs[0][0] and runs[0][1] >= 0.5 * RT_RATE, f"hover through the outage (kill to new observer): {runs}"
     # a freshly started observer may fall behind once or twice more while it warms up: each hover
     # stretch is a stale episode the controller reported; the run ends under the control law
-    runs = [(h, sum(1 for _ in g)) for h, g in itertools.groupby(is_hover[k] for k in later)]
-    episodes = controller.out.text().count("estimates stale at step")
-    assert sum(1 for h, _ in runs if h) == episodes, (runs, episodes)
+    assert sum(1 for h, _ in runs if h) == len(stale_at), (runs, stale_at)
     assert not runs[-1][0] and runs[-1][1] >= RT_RATE // 2, f"the control law ran at the end: {runs}"
     # and the controller counted every hover command as a fallback
     assert sum(is_hover.values()) <= stale_steps + fallback_steps, (sum(is_hover.values()), stale_steps)
