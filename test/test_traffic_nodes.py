@@ -15,7 +15,6 @@ loopback). Skipped if packet capture is not permitted (needs root or CAP_NET_RAW
 
 from __future__ import annotations
 
-import errno
 import importlib.util
 import select
 import socket
@@ -75,23 +74,7 @@ class _Capture:
             self.error = exc
 
     def _drain(self, sock: socket.socket) -> None:
-        while True:
-            try:
-                frame, addr = sock.recvfrom(65535)
-            except BlockingIOError:
-                return
-            except OSError as exc:  # an interface that is down reports ENETDOWN
-                if exc.errno != errno.ENETDOWN:
-                    raise
-                return
-            entry = self.stats[self.sockets[sock]]
-            entry["frames"] += 1
-            kind, src = self.probe.classify(frame)
-            mine = addr[2] == self.probe.PACKET_OUTGOING or src in self.ours
-            if kind == "rtps":
-                entry["rtps_out" if mine else "rtps_foreign"] += 1
-            elif kind == "igmp_dds" and mine:
-                entry["igmp_dds_out"] += 1
+        self.probe.drain(sock, self.stats[self.sockets[sock]], self.ours)
 
     def close(self, tail: float = 0.5) -> dict:
         time.sleep(tail)  # the last frames in flight

@@ -98,6 +98,26 @@ def open_sockets(names: list[str]) -> dict[socket.socket, str]:
     return sockets
 
 
+def drain(sock: socket.socket, entry: dict, ours: set[bytes]) -> None:
+    """Read every queued frame of ``sock`` and count it into ``entry`` (one interface's stats)."""
+    while True:
+        try:
+            frame, addr = sock.recvfrom(65535)
+        except BlockingIOError:
+            return
+        except OSError as exc:  # an interface that is down reports ENETDOWN
+            if exc.errno != errno.ENETDOWN:
+                raise
+            return
+        entry["frames"] += 1
+        kind, src = classify(frame)
+        mine = addr[2] == PACKET_OUTGOING or src in ours
+        if kind == "rtps":
+            entry["rtps_out" if mine else "rtps_foreign"] += 1
+        elif kind == "igmp_dds" and mine:
+            entry["igmp_dds_out"] += 1
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--duration", type=float, default=4.0)
@@ -139,23 +159,7 @@ def main() -> int:
             break
         readable, _, _ = select.select(list(sockets), [], [], 0.05)
         for sock in readable:
-            while True:
-                try:
-                    frame, addr = sock.recvfrom(65535)
-                except BlockingIOError:
-                    break
-                except OSError as exc:  # an interface that is down reports ENETDOWN
-                    if exc.errno != errno.ENETDOWN:
-                        raise
-                    break
-                entry = stats[sockets[sock]]
-                entry["frames"] += 1
-                kind, src = classify(frame)
-                mine = addr[2] == PACKET_OUTGOING or src in ours
-                if kind == "rtps":
-                    entry["rtps_out" if mine else "rtps_foreign"] += 1
-                elif kind == "igmp_dds" and mine:
-                    entry["igmp_dds_out"] += 1
+            drain(sock, stats[sockets[sock]], ours)
     for child in children:
         if child.poll() is None:
             child.kill()
