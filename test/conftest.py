@@ -8,7 +8,9 @@ their environment from the ``ros_env`` fixture.
 
 from __future__ import annotations
 
+import fcntl
 import os
+import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,25 +22,40 @@ from quad_gpebo_control.ros import dds
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 # ROS domain IDs used by tests: 10..99, inside the 0..101 range whose ports stay
-# clear of Linux's ephemeral ports. Split between pytest-xdist workers, if any.
+# clear of Linux's ephemeral ports (101 is the launch checker's default).
 DOMAIN_FIRST = 10
 DOMAIN_COUNT = 90
+LEASE_DIR = Path(tempfile.gettempdir()) / "quad_gpebo_test_domains"
 
 
-def _worker() -> tuple[int, int]:
-    """(index, count) of this pytest-xdist worker; (0, 1) without xdist."""
-    name = os.environ.get("PYTEST_XDIST_WORKER", "")  # "gw0", "gw1", ...
-    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
-    index = int(name[2:]) if name.startswith("gw") and name[2:].isdigit() else 0
-    count = max(1, min(count, DOMAIN_COUNT))
-    return index % count, count
+class DomainLease:
+    """A ROS domain ID held exclusively by this process, machine-wide, until :meth:`release`.
 
+    Each domain has a lock file in :data:`LEASE_DIR`; holding an ``flock`` on
+    it is the lease, so two pytest sessions (or xdist workers) on one machine
+    never share a domain, and a crashed session's leases vanish with it.
+    ``key`` (a test id) picks where the search starts, so tests spread over
+    the range instead of reusing the domain the previous test just left.
+    """
 
-def domain_id_for(key: str) -> int:
-    """A ROS domain ID for ``key`` (a test node id) in this worker's share of the range."""
-    index, count = _worker()
-    share = DOMAIN_COUNT // count
-    return DOMAIN_FIRST + index * share + zlib.crc32(key.encode()) % share
+    def __init__(self, key: str):
+        LEASE_DIR.mkdir(parents=True, exist_ok=True)
+        start = zlib.crc32(key.encode()) % DOMAIN_COUNT
+        for offset in range(DOMAIN_COUNT):
+            domain = DOMAIN_FIRST + (start + offset) % DOMAIN_COUNT
+            handle = open(LEASE_DIR / f"{domain}.lock", "a")  # noqa: SIM115 - held for the lease's life
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.close()
+                continue
+            self.domain_id, self._handle = domain, handle
+            return
+        raise RuntimeError(f"all {DOMAIN_COUNT} test ROS domains {DOMAIN_FIRST}..{DOMAIN_FIRST + DOMAIN_COUNT - 1} "
+                           f"are leased by other test sessions on this machine")
+
+    def release(self) -> None:
+        self._handle.close()
 
 
 def _force_loopback(environ) -> None:
@@ -47,9 +64,10 @@ def _force_loopback(environ) -> None:
                  "RMW_IMPLEMENTATION", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY"):
         environ.pop(name, None)
     dds.apply_dds_defaults(environ)
-    environ["ROS_DOMAIN_ID"] = str(domain_id_for(f"session:{os.getpid()}"))
+    environ["ROS_DOMAIN_ID"] = str(_SESSION_LEASE.domain_id)
 
 
+_SESSION_LEASE = DomainLease(f"session:{os.getpid()}")  # the pytest process's own rclpy nodes
 _force_loopback(os.environ)
 
 
@@ -60,7 +78,8 @@ class RosEnv:
     Attributes
     ----------
     domain_id
-        ROS domain ID unique to this test (per xdist worker).
+        ROS domain ID leased to this test alone (no other test or pytest
+        session on the machine uses it while the test runs).
     env
         Environment for child processes: loopback DDS defaults, this
         ``ROS_DOMAIN_ID``, ``PYTHONUNBUFFERED=1``, the repository on
@@ -72,13 +91,16 @@ class RosEnv:
 
 
 @pytest.fixture
-def ros_env(request) -> RosEnv:
+def ros_env(request):
     """A test-specific ROS domain and the environment for the processes a test starts."""
-    domain_id = domain_id_for(request.node.nodeid)
-    env = dds.child_environment(domain_id)
+    lease = DomainLease(request.node.nodeid)
+    env = dds.child_environment(lease.domain_id)
     pythonpath = [str(REPO_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
     env["PYTHONPATH"] = os.pathsep.join(pythonpath)
-    return RosEnv(domain_id=domain_id, env=env)
+    try:
+        yield RosEnv(domain_id=lease.domain_id, env=env)
+    finally:
+        lease.release()
 
 
 def pytest_configure(config) -> None:

@@ -107,3 +107,17 @@ def test_ros_env_fixture(ros_env):
     assert 10 <= ros_env.domain_id < 100
     assert ros_env.env["ROS_DOMAIN_ID"] == str(ros_env.domain_id)
     assert ros_env.env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(dds.LOOPBACK_PROFILE)
+
+
+def test_two_leases_of_the_same_test_id_never_share_a_domain():
+    from conftest import DomainLease
+
+    first, second = DomainLease("same-test-id"), DomainLease("same-test-id")
+    try:
+        assert first.domain_id != second.domain_id
+    finally:
+        first.release()
+        second.release()
+    again = DomainLease("same-test-id")  # released: the first choice is free again
+    assert again.domain_id == first.domain_id
+    again.release()
