@@ -3,15 +3,14 @@
 One control period ``h = 1/control_rate``, at ``t_k = k h``:
 
 1. the plant's pose ``y_k`` is measured (no velocity);
-2. :class:`ObserverStage` updates the observer with ``y_k`` and the rotor
-   speeds held over ``[t_{k-1}, t_k]``;
+2. the observer updates with ``y_k`` and the rotor speeds held over
+   ``[t_{k-1}, t_k]`` (:class:`ObserverStage` in the observer node);
 3. the controller computes rotor speeds from ``y_k`` and the estimate;
 4. the plant holds them over ``[t_k, t_{k+1}]``.
 
-The nodes run exactly these stages (the observer node calls
-:class:`ObserverStage`, the controller node :class:`~.controller.Cnftsm`),
-so a lockstep run through DDS reproduces :func:`simulate`.
-Every array has a leading batch axis: ``batch`` independent runs step together.
+:func:`simulate` runs these stages compiled (:mod:`quad_gpebo_control.kernels`):
+one code path, a batch is a loop over runs inside the kernel and a single
+run is a batch of one. Every array of a :class:`RunLog` has a batch axis.
 """
 
 from __future__ import annotations
@@ -26,8 +25,7 @@ from quad_sim.disturbances import external_disturbance
 from quad_sim.dynamics import RigidBody, mixer
 from quad_sim.plant import Plant
 
-from .controller import Cnftsm
-from .observers import Estimate, make_observer
+from .observers import Estimate
 from .params import Scenario
 
 __all__ = ["ObserverStage", "RunLog", "simulate", "build_plant"]
@@ -82,21 +80,6 @@ class RunLog:
         return dataclasses.replace(self, **{k: getattr(self, k)[:, i:i + 1] for k in self.SERIES})
 
 
-def _as_series(records: list, batch: int | None) -> np.ndarray:
-    """Per-step component lists -> (N, B, n): floats give B = 1, (B,) arrays give B.
-
-    Components that are floats within a batch (e.g. a reference shared by all
-    runs) are broadcast.
-    """
-    if batch is None:
-        return np.asarray(records, dtype=float)[:, None, :]
-    out = np.empty((len(records), batch, len(records[0])))
-    for k, row in enumerate(records):
-        for i, v in enumerate(row):
-            out[k, :, i] = v
-    return out
-
-
 def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | None = None,
                 disturbance=None, initial_state=None) -> Plant:
     """The scenario's plant: one run (``batch=None``, floats) or B runs ((B,) arrays)."""
@@ -108,46 +91,36 @@ def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | 
 
 
 def simulate(scenario: Scenario, duration: float | None = None, batch: int | None = None, *,
-             plant: Plant | None = None, progress: Callable[[int], None] | None = None,
-             measurement: Callable[[int, list], list] | None = None, record: bool = True) -> RunLog:
-    """Run the closed loop for ``duration`` seconds (default: the scenario's).
+             progress: Callable[[int], None] | None = None, record: bool = True, roundtrip: bool = False,
+             parallel: bool = False) -> RunLog:
+    """Run the closed loop for ``duration`` seconds (default: the scenario's), compiled.
 
-    ``batch=None`` runs one vehicle with float arithmetic (fastest for one
-    run); ``batch=B`` runs B identical vehicles as (B,) arrays. ``plant``
-    overrides the scenario's plant (e.g. a perturbed model per run);
-    ``measurement(k, pose)`` may corrupt the pose the observer and controller
-    see (noise, quantisation, latency); ``progress(n)`` is called every 1000 steps.
-    ``record=False`` keeps no time series (long batches that reduce on the fly
-    in ``plant``/``measurement``): the log's series are then empty, (0, B, 0).
+    The loop is the numba kernel :func:`quad_gpebo_control.kernels.core.run_one`
+    (one code path: a single run is a batch of one, ``batch=B`` steps B
+    identical runs, each exactly the single run). ``progress(n)`` is called
+    every 1000 steps. ``record=False`` keeps no time series (the log's series
+    are then empty, (0, B, 0)). ``roundtrip``: the measured attitude goes
+    through the quaternion round trip as the nodes read it. ``parallel``:
+    runs of a batch spread over numba's threads.
     """
-    rate = scenario.plant.control_rate
-    steps = int(round((scenario.plant.duration if duration is None else duration) * rate))
-    plant = plant or build_plant(scenario, batch)
-    nominal = RigidBody.from_params(scenario.observer.model)
-    stage = ObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
-    controller = Cnftsm(scenario.controller, RigidBody.from_params(scenario.controller.model))
+    from .kernels.core import REC_FIELDS
+    from .kernels.program import Program, runs_of_scenario
 
-    records: dict[str, list] = {k: [] for k in RunLog.SERIES}
-    omega = None
-    for k in range(steps):
-        t = k / rate
-        y = plant.pose() if measurement is None else measurement(k, plant.pose())
-        est = stage.step(y, omega)
-        out = controller.update(t, y, est)
-        if record:
-            records["state"].append(plant.state)
-            records["disturbance"].append(plant.lumped_disturbance())
-            records["velocity_hat"].append(est.velocity)
-            records["disturbance_hat"].append(est.disturbance)
-            records["reference"].append(out.reference)
-            records["reference_rate"].append(out.reference_rate)
-            records["u"].append(out.u)
-            records["omega"].append(out.omega)
-            records["surface"].append(out.surface)
-        omega = out.omega
-        plant.step(omega)
-        if progress is not None and (k + 1) % 1000 == 0:
-            progress(1000)
-    batch = None if isinstance(plant.state[0], float) else len(plant.state[0])
-    series = {k: _as_series(v, batch) if record else np.empty((0, batch or 1, 0)) for k, v in records.items()}
-    return RunLog(t=np.arange(steps) / rate, scheme=scenario.observer.kind, **series)
+    program = Program(scenario, roundtrip=roundtrip)
+    steps = program.steps(duration)
+    b = batch or 1
+    runs = runs_of_scenario(scenario, b)
+    state = program.new_state(runs)
+    rec = np.zeros((steps if record else 0, b, 56))
+    chunk = 1000
+    with np.errstate(all="ignore"):
+        for k0 in range(0, steps, chunk):
+            k1 = min(steps, k0 + chunk)
+            program.run(runs, state, k0, k1, rec=rec, parallel=parallel)
+            if progress is not None and k1 - k0 == chunk:
+                progress(chunk)
+    series, col = {}, 0
+    for name, width in REC_FIELDS:
+        series[name] = rec[:, :, col:col + width] if record else np.empty((0, b, 0))
+        col += width
+    return RunLog(t=np.arange(steps) / program.rate, scheme=scenario.observer.kind, **series)

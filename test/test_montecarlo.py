@@ -17,11 +17,12 @@ from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.experiment import metrics_of, scenario_for
 from quad_gpebo_control.metrics import AXES
 from quad_gpebo_control.montecarlo.report import compare_runs, summarise
-from quad_gpebo_control.montecarlo.runner import (FamilyDisturbance, Job, PoseCorruption, execute, plan_jobs,
-                                                  run_batch, run_variant)
+from quad_gpebo_control.kernels import core
+from quad_gpebo_control.kernels.program import family_table
+from quad_gpebo_control.montecarlo.runner import Job, execute, measure, plan_jobs, run_batch, run_variant
 from quad_gpebo_control.montecarlo.sampling import run_seed, sample_variant, sample_variants
 from quad_gpebo_control.montecarlo.spec import sweep_from_dict
-from quad_gpebo_control.params import default_config_path
+from quad_gpebo_control.params import DisturbanceParams, ProfileParams, default_config_path
 from quad_gpebo_control.simulation import simulate
 
 CONFIG_DIR = default_config_path().parent
@@ -127,38 +128,39 @@ def test_on_the_fly_metrics_equal_metrics_of_a_recorded_log():
 
 def test_latency_noise_and_quantisation_of_the_pose():
     spec = spec_of(measurement={"latency": [0, 1, 2], "position_quantum": 0.5})
-    variants = [dataclasses.replace(sample_variants(spec)[0], latency=lag) for lag in (0, 1, 2)]
-    batched = PoseCorruption(spec, variants, 3)
-    alone = [PoseCorruption(spec, [v], None) for v in variants]
+    variants = tuple(dataclasses.replace(sample_variants(spec)[0], latency=lag) for lag in (0, 1, 2))
+    poses = np.array([[[float(k) + 0.2] * 6] * 3 for k in range(5)])  # (N, B, 6)
+    batched = measure(Job("gpebo", spec, variants), poses)
+    alone = [measure(Job("gpebo", spec, (v,), single=True), poses[:, i:i + 1]) for i, v in enumerate(variants)]
     for k in range(5):
-        pose = [np.full(3, float(k) + 0.2)] * 6
-        y = batched(k, pose)
         for i, lag in enumerate((0, 1, 2)):
             expected = float(max(k - lag, 0))  # k - lag + 0.2, rounded to 0.5 steps
-            assert y[0][i] == expected and y[3][i] == max(k - lag, 0) + 0.2  # attitude not quantised
-            assert alone[i](k, [float(k) + 0.2] * 6)[0] == expected
+            assert batched[k, i, 0] == expected and batched[k, i, 3] == max(k - lag, 0) + 0.2  # attitude: no quantum
+            assert alone[i][k, 0, 0] == expected
 
     noisy = spec_of(measurement={"position_noise": 0.01, "attitude_noise": 0.0})
     (v,) = sample_variants(noisy)[:1]
-    hook = PoseCorruption(noisy, [v], None, chunk=64)
-    samples = np.array([hook(k, [0.0] * 6) for k in range(3000)])
+    job = Job("gpebo", noisy, (v,), single=True)
+    samples = measure(job, np.zeros((3000, 1, 6)))[:, 0]
     assert samples[:, :3].std() == pytest.approx(0.01, rel=0.05)
     assert not samples[:, 3:].any()
-    again = PoseCorruption(noisy, [v], None, chunk=64)
-    assert [again(k, [0.0] * 6) for k in range(100)] == samples[:100].tolist()
+    again = measure(job, np.zeros((100, 1, 6)))[:, 0]
+    assert again.tolist() == samples[:100].tolist()
 
 
 def test_family_disturbance_picks_each_runs_family_and_scale():
     def const(value):
-        return lambda t: [value] * 6
+        piece = ProfileParams(starts=(0.0,), pieces=(f"constant {value}",), gain=(1.0, 1.0, 1.0))
+        return DisturbanceParams(force=piece, torque=piece)
 
-    batch = FamilyDisturbance([const(1.0), const(-2.0)], np.array([0, 1, 1]), np.array([1.0, 2.0, 3.0]),
-                              np.array([0.5, 0.5, 1.0]))
-    d = batch(0.3)
-    np.testing.assert_array_equal(d[0], [1.0, -4.0, -6.0])
-    np.testing.assert_array_equal(d[5], [0.5, -1.0, -2.0])
-    one = FamilyDisturbance([const(1.0), const(-2.0)], 1, 3.0, 1.0)
-    assert one(0.3) == [-6.0] * 3 + [-2.0] * 3
+    tab, n, gain = family_table([const(1.0), const(-2.0)])
+    out = np.empty(6)
+    got = []
+    for family, fs, ts in ((0, 1.0, 0.5), (1, 2.0, 0.5), (1, 3.0, 1.0)):
+        core.external(tab, n, gain, family, fs, ts, 0.3, out)
+        got.append(out.copy())
+    np.testing.assert_array_equal([g[0] for g in got], [1.0, -4.0, -6.0])
+    np.testing.assert_array_equal([g[5] for g in got], [0.5, -1.0, -2.0])
 
 
 # ---------------------------------------------------------------- the sweep file

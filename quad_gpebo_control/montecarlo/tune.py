@@ -38,7 +38,7 @@ from ..errors import ConfigError
 from ..experiment import LABELS, format_table
 from ..metrics import AXES
 from ..params import Scenario
-from .runner import Job, MonitoredPlant, execute, simulate_job
+from .runner import Job, execute, simulate_job
 from .sampling import sample_variant
 from .spec import Measurement, SweepSpec
 
@@ -65,18 +65,6 @@ def with_gpebo_scale(scenario: Scenario, factor: float) -> Scenario:
 
     g = dataclasses.replace(g, lam=g.lam * f, a1=scaled(g.a1), b1=scaled(g.b1), a2=scaled(g.a2), b2=scaled(g.b2))
     return dataclasses.replace(scenario, observer=dataclasses.replace(scenario.observer, gpebo=g))
-
-
-class CommandRecorder(MonitoredPlant):
-    """A monitored plant that also keeps the commanded rotor speeds (one run, floats)."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.commands: list = []
-
-    def step(self, omega):
-        self.commands.append(list(omega))
-        return super().step(omega)
 
 
 @dataclass(frozen=True)
@@ -127,8 +115,10 @@ def plan_tune(scenario: Scenario, *, eso_bandwidths: Sequence[float] = DEFAULT_E
 
 def tune_task(job: Job, progress: Callable[[int], None] | None = None) -> tuple[dict, np.ndarray]:
     """One run of a tune setting: its result and its commanded rotor speeds (N, 4)."""
-    results, plant = simulate_job(job, progress, CommandRecorder)
-    return results[0], np.asarray(plant.commands, dtype=float)
+    results, omega = simulate_job(job, progress, record_omega=True)
+    r = results[0]
+    steps = int(round(r["t_diverged"] * job.variants[0].control_rate)) if r["diverged"] else len(omega)
+    return r, omega[:steps, 0]  # the commands given until the run stopped
 
 
 def command_noise(clean: np.ndarray, noisy: np.ndarray, rate: float, settle: float) -> float:

@@ -59,6 +59,8 @@ class LinearStep:
     """
 
     def __init__(self, phi: np.ndarray, gamma0: np.ndarray | None = None, gamma1: np.ndarray | None = None):
+        # [Phi, Gamma0, Gamma1] side by side: what the compiled kernels step (quad_gpebo_control.kernels)
+        self.matrix = np.hstack([np.asarray(m, dtype=float) for m in (phi, gamma0, gamma1) if m is not None])
         terms = []
         for i in range(len(phi)):
             row = [f"{float(c)!r} * s[{j}]" for j, c in enumerate(phi[i]) if c != 0.0]

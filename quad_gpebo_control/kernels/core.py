@@ -1,0 +1,1020 @@
+"""The compiled closed loop: every per-step equation of the core, as numba kernels.
+
+Each function is plain Python syntax compiled by numba (``@njit(cache=True)``,
+no ``fastmath``: every operation is the IEEE operation Python performs, in the
+same order, and ``math.sin`` etc. call the same scalar libm as Python's
+``math`` module). The equations, units and guards are those of the readable
+modules they mirror, which keep the derivations:
+
+* plant: :mod:`quad_sim.dynamics` (model, mixer), :mod:`quad_sim.plant`
+  (RK4, input held), :mod:`quad_sim.disturbances` (piece tables);
+* observers: :mod:`quad_gpebo_control.observers.gpebo` (ARGPEBO),
+  :mod:`~quad_gpebo_control.observers.restarting`,
+  :mod:`~quad_gpebo_control.observers.eso`,
+  :mod:`~quad_gpebo_control.observers.finite_difference`;
+* controller: :mod:`quad_gpebo_control.controller` (CNFTSM),
+  :mod:`~quad_gpebo_control.command_filter`, :mod:`~quad_gpebo_control.allocation`;
+* :mod:`quad_gpebo_control.trajectories`, the Monte Carlo metric accumulators
+  and divergence checks (:mod:`quad_gpebo_control.montecarlo.runner`).
+
+Set-up (matrix exponentials, coefficient tables, parsing) stays in Python
+(:mod:`.program`) and reaches the kernels as float64 arrays. State lives in
+one float64 row per run (layout: the ``ST_*`` offsets below), so a run can be
+stepped in pieces (progress, noise drawn in chunks) and a single run is a
+batch of one: :func:`run_serial` and :func:`run_parallel` (``prange`` over
+runs) both call :func:`run_one` for every run, so run i of a batch is the
+single run bit for bit.
+
+Numerical guards kept (documented where they are derived):
+
+* allocation: ``sign(w^2) sqrt(|w^2|)`` (signed), ``w^2`` clipped to
+  ``[0, w_max^2]`` before the square root (limited);
+* CNFTSM: errors and estimates clipped to ``+-SIGNAL_LIMIT``; ``u_z + g``
+  floored at ``thrust_floor``; the arcsin argument clipped to [-1, 1];
+  non-finite estimates refused per channel (backward difference, no
+  compensation);
+* ARGPEBO: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150``, ``g = 1`` when
+  ``gamma Delta^2 h`` overflows, no adaptation for a non-finite ``Delta``; a
+  non-finite ``eta_hat`` update is skipped and a non-finite output replaced by
+  the last finite one;
+* odd/odd powers ``sign(v)|v|^r`` (0 at v = 0), even powers ``|v|^r``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+SQRT2_2 = math.sqrt(2.0) / 2.0
+_S4 = math.sqrt(2.0) / 4.0
+SIGNAL_LIMIT = 1e6
+TINY_DELTA = 1e-150
+
+# ---- body rows (one per model): the coefficients and what follows from them
+B_MASS, B_G, B_IX, B_IY, B_IZ, B_L, B_KT, B_KC, B_CT, B_CM = range(10)
+B_DRAG = 10  # 6: A_i per channel
+B_COUP = 16  # 3: (I_y - I_z)/I_x, (I_z - I_x)/I_y, (I_x - I_y)/I_z
+B_SIZE = 19
+
+# ---- per-run state row
+ST_X = 0  # 12 plant state
+ST_STARTED = 12  # observer stage has a previous pose
+ST_YPREV = 13  # 6 previous pose (observer stage)
+ST_OMEGA = 19  # 4 rotor speeds held since the previous pose
+ST_FILT_ON = 23  # command filter started
+ST_FILT = 24  # 4: phi_d, phi_d', theta_d, theta_d'
+ST_HAS_LAST = 28  # controller has a previous pose (the fallback's backward difference)
+ST_LAST_T = 29
+ST_LAST_Y = 30  # 6
+ST_PSI_PREV = 36  # last measured yaw (unwrap of the quaternion round trip)
+ST_HAS_PSI = 37
+ST_OBS = 40  # observer state (below)
+# restarting wrapper, at ST_OBS
+R_K, R_SERVING, R_FRESH, R_READY, R_NEXT, R_RESTARTS, R_WEIGHT = range(7)
+R_SLOTS = 8
+# one GPEBO instance (slot), relative
+G_S = 0  # 6 x 4: eps, omega, qf1, qf2
+G_R = 24  # 6 x 2
+G_PR = 36  # 6 x 2 last kappa_f^T q_f
+G_ETA = 48  # 6 x 2
+G_NU = 60  # 6
+G_Y = 66  # 6
+G_LAST = 72  # 12 last output (velocity 6, disturbance 6)
+G_REG = 84  # up to 6 regressors x 15: z (8), delta (3), products (3), det
+REG_SIZE = 15
+G_SIZE = G_REG + 6 * REG_SIZE
+# ESO at ST_OBS: z (6 x 3), y (6); finite difference at ST_OBS: y (6)
+STATE_SIZE = ST_OBS + R_SLOTS + 2 * G_SIZE
+
+# ---- observer configuration vector
+O_KIND = 0  # 0 gpebo, 1 eso, 2 none (finite difference)
+O_PERIOD = 1
+O_LAM = 2
+O_H = 3  # GPEBO substep h = period / substeps
+O_SUBSTEPS = 4
+O_RHO = 5
+O_RESTARTING = 6
+O_RESTART_SAMPLES = 7
+O_HANDOVER_SAMPLES = 8
+O_RPHI, O_RC0, O_RC1 = 9, 10, 11  # scalar first-order-hold weights of r (lam, h)
+O_NREG = 12
+O_GAMMA = 13  # 6
+O_REG_OF = 19  # 6: regressor index of each channel
+O_SIZE = 25
+
+# ---- controller configuration vector
+C_ALPHA = 0  # 6: position x, y, z then attitude phi, theta, psi
+C_BETA = 6
+C_K1 = 12
+C_K2 = 18
+C_MN = 24  # m / (alpha n)
+C_QP = 30  # beta q / p
+C_EMN = 36  # m/n
+C_EMN1 = 42  # (m - n)/n  (even power)
+C_EPQ = 48  # p/q
+C_E2PQ = 54  # (2q - p)/q
+C_D = 60  # boundary layer
+C_FLOOR = 61  # thrust floor
+C_LIMITED = 62  # actuator mode: 0 signed, 1 limited
+C_WMAX2 = 63  # rotor_speed_max ** 2
+C_FILT = 64  # 8: command filter p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n
+C_SIZE = 72
+
+# ---- trajectory configuration vector
+T_KIND = 0  # 0 helix, 1 hover, 2 step, 3 figure_eight
+T_R, T_W, T_CLIMB, T_YAWA, T_YAWW = 1, 2, 3, 4, 5
+T_CENTER = 6  # 3
+T_STEP_TIME = 9
+T_STEP = 10  # 3
+T_SIZE = 13
+
+# ---- loop options vector
+L_RATE = 0  # control rate [Hz]; controller time t_k = k / rate
+L_PERIOD = 1  # plant period 1/rate; plant time k * period
+L_SUBSTEPS = 2  # RK4 steps per period
+L_PLANT_LIMITED = 3
+L_WMAX = 4
+L_DELAYED, L_NOISY, L_QUANTISED = 5, 6, 7
+L_MONITOR = 8  # accumulate metrics and check divergence
+L_K_LATE = 9
+L_ATT_LIMIT = 10
+L_POS_LIMIT2 = 11
+L_ROUNDTRIP = 12  # measured attitude through the quaternion round trip, as the nodes see it
+L_SIZE = 13
+
+REC_FIELDS = (("state", 12), ("disturbance", 6), ("velocity_hat", 6), ("disturbance_hat", 6), ("reference", 6),
+              ("reference_rate", 6), ("u", 4), ("omega", 4), ("surface", 6))
+REC_SIZE = 56
+
+# ---- per-run metric row (Monte Carlo accumulators)
+M_SQ, M_AB, M_SQ_LATE, M_PEAK = 0, 3, 6, 9
+M_N_LATE = 12
+M_ALIVE = 13
+M_REASON = 14
+M_T_DIVERGED = 15
+M_REF = 16  # 3: p_d at the current step
+M_SIZE = 19
+
+
+# ---------------------------------------------------------------- numerics
+
+@njit(cache=True)
+def clip(v, low, high):
+    """``low if v < low else high if v > high else v`` (NaN passes through)."""
+    if v < low:
+        return low
+    if v > high:
+        return high
+    return v
+
+
+@njit(cache=True)
+def odd_power(v, r):
+    """Real odd root power ``sign(v) |v|**r`` (``r = a/b``, a and b odd); 0 at v = 0."""
+    if v != 0.0:
+        return math.copysign(abs(v) ** r, v)
+    return 0.0
+
+
+@njit(cache=True)
+def even_power(v, r):
+    """Real power ``|v|**r`` (``r = a/b``, a even, b odd): never negative."""
+    return abs(v) ** r
+
+
+@njit(cache=True)
+def sat(s, d):
+    """``sat(S, d)``: ``sign(S)`` for ``|S| > d``, ``S/d`` inside."""
+    return clip(s / d, -1.0, 1.0)
+
+
+@njit(cache=True)
+def finite(v):
+    return math.isfinite(v)
+
+
+@njit(cache=True)
+def linear_step(m, v, out):
+    """``out = m v`` as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
+
+    ``m`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
+    (an exact step of ``s' = A s + B u`` for ``u`` linear over the step).
+    Exact zeros are skipped and each row summed left to right from its first
+    term (an all-zero row gives ``0 * v[0]``), so the rounding is the
+    reference's.
+    """
+    for i in range(m.shape[0]):
+        acc = 0.0
+        started = False
+        for j in range(m.shape[1]):
+            c = m[i, j]
+            if c != 0.0:
+                if started:
+                    acc = acc + c * v[j]
+                else:
+                    acc = c * v[j]
+                    started = True
+        if not started:
+            acc = 0.0 * v[0]
+        out[i] = acc
+
+
+# ---------------------------------------------------------------- plant
+
+@njit(cache=True)
+def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
+    """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_sim.dynamics.RigidBody`)."""
+    out[B_MASS], out[B_G], out[B_IX], out[B_IY], out[B_IZ] = mass, gravity, ix, iy, iz
+    out[B_L], out[B_KT], out[B_KC], out[B_CT], out[B_CM] = arm, k_t, k_c, c_t, c_m
+    kt_m = -k_t / mass
+    out[B_DRAG + 0] = kt_m
+    out[B_DRAG + 1] = kt_m
+    out[B_DRAG + 2] = kt_m
+    out[B_DRAG + 3] = -k_c * arm / ix
+    out[B_DRAG + 4] = -k_c * arm / iy
+    out[B_DRAG + 5] = -k_c / iz
+    out[B_COUP + 0] = (iy - iz) / ix
+    out[B_COUP + 1] = (iz - ix) / iy
+    out[B_COUP + 2] = (ix - iy) / iz
+
+
+@njit(cache=True)
+def mixer(omega, body, u):
+    """Rotor speeds w (4) -> U1..U4: ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
+    ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``, ``s_i = w_i |w_i|``."""
+    s1 = omega[0] * abs(omega[0])
+    s2 = omega[1] * abs(omega[1])
+    s3 = omega[2] * abs(omega[2])
+    s4 = omega[3] * abs(omega[3])
+    lct = SQRT2_2 * body[B_L] * body[B_CT]
+    u[0] = body[B_CT] * (s1 + s2 + s3 + s4)
+    u[1] = lct * (-s1 + s2 + s3 - s4)
+    u[2] = lct * (s1 - s2 + s3 - s4)
+    u[3] = body[B_CM] * (s1 + s2 - s3 - s4)
+
+
+@njit(cache=True)
+def piece_value(row, t):
+    """One disturbance piece at ``t``: row = (start, kind, p0, p1, p2, p3).
+
+    kind 0 ``constant V``; 1 ``step T0 BEFORE AFTER``; 2 ``ramp OFFSET SLOPE``
+    (``offset + slope t``); 3 ``sine OFFSET AMPLITUDE OMEGA PHASE``
+    (``offset + amplitude sin(omega t + phase)``).
+    """
+    kind = row[1]
+    if kind == 0.0:
+        return row[2]
+    if kind == 1.0:
+        return row[3] if t < row[2] else row[4]
+    if kind == 2.0:
+        return row[2] + row[3] * t
+    return row[2] + row[3] * math.sin(row[4] * t + row[5])
+
+
+@njit(cache=True)
+def piecewise(table, n, t):
+    """``pieces[i](t)`` on ``[starts[i], starts[i+1])``; 0 before the first start."""
+    for i in range(n - 1, -1, -1):
+        if t >= table[i, 0]:
+            return piece_value(table[i], t)
+    return 0.0
+
+
+@njit(cache=True)
+def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
+    """``[F_d, tau_d]`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
+    f = piecewise(fam_tab[family, 0], fam_n[family, 0], t)
+    tau = piecewise(fam_tab[family, 1], fam_n[family, 1], t)
+    g = fam_gain[family]
+    out[0] = fscale * (g[0] * f)
+    out[1] = fscale * (g[1] * f)
+    out[2] = fscale * (g[2] * f)
+    out[3] = tscale * (g[3] * tau)
+    out[4] = tscale * (g[4] * tau)
+    out[5] = tscale * (g[5] * tau)
+
+
+@njit(cache=True)
+def derivative(body, x, u, ext, out):
+    """``dx/dt`` of the paper's model (:meth:`quad_sim.dynamics.RigidBody.derivative`)."""
+    phi, theta, psi = x[3], x[4], x[5]
+    vx, vy, vz, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    thrust = u[0] / body[B_MASS]
+    cs = cphi * stheta
+    out[0], out[1], out[2], out[3], out[4], out[5] = vx, vy, vz, p, q, r
+    out[6] = body[B_DRAG + 0] * vx + thrust * (cs * cpsi + spsi * sphi) + ext[0]
+    out[7] = body[B_DRAG + 1] * vy + thrust * (cs * spsi - cpsi * sphi) + ext[1]
+    out[8] = body[B_DRAG + 2] * vz + thrust * cphi * ctheta - body[B_G] + ext[2]
+    out[9] = body[B_DRAG + 3] * p + u[1] / body[B_IX] + body[B_COUP + 0] * q * r + ext[3]
+    out[10] = body[B_DRAG + 4] * q + u[2] / body[B_IY] + body[B_COUP + 1] * p * r + ext[4]
+    out[11] = body[B_DRAG + 5] * r + u[3] / body[B_IZ] + body[B_COUP + 2] * p * q + ext[5]
+
+
+@njit(cache=True)
+def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_n, fam_gain, family, fscale,
+               tscale, ws):
+    """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
+
+    ``t_k = k period``; the disturbance is evaluated at the RK4 stage times. In
+    limited mode the rotor speeds are clipped to ``[0, w_max]`` first.
+    ``ws`` is a (12, 12) work array.
+    """
+    w = ws[0, :4]
+    for i in range(4):
+        w[i] = clip(omega[i], 0.0, wmax) if limited else omega[i]
+    u = ws[1, :4]
+    mixer(w, body, u)
+    h = period / substeps
+    t = k * period
+    d0, dm, d1 = ws[2, :6], ws[3, :6], ws[4, :6]
+    k1, k2, k3, k4, tmp = ws[5], ws[6], ws[7], ws[8], ws[9]
+    external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, d1)
+    for i in range(substeps):
+        t0 = t + i * h
+        d0[:] = d1
+        external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + 0.5 * h, dm)
+        external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + h, d1)
+        derivative(body, x, u, d0, k1)
+        for j in range(12):
+            tmp[j] = x[j] + 0.5 * h * k1[j]
+        derivative(body, tmp, u, dm, k2)
+        for j in range(12):
+            tmp[j] = x[j] + 0.5 * h * k2[j]
+        derivative(body, tmp, u, dm, k3)
+        for j in range(12):
+            tmp[j] = x[j] + h * k3[j]
+        derivative(body, tmp, u, d1, k4)
+        for j in range(12):
+            x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+
+
+@njit(cache=True)
+def lumped_disturbance(body, x, ext, out):
+    """The paper's eta_2: ``[F_d, tau_d + gyroscopic coupling]`` (6)."""
+    p, q, r = x[9], x[10], x[11]
+    out[0], out[1], out[2] = ext[0], ext[1], ext[2]
+    out[3] = ext[3] + body[B_COUP + 0] * q * r
+    out[4] = ext[4] + body[B_COUP + 1] * p * r
+    out[5] = ext[5] + body[B_COUP + 2] * p * q
+
+
+@njit(cache=True)
+def channel_inputs(body, u, phi, theta, psi, out):
+    """Known input ``b_i`` of each channel: ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ..."""
+    sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    cs = cphi * stheta
+    tx, ty, tz = cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
+    a = u[0] / body[B_MASS]
+    out[0] = a * tx
+    out[1] = a * ty
+    out[2] = a * tz - body[B_G]
+    out[3] = u[1] / body[B_IX]
+    out[4] = u[2] / body[B_IY]
+    out[5] = u[3] / body[B_IZ]
+
+
+# ---------------------------------------------------------------- measurement as the nodes see it
+
+@njit(cache=True)
+def quaternion_round_trip(phi, theta, psi, out):
+    """Euler -> quaternion -> Euler (:mod:`quad_gpebo_control.ros.conversions`): the attitude a node reads."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    x = sr * cp * cy - cr * sp * sy
+    y = cr * sp * cy + sr * cp * sy
+    z = cr * cp * sy - sr * sp * cy
+    w = cr * cp * cy + sr * sp * sy
+    n2 = x * x + y * y + z * z + w * w
+    if abs(n2 - 1.0) > 1e-12:
+        n = math.sqrt(n2)
+        x, y, z, w = x / n, y / n, z / n, w / n
+    r32 = 2.0 * (w * x + y * z)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    r31 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (w * z + x * y)
+    r11 = 1.0 - 2.0 * (y * y + z * z)
+    out[0] = math.atan2(r32, r33)
+    out[1] = math.atan2(-r31, math.hypot(r32, r33))
+    out[2] = math.atan2(r21, r11)
+
+
+@njit(cache=True)
+def unwrap(angle, previous):
+    """``angle + 2 pi n`` closest to ``previous``."""
+    two_pi = 2.0 * math.pi
+    return angle + two_pi * round((previous - angle) / two_pi)
+
+
+@njit(cache=True)
+def measure(lo, pose, k, latency, std, noise, j, quanta, hist, y):
+    """The pose the observer and controller see at step ``k`` (Monte Carlo corruption), into ``y`` (6).
+
+    ``y = q floor((p(t_{k-L}) + sigma n_k) / q + 1/2)`` per channel: the true
+    pose ``latency`` steps old (``hist`` (L, 6) is the run's ring buffer; the
+    first pose is held for ``k < latency``), plus ``std`` times the standard
+    normal draw ``noise[j]``, rounded to the quantum (none where ``q = 0``).
+    Each stage is on when its flag in ``lo`` is.
+    """
+    for i in range(6):
+        y[i] = pose[i]
+    if lo[L_DELAYED] != 0.0:
+        n = hist.shape[0]
+        for i in range(6):
+            hist[k % n, i] = y[i]
+        lag = latency if latency < k else k
+        for i in range(6):
+            y[i] = hist[(k - lag) % n, i]
+    if lo[L_NOISY] != 0.0:
+        for i in range(6):
+            y[i] = y[i] + std[i] * noise[j, i]
+    if lo[L_QUANTISED] != 0.0:
+        for i in range(6):
+            q = quanta[i]
+            if q > 0.0:
+                y[i] = math.floor(y[i] / q + 0.5) * q
+
+
+# ---------------------------------------------------------------- trajectories
+
+@njit(cache=True)
+def _sine(amplitude, rate, t, phase, out, i):
+    """``A sin(w t + phase)`` and its first two derivatives into out[0, i], out[1, i], out[2, i]."""
+    arg = rate * t + phase
+    s, c = math.sin(arg), math.cos(arg)
+    out[0, i] = amplitude * s
+    out[1, i] = amplitude * rate * c
+    out[2, i] = -amplitude * rate * rate * s
+
+
+@njit(cache=True)
+def trajectory(tc, t, ref):
+    """Reference at ``t`` into ``ref`` (4, 3): rows position, velocity, acceleration and
+    (yaw, yaw rate, yaw acceleration) (:mod:`quad_gpebo_control.trajectories`)."""
+    kind = tc[T_KIND]
+    cx, cy, cz = tc[T_CENTER], tc[T_CENTER + 1], tc[T_CENTER + 2]
+    if kind == 1.0 or kind == 2.0:  # hover, step: the centre (+ step from step_time on), yaw 0
+        on = 1.0 if (kind == 2.0 and t >= tc[T_STEP_TIME]) else 0.0
+        for i in range(3):
+            off = on * tc[T_STEP + i] if kind == 2.0 else 0.0
+            ref[0, i] = tc[T_CENTER + i] + off
+            ref[1, i] = 0.0
+            ref[2, i] = 0.0
+            ref[3, i] = 0.0
+        return
+    if kind == 0.0:  # helix
+        _sine(tc[T_R], tc[T_W], t, np.pi / 2, ref, 0)
+        _sine(tc[T_R], tc[T_W], t, 0.0, ref, 1)
+        ref[0, 2], ref[1, 2], ref[2, 2] = tc[T_CLIMB] * t, tc[T_CLIMB], 0.0
+    else:  # figure eight
+        _sine(tc[T_R], tc[T_W], t, 0.0, ref, 0)
+        _sine(tc[T_R] / 2, 2 * tc[T_W], t, 0.0, ref, 1)
+        ref[0, 2], ref[1, 2], ref[2, 2] = 0.0, 0.0, 0.0
+    ref[0, 0] = cx + ref[0, 0]
+    ref[0, 1] = cy + ref[0, 1]
+    ref[0, 2] = cz + ref[0, 2]
+    arg = tc[T_YAWW] * t + 0.0
+    s, c = math.sin(arg), math.cos(arg)
+    a, w = tc[T_YAWA], tc[T_YAWW]
+    ref[3, 0], ref[3, 1], ref[3, 2] = a * s, a * w * c, -a * w * w * s
+
+
+# ---------------------------------------------------------------- observers
+
+@njit(cache=True)
+def gpebo_output(oc, st, base, est):
+    """``xi = eta_hat / (1 - w_c)``; ``x2_hat = chi xi_1 + Ichi xi_2 + eps``, ``eta_2_hat = xi_2``."""
+    rho = oc[O_RHO]
+    for i in range(6):
+        reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
+        nu = st[base + G_NU + i]
+        w = 1.0 - rho if nu > 1.0 - rho else nu
+        gain = 1.0 / (1.0 - w)
+        xi1 = gain * st[base + G_ETA + 2 * i]
+        xi2 = gain * st[base + G_ETA + 2 * i + 1]
+        est[i] = st[reg] * xi1 + st[reg + 1] * xi2 + st[base + G_S + 4 * i]
+        est[6 + i] = xi2
+
+
+@njit(cache=True)
+def gpebo_reset(oc, st, base, y, est):
+    """The paper's initial conditions at the first sample ``y`` (6)."""
+    for j in range(int(oc[O_NREG])):
+        reg = base + G_REG + REG_SIZE * j
+        st[reg] = 1.0
+        for m in range(1, REG_SIZE):
+            st[reg + m] = 0.0
+    lam = oc[O_LAM]
+    zero = 0.0 * y[0]
+    for i in range(6):
+        s = base + G_S + 4 * i
+        st[s], st[s + 1], st[s + 2], st[s + 3] = zero, lam * y[i], zero, zero
+        for m in range(2):
+            st[base + G_R + 2 * i + m] = zero
+            st[base + G_PR + 2 * i + m] = zero
+            st[base + G_ETA + 2 * i + m] = zero
+        st[base + G_NU + i] = 1.0
+        st[base + G_Y + i] = y[i]
+    gpebo_output(oc, st, base, est)
+    for m in range(12):
+        st[base + G_LAST + m] = est[m]
+
+
+@njit(cache=True)
+def adaptation_step(gamma, det, h):
+    """``(g, g/Delta)`` of the exact update-law step, ``g = -expm1(-gamma Delta^2 h)``.
+
+    Guards: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150``; an overflowing
+    ``gamma Delta^2 h`` gives ``g = 1``; a non-finite ``Delta`` gives ``(0, 0)``.
+    """
+    if not math.isfinite(det):
+        return 0.0, 0.0
+    a = gamma * det * det * h
+    g = -math.expm1(-a)
+    return g, (gamma * det * h if abs(det) < TINY_DELTA else g / det)
+
+
+@njit(cache=True)
+def regressor_step(m_reg, w, st, reg, ws):
+    """One (sub)step of a DREM regressor: ``z <- e^{M h} z``, ``delta`` filtered, ``Delta = det(delta)``."""
+    z = ws[:8]
+    for m in range(8):
+        z[m] = st[reg + m]
+    linear_step(m_reg, z, st[reg:reg + 8])
+    kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
+    p0 = kf11 * kf11 + kf21 * kf21
+    p1 = kf11 * kf12 + kf21 * kf22
+    p2 = kf12 * kf12 + kf22 * kf22
+    phi, c0, c1 = w[0], w[1], w[2]
+    st[reg + 8] = phi * st[reg + 8] + c0 * st[reg + 11] + c1 * p0
+    st[reg + 9] = phi * st[reg + 9] + c0 * st[reg + 12] + c1 * p1
+    st[reg + 10] = phi * st[reg + 10] + c0 * st[reg + 13] + c1 * p2
+    st[reg + 11], st[reg + 12], st[reg + 13] = p0, p1, p2
+    st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
+
+
+@njit(cache=True)
+def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, ws):
+    """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`)."""
+    n = int(oc[O_SUBSTEPS])
+    h = oc[O_H]
+    old_eta = ws[0, :12]
+    for m in range(12):
+        old_eta[m] = st[base + G_ETA + m]
+    v = ws[1, :8]
+    phi_r, c0, c1 = oc[O_RPHI], oc[O_RC0], oc[O_RC1]
+    for sub in range(n):
+        w0, w1 = sub / n, (sub + 1) / n
+        for j in range(int(oc[O_NREG])):
+            regressor_step(m_reg[j], reg_w[j], st, base + G_REG + REG_SIZE * j, ws[2])
+        for i in range(6):
+            y0, y1, bb0, bb1 = st[base + G_Y + i], y[i], b0[i], b1[i]
+            s = base + G_S + 4 * i
+            for m in range(4):
+                v[m] = st[s + m]
+            v[4] = bb0 + (bb1 - bb0) * w0
+            v[5] = y0 + (y1 - y0) * w0
+            v[6] = bb0 + (bb1 - bb0) * w1
+            v[7] = y0 + (y1 - y0) * w1
+            linear_step(m_chan[i], v, st[s:s + 4])
+            reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
+            kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
+            p0 = kf11 * st[s + 2] + kf21 * st[s + 3]  # kappa_f^T q_f
+            p1 = kf12 * st[s + 2] + kf22 * st[s + 3]
+            r, pr = base + G_R + 2 * i, base + G_PR + 2 * i
+            st[r] = phi_r * st[r] + c0 * st[pr] + c1 * p0
+            st[r + 1] = phi_r * st[r + 1] + c0 * st[pr + 1] + c1 * p1
+            st[pr], st[pr + 1] = p0, p1
+            # Y = adj(delta) r, then the exact update-law step
+            d11, d12, d22 = st[reg + 8], st[reg + 9], st[reg + 10]
+            y_1 = d22 * st[r] - d12 * st[r + 1]
+            y_2 = -d12 * st[r] + d11 * st[r + 1]
+            g, gain = adaptation_step(oc[O_GAMMA + i], st[reg + 14], h)
+            if g != 0.0 or gain != 0.0:  # else nothing adapts (Delta = 0 or not finite)
+                st[base + G_NU + i] *= 1.0 - g
+                keep = 1.0 - g
+                e = base + G_ETA + 2 * i
+                st[e], st[e + 1] = keep * st[e] + gain * y_1, keep * st[e + 1] + gain * y_2
+    for i in range(6):
+        st[base + G_Y + i] = y[i]
+    gpebo_output(oc, st, base, est)
+    ok = True
+    for m in range(12):
+        if not math.isfinite(est[m]):
+            ok = False
+    if not ok:
+        # overflow guard: skip the non-finite updates of eta_hat, hold the outputs at the last finite ones
+        for m in range(12):
+            if not math.isfinite(st[base + G_ETA + m]):
+                st[base + G_ETA + m] = old_eta[m]
+        gpebo_output(oc, st, base, est)
+        for m in range(12):
+            if not math.isfinite(est[m]):
+                est[m] = st[base + G_LAST + m]
+    for m in range(12):
+        st[base + G_LAST + m] = est[m]
+
+
+@njit(cache=True)
+def smootherstep(s):
+    """``s^3 (10 - 15 s + 6 s^2)`` on [0, 1], 0 below and 1 above."""
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+@njit(cache=True)
+def _slot(oc, index):
+    return ST_OBS + R_SLOTS + G_SIZE * index
+
+
+@njit(cache=True)
+def restarting_reset(oc, st, y, est):
+    """Slot 0 starts from ``y``; slot 1 waits for the first restart (:mod:`~.observers.restarting`)."""
+    r = ST_OBS
+    st[r + R_K], st[r + R_SERVING], st[r + R_FRESH], st[r + R_READY] = 0.0, 0.0, -1.0, -1.0
+    st[r + R_NEXT], st[r + R_RESTARTS], st[r + R_WEIGHT] = oc[O_RESTART_SAMPLES], 0.0, 0.0
+    gpebo_reset(oc, st, _slot(oc, 0), y, est)
+
+
+@njit(cache=True)
+def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
+    """Two staggered GPEBOs, periodic restarts, smootherstep hand-over."""
+    r = ST_OBS
+    st[r + R_K] += 1.0
+    k = st[r + R_K]
+    serving = int(st[r + R_SERVING])
+    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, serving), y, b0, b1, est, ws)
+    fresh = int(st[r + R_FRESH])
+    if fresh < 0:
+        if k >= st[r + R_NEXT]:
+            fresh = 1 - serving
+            st[r + R_FRESH] = fresh
+            gpebo_reset(oc, st, _slot(oc, fresh), y, ws[3, :12])
+            st[r + R_READY] = -1.0
+            st[r + R_RESTARTS] += 1.0
+            while st[r + R_NEXT] <= k:  # skipped if a hand-over overran a grid time
+                st[r + R_NEXT] += oc[O_RESTART_SAMPLES]
+        return
+    new = ws[4, :12]
+    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, fresh), y, b0, b1, new, ws)
+    if st[r + R_READY] < 0.0:
+        nu_max = st[_slot(oc, fresh) + G_NU]
+        for i in range(1, 6):
+            nu_max = max(nu_max, st[_slot(oc, fresh) + G_NU + i])
+        if nu_max >= 1.0 - oc[O_RHO]:
+            return  # before its finite time: not an estimate yet
+        st[r + R_READY] = k
+    handover = oc[O_HANDOVER_SAMPLES]
+    s = 1.0 if handover == 0.0 else (k - st[r + R_READY]) / handover
+    weight = smootherstep(s)
+    st[r + R_WEIGHT] = weight
+    if s >= 1.0:
+        st[r + R_SERVING], st[r + R_FRESH], st[r + R_READY], st[r + R_WEIGHT] = fresh, -1.0, -1.0, 0.0
+        for m in range(12):
+            est[m] = new[m]
+        return
+    for m in range(12):
+        est[m] = est[m] + weight * (new[m] - est[m])
+
+
+@njit(cache=True)
+def eso_reset(st, y, est):
+    """``x1_hat = y``, ``x2_hat = x3_hat = 0``."""
+    zero = 0.0 * y[0]
+    for i in range(6):
+        z = ST_OBS + 3 * i
+        st[z], st[z + 1], st[z + 2] = y[i], zero, zero
+        st[ST_OBS + 18 + i] = y[i]
+        est[i], est[6 + i] = zero, zero
+
+
+@njit(cache=True)
+def eso_update(m_eso, st, y, b0, b1, est, ws):
+    """Linear ESO per channel, stepped exactly for inputs ``[b, x1]`` linear over the step."""
+    v = ws[0, :7]
+    for i in range(6):
+        z = ST_OBS + 3 * i
+        v[0], v[1], v[2] = st[z], st[z + 1], st[z + 2]
+        v[3], v[4], v[5], v[6] = b0[i], st[ST_OBS + 18 + i], b1[i], y[i]
+        linear_step(m_eso[i], v, st[z:z + 3])
+        st[ST_OBS + 18 + i] = y[i]
+        est[i], est[6 + i] = st[z + 1], st[z + 2]
+
+
+@njit(cache=True)
+def fd_reset(st, y, est):
+    for i in range(6):
+        st[ST_OBS + i] = y[i]
+        est[i] = 0.0 * y[i]
+        est[6 + i] = 0.0 * y[i]
+
+
+@njit(cache=True)
+def fd_update(oc, st, y, est):
+    """``x2_hat = (y_k - y_{k-1}) / h``, ``eta_2_hat = 0``."""
+    for i in range(6):
+        est[i] = (y[i] - st[ST_OBS + i]) / oc[O_PERIOD]
+        est[6 + i] = 0.0 * y[i]
+        st[ST_OBS + i] = y[i]
+
+
+@njit(cache=True)
+def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
+    """The observer node's step: reset at the first pose, else update with the held rotor speeds.
+
+    ``est`` (12) receives ``x2_hat`` (6) and ``eta_2_hat`` (6). The channel inputs
+    ``b0``, ``b1`` use the observer's nominal model at the previous and current
+    attitude with the rotor speeds ``st[ST_OMEGA:]`` held in between.
+    """
+    kind = oc[O_KIND]
+    if st[ST_STARTED] == 0.0:
+        if kind == 0.0:
+            if oc[O_RESTARTING] != 0.0:
+                restarting_reset(oc, st, y, est)
+            else:
+                gpebo_reset(oc, st, ST_OBS + R_SLOTS, y, est)
+        elif kind == 1.0:
+            eso_reset(st, y, est)
+        else:
+            fd_reset(st, y, est)
+        st[ST_STARTED] = 1.0
+    else:
+        u, b0, b1 = ws[5, :4], ws[6, :6], ws[7, :6]
+        mixer(st[ST_OMEGA:ST_OMEGA + 4], obs_body, u)
+        channel_inputs(obs_body, u, st[ST_YPREV + 3], st[ST_YPREV + 4], st[ST_YPREV + 5], b0)
+        channel_inputs(obs_body, u, y[3], y[4], y[5], b1)
+        if kind == 0.0:
+            if oc[O_RESTARTING] != 0.0:
+                restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws)
+            else:
+                gpebo_update(oc, m_chan, m_reg, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, ws)
+        elif kind == 1.0:
+            eso_update(m_eso, st, y, b0, b1, est, ws)
+        else:
+            fd_update(oc, st, y, est)
+    for i in range(6):
+        st[ST_YPREV + i] = y[i]
+
+
+# ---------------------------------------------------------------- controller
+
+@njit(cache=True)
+def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
+    """Required channel input ``b`` and surface ``S`` of channel i (0..5), the corrected-sign law:
+
+    ``S = e + e^{m/n}/alpha + e'^{p/q}/beta``,
+    ``b = x1_d'' - A x2_hat - eta_hat - beta q/p e'^{2-p/q}(1 + m/(alpha n) e^{m/n-1}) - k1 S - k2 sat(S, d)``,
+    with ``e``, ``e'``, ``x2_hat``, ``eta_hat`` clipped to ``+-SIGNAL_LIMIT`` first.
+    """
+    e = clip(e, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    edot = clip(edot, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    x2_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    eta_hat = clip(eta_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    s = e + odd_power(e, cc[C_EMN + i]) / cc[C_ALPHA + i] + odd_power(edot, cc[C_EPQ + i]) / cc[C_BETA + i]
+    shaping = cc[C_QP + i] * odd_power(edot, cc[C_E2PQ + i]) * (1.0 + cc[C_MN + i] * even_power(e, cc[C_EMN1 + i]))
+    b = ref_acc - drag * x2_hat - eta_hat - shaping - cc[C_K1 + i] * s - cc[C_K2 + i] * sat(s, cc[C_D])
+    return b, s
+
+
+@njit(cache=True)
+def command_filter_step(fc, st, c_phi, c_theta, out):
+    """Second-order command filter on ``phi_c``, ``theta_c`` (coefficients from Python set-up).
+
+    ``fc`` = (p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n): the exact
+    held-input step ``[v, r] <- Phi [v, r] + Gamma c``; the first call starts
+    at ``[c, 0]``. ``out`` (3, 2): values, rates, accelerations
+    ``w_n^2 (c - v) - 2 zeta w_n r`` of phi_d, theta_d.
+    """
+    if st[ST_FILT_ON] == 0.0:
+        st[ST_FILT], st[ST_FILT + 1] = c_phi, 0.0 * c_phi
+        st[ST_FILT + 2], st[ST_FILT + 3] = c_theta, 0.0 * c_theta
+        st[ST_FILT_ON] = 1.0
+    else:
+        for j in range(2):
+            c = c_phi if j == 0 else c_theta
+            v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
+            st[ST_FILT + 2 * j] = fc[0] * v + fc[1] * r + fc[4] * c
+            st[ST_FILT + 2 * j + 1] = fc[2] * v + fc[3] * r + fc[5] * c
+    for j in range(2):
+        c = c_phi if j == 0 else c_theta
+        v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
+        out[0, j], out[1, j] = v, r
+        out[2, j] = fc[6] * (c - v) - fc[7] * r
+
+
+@njit(cache=True)
+def allocate(cc, body, u, omega):
+    """Rotor speeds for U (4): the paper's inverse mixer, then signed or limited square roots."""
+    lct = body[B_L] * body[B_CT]
+    v0, v1, v2, v3 = u[0] / body[B_CT], u[1] / lct, u[2] / lct, u[3] / body[B_CM]
+    w2 = (0.25 * v0 + -_S4 * v1 + _S4 * v2 + 0.25 * v3,
+          0.25 * v0 + _S4 * v1 + -_S4 * v2 + 0.25 * v3,
+          0.25 * v0 + _S4 * v1 + _S4 * v2 + -0.25 * v3,
+          0.25 * v0 + -_S4 * v1 + -_S4 * v2 + -0.25 * v3)
+    for i in range(4):
+        if cc[C_LIMITED] != 0.0:
+            omega[i] = math.sqrt(clip(w2[i], 0.0, cc[C_WMAX2]))
+        else:
+            omega[i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
+
+
+@njit(cache=True)
+def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
+    """CNFTSM at time ``t`` for pose ``y`` (6), estimate ``est`` (12) (:class:`~quad_gpebo_control.controller.Cnftsm`).
+
+    ``out`` (5, 6): rotor speeds (4), U (4), reference (6), reference rate (6), surfaces (6).
+    """
+    ref = ws[8:12, :3]
+    trajectory(tc, t, ref)
+    x2, eta = ws[12, :6], ws[13, :6]
+    for i in range(6):
+        x2[i], eta[i] = est[i], est[6 + i]
+    ok = True
+    for m in range(12):
+        if not math.isfinite(est[m]):
+            ok = False
+    if not ok:  # refuse non-finite estimates per channel: backward difference, no compensation
+        dt = t - st[ST_LAST_T] if st[ST_HAS_LAST] != 0.0 else 0.0
+        for i in range(6):
+            diff = (y[i] - st[ST_LAST_Y + i]) / dt if dt > 0.0 else 0.0 * y[i]
+            if not math.isfinite(x2[i]):
+                x2[i] = diff
+            if not math.isfinite(eta[i]):
+                eta[i] = 0.0
+    st[ST_HAS_LAST], st[ST_LAST_T] = 1.0, t
+    for i in range(6):
+        st[ST_LAST_Y + i] = y[i]
+    a = ctl_body[B_DRAG:B_DRAG + 6]
+    upos = ws[14, :3]
+    for i in range(3):
+        b, s = smc_law(cc, i, y[i] - ref[0, i], x2[i] - ref[1, i], ref[2, i], a[i], x2[i], eta[i])
+        upos[i] = b
+        out[4, i] = s
+    # desired thrust and attitude (guards: thrust floor, clipped arcsin argument)
+    ux, uy, uz = upos[0], upos[1], upos[2]
+    a_z = uz + ctl_body[B_G]
+    vz = a_z if a_z >= cc[C_FLOOR] else cc[C_FLOOR]
+    norm = math.sqrt(ux * ux + uy * uy + vz * vz)
+    spsi, cpsi = math.sin(y[5]), math.cos(y[5])
+    phi_c = math.asin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
+    theta_c = math.atan((ux * cpsi + uy * spsi) / vz)
+    att = ws[15:18, :2]
+    command_filter_step(cc[C_FILT:C_FILT + 8], st, phi_c, theta_c, att)
+    out[1, 0] = ctl_body[B_MASS] * norm
+    for i in range(3):
+        c = 3 + i
+        if i < 2:
+            d, dr, da = att[0, i], att[1, i], att[2, i]
+        else:
+            d, dr, da = ref[3, 0], ref[3, 1], ref[3, 2]
+        b, s = smc_law(cc, c, y[c] - d, x2[c] - dr, da, a[c], x2[c], eta[c])
+        out[1, 1 + i] = ctl_body[B_IX + i] * b
+        out[4, c] = s
+        out[2, c], out[3, c] = d, dr
+    for i in range(3):
+        out[2, i], out[3, i] = ref[0, i], ref[1, i]
+    allocate(cc, ctl_body, out[1, :4], out[0, :4])
+
+
+# ---------------------------------------------------------------- the closed loop
+
+@njit(cache=True)
+def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+            m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            rec_omega):
+    """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
+
+    1. the pose ``y_k`` is measured: the plant's pose, optionally ``latency`` steps
+       old, plus noise, rounded, and (``L_ROUNDTRIP``) the attitude through the
+       quaternion round trip with the yaw unwrapped, as the nodes read it;
+    2. the observer updates with ``y_k`` and the rotor speeds held since ``t_{k-1}``;
+    3. the controller computes rotor speeds;
+    4. the metric accumulators and (after the step) the divergence checks of a
+       monitored run; the plant holds the speeds over ``[t_k, t_{k+1}]``.
+
+    ``rec`` (N, B, 56) receives, if it has rows, per step (layout :data:`REC_FIELDS`):
+    state (12), true lumped disturbance (6), x2_hat (6), eta_2_hat (6),
+    reference (6), its rate (6), U (4), rotor speeds (4), surfaces (6);
+    ``rec_omega`` (N, B, 4), if it has rows, the rotor speeds.
+    A monitored run that diverges stops (its row keeps its last good state).
+    """
+    ws = np.zeros((18, 12))
+    pws = np.zeros((10, 12))
+    y = np.empty(6)
+    est = np.empty(12)
+    out = np.zeros((5, 6))
+    ext = np.empty(6)
+    eta_true = np.empty(6)
+    rt = np.empty(3)
+    ref1 = np.empty((4, 3))
+    xsave = np.empty(12)
+    rate, period, substeps = lo[L_RATE], lo[L_PERIOD], int(lo[L_SUBSTEPS])
+    x = st[ST_X:ST_X + 12]
+    monitor = lo[L_MONITOR] != 0.0
+    nrec = rec.shape[0]
+    nrec_omega = rec_omega.shape[0]
+    for k in range(k0, k1):
+        if monitor and metrics[M_ALIVE] == 0.0:
+            return
+        t = k / rate
+        # 1. measurement
+        measure(lo, x, k, latency, std, noise, k - noise_k0, quanta, hist, y)
+        if lo[L_ROUNDTRIP] != 0.0:
+            quaternion_round_trip(y[3], y[4], y[5], rt)
+            y[3], y[4] = rt[0], rt[1]
+            y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
+            st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
+        # 2. observer, 3. controller
+        observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws)
+        controller_step(cc, tc, ctl_body, st, t, y, est, out, ws)
+        omega = out[0, :4]
+        if nrec:
+            r = rec[k, b]
+            for i in range(12):
+                r[i] = x[i]
+            external(fam_tab, fam_n, fam_gain, family, fscale, tscale, k * period, ext)
+            lumped_disturbance(plant_body, x, ext, eta_true)
+            for i in range(6):
+                r[12 + i] = eta_true[i]
+                r[18 + i] = est[i]
+                r[24 + i] = est[6 + i]
+                r[30 + i] = out[2, i]
+                r[36 + i] = out[3, i]
+                r[50 + i] = out[4, i]
+            for i in range(4):
+                r[42 + i] = out[1, i]
+                r[46 + i] = omega[i]
+        if nrec_omega:
+            for i in range(4):
+                rec_omega[k, b, i] = omega[i]
+        # 4. metrics of this step (before the plant moves)
+        if monitor:
+            late = k >= lo[L_K_LATE]
+            for i in range(3):
+                e = x[i] - metrics[M_REF + i]
+                e2 = e * e
+                metrics[M_SQ + i] = metrics[M_SQ + i] + e2
+                metrics[M_AB + i] = metrics[M_AB + i] + abs(e)
+                if late:
+                    metrics[M_SQ_LATE + i] = metrics[M_SQ_LATE + i] + e2
+                    metrics[M_PEAK + i] = max(metrics[M_PEAK + i], abs(e))
+            if late:
+                metrics[M_N_LATE] += 1.0
+            for i in range(12):
+                xsave[i] = x[i]
+        for i in range(4):
+            st[ST_OMEGA + i] = omega[i]
+        plant_step(plant_body, x, omega, k, period, substeps, lo[L_PLANT_LIMITED] != 0.0, lo[L_WMAX], fam_tab,
+                   fam_n, fam_gain, family, fscale, tscale, pws)
+        if monitor:
+            t1 = (k + 1) / rate
+            trajectory(tc, t1, ref1)
+            total = 0.0
+            for i in range(12):
+                total = total + x[i]
+            reason = 0.0
+            if not math.isfinite(total):
+                reason = 1.0
+            elif not (abs(x[3]) <= lo[L_ATT_LIMIT] and abs(x[4]) <= lo[L_ATT_LIMIT]):
+                reason = 2.0
+            else:
+                d0, d1, d2 = x[0] - ref1[0, 0], x[1] - ref1[0, 1], x[2] - ref1[0, 2]
+                if not d0 * d0 + d1 * d1 + d2 * d2 <= lo[L_POS_LIMIT2]:
+                    reason = 3.0
+            if reason != 0.0:
+                metrics[M_ALIVE], metrics[M_REASON], metrics[M_T_DIVERGED] = 0.0, reason, t1
+                for i in range(12):
+                    x[i] = xsave[i]  # frozen at the last good state
+                return
+            for i in range(3):
+                metrics[M_REF + i] = ref1[0, i]
+
+
+@njit(cache=True)
+def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+               m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+               rec_omega):
+    """:func:`run_one` for every run (rows of the per-run arrays), one after the other."""
+    for b in range(state.shape[0]):
+        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
+                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
+                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega)
+
+
+@njit(cache=True, parallel=True)
+def run_parallel(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg,
+                 reg_w, m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist,
+                 metrics, rec, rec_omega):
+    """:func:`run_one` for every run, runs spread over numba's threads (``prange``)."""
+    for b in prange(state.shape[0]):
+        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
+                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
+                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega)

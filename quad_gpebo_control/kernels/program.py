@@ -1,0 +1,264 @@
+"""Set-up of the compiled closed loop: everything that is not per-step arithmetic.
+
+:class:`Program` turns a :class:`~quad_gpebo_control.params.Scenario` into the
+float64 arrays :mod:`.core` steps: model rows, disturbance piece tables, the
+observers' exact one-step maps (built by the readable observer classes
+themselves, so the kernels step the very coefficients they compute), the
+controller's gains and command-filter coefficients, the trajectory. Per-run
+arrays (plant model, initial state, disturbance family and scales, pose
+noise, latency) have one row per run; a single run is a batch of one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from quad_sim.disturbances import Constant, Ramp, Sine, Step, parse_piece
+from quad_sim.dynamics import RigidBody
+
+from ..command_filter import CommandFilter
+from ..controller import SlidingModeLoop
+from ..observers import Eso, Gpebo
+from . import core
+
+__all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario", "warm"]
+
+_KINDS = {"gpebo": 0.0, "eso": 1.0, "none": 2.0}
+_TRAJECTORIES = {"helix": 0.0, "hover": 1.0, "step": 2.0, "figure_eight": 3.0}
+
+
+def body_array(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m) -> np.ndarray:
+    """A model row (:data:`core.B_SIZE`) from its coefficients (floats)."""
+    out = np.zeros(core.B_SIZE)
+    core.body_row(float(mass), float(gravity), float(ix), float(iy), float(iz), float(arm), float(k_t), float(k_c),
+                  float(c_t), float(c_m), out)
+    return out
+
+
+def body_of(model) -> np.ndarray:
+    """Model row of a :class:`~quad_gpebo_control.params.ModelParams` (or a RigidBody of floats)."""
+    if isinstance(model, RigidBody):
+        b = model
+        return body_array(b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m)
+    ix, iy, iz = model.inertia
+    return body_array(model.mass, model.gravity, ix, iy, iz, model.arm_length, model.k_t, model.k_c, model.c_t,
+                      model.c_m)
+
+
+def _piece_row(start: float, piece) -> list[float]:
+    if isinstance(piece, Constant):
+        return [start, 0.0, piece.value, 0.0, 0.0, 0.0]
+    if isinstance(piece, Step):
+        return [start, 1.0, piece.t0, piece.before, piece.after, 0.0]
+    if isinstance(piece, Ramp):
+        return [start, 2.0, piece.offset, piece.slope, 0.0, 0.0]
+    if isinstance(piece, Sine):
+        return [start, 3.0, piece.offset, piece.amplitude, piece.omega, piece.phase]
+    raise TypeError(f"no kernel for disturbance piece {piece!r}")
+
+
+def family_table(disturbances: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Piece tables of several :class:`~quad_gpebo_control.params.DisturbanceParams` (families).
+
+    Returns ``(tab, n, gain)``: ``tab`` (F, 2, P, 6) rows (start, kind, p0..p3)
+    of F_d's and tau_d's pieces, ``n`` (F, 2) their counts, ``gain`` (F, 6).
+    """
+    rows = []
+    for d in disturbances:
+        rows.append([[_piece_row(float(s), parse_piece(p)) for s, p in zip(prof.starts, prof.pieces)]
+                     for prof in (d.force, d.torque)])
+    most = max(1, max(len(r) for fam in rows for r in fam))
+    tab = np.zeros((len(rows), 2, most, 6))
+    n = np.zeros((len(rows), 2), dtype=np.int64)
+    gain = np.zeros((len(rows), 6))
+    for f, (fam, d) in enumerate(zip(rows, disturbances)):
+        for j, r in enumerate(fam):
+            n[f, j] = len(r)
+            if r:
+                tab[f, j, :len(r)] = r
+        gain[f] = [*d.force.gain, *d.torque.gain]
+    return tab, n, gain
+
+
+@dataclass
+class Runs:
+    """The per-run inputs of a batch (one row per run)."""
+
+    body: np.ndarray  # (B, B_SIZE) true plant model
+    initial_state: np.ndarray  # (B, 12)
+    family: np.ndarray  # (B,) int: index into the family tables
+    force_scale: np.ndarray  # (B,)
+    torque_scale: np.ndarray  # (B,)
+    fam_tab: np.ndarray
+    fam_n: np.ndarray
+    fam_gain: np.ndarray
+    noise_std: np.ndarray  # (B, 6) pose noise std per channel
+    latency: np.ndarray  # (B,) int [steps]
+
+    @property
+    def size(self) -> int:
+        return len(self.initial_state)
+
+
+def runs_of_scenario(scenario, batch: int = 1) -> Runs:
+    """``batch`` identical runs of the scenario's plant."""
+    p = scenario.plant
+    tab, n, gain = family_table([p.disturbance])
+    return Runs(body=np.tile(body_of(p.model), (batch, 1)),
+                initial_state=np.tile(np.asarray(p.initial_state, dtype=float), (batch, 1)),
+                family=np.zeros(batch, dtype=np.int64), force_scale=np.ones(batch), torque_scale=np.ones(batch),
+                fam_tab=tab, fam_n=n, fam_gain=gain, noise_std=np.zeros((batch, 6)),
+                latency=np.zeros(batch, dtype=np.int64))
+
+
+def observer_arrays(params, drag) -> tuple[np.ndarray, ...]:
+    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6).
+
+    The exact one-step maps are taken from the observer classes' own set-up
+    (:class:`~quad_gpebo_control.observers.Gpebo`, :class:`~quad_gpebo_control.observers.Eso`).
+    """
+    period = 1.0 / params.control_rate
+    oc = np.zeros(core.O_SIZE)
+    m_chan = np.zeros((6, 4, 8))
+    m_reg = np.zeros((6, 8, 8))
+    reg_w = np.zeros((6, 3))
+    m_eso = np.zeros((6, 3, 7))
+    oc[core.O_KIND] = _KINDS[params.kind]
+    oc[core.O_PERIOD] = period
+    if params.kind == "gpebo":
+        g = params.gpebo
+        obs = Gpebo(drag, g, period)
+        oc[core.O_LAM], oc[core.O_H], oc[core.O_SUBSTEPS], oc[core.O_RHO] = g.lam, obs.h, obs.substeps, obs.rho
+        oc[core.O_RESTARTING] = 1.0 if g.restart_period > 0.0 else 0.0
+        oc[core.O_RESTART_SAMPLES] = max(1, int(round(g.restart_period / period)))
+        oc[core.O_HANDOVER_SAMPLES] = max(0, int(round(g.handover / period)))
+        oc[core.O_RPHI:core.O_RC1 + 1] = obs.r_weights
+        oc[core.O_NREG] = len(obs._unique)
+        oc[core.O_GAMMA:core.O_GAMMA + 6] = obs.gamma
+        for j, reg in enumerate(obs._unique):
+            m_reg[j] = reg._advance.matrix
+            reg_w[j] = reg.weights
+        for i in range(6):
+            m_chan[i] = obs.steps[i].matrix
+            oc[core.O_REG_OF + i] = next(j for j, reg in enumerate(obs._unique) if reg is obs.regressors[i])
+    elif params.kind == "eso":
+        obs = Eso(drag, params.eso, period)
+        for i in range(6):
+            m_eso[i] = obs.steps[i].matrix
+    return oc, m_chan, m_reg, reg_w, m_eso
+
+
+def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
+    """``(cc, tc)``: CNFTSM gains, guards and command-filter coefficients; the trajectory."""
+    cc = np.zeros(core.C_SIZE)
+    for offset, loop in ((0, SlidingModeLoop(params.position, params.boundary_layer)),
+                         (3, SlidingModeLoop(params.attitude, params.boundary_layer))):
+        for name, field in ((core.C_ALPHA, "alpha"), (core.C_BETA, "beta"), (core.C_K1, "k1"), (core.C_K2, "k2"),
+                            (core.C_MN, "mn_gain"), (core.C_QP, "qp_gain"), (core.C_EMN, "e_mn"),
+                            (core.C_EMN1, "e_mn1"), (core.C_EPQ, "e_pq"), (core.C_E2PQ, "e_2pq")):
+            cc[name + offset:name + offset + 3] = getattr(loop, field)
+        cc[core.C_D] = loop.d
+    cc[core.C_FLOOR] = params.thrust_floor
+    cc[core.C_LIMITED] = 1.0 if params.actuator.mode == "limited" else 0.0
+    cc[core.C_WMAX2] = params.actuator.rotor_speed_max ** 2
+    cc[core.C_FILT:core.C_FILT + 8] = command_filter_coefficients(params)
+    p = params.trajectory
+    tc = np.zeros(core.T_SIZE)
+    tc[core.T_KIND] = _TRAJECTORIES[p.kind]
+    tc[core.T_R], tc[core.T_W], tc[core.T_CLIMB] = p.radius, p.angular_rate, p.climb_rate
+    tc[core.T_YAWA], tc[core.T_YAWW] = p.yaw_amplitude, p.yaw_rate
+    tc[core.T_CENTER:core.T_CENTER + 3] = p.center
+    tc[core.T_STEP_TIME] = p.step_time
+    tc[core.T_STEP:core.T_STEP + 3] = p.step
+    return cc, tc
+
+
+def command_filter_coefficients(params) -> list[float]:
+    """``(p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n)`` of the controller's command filter."""
+    f = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
+                      1.0 / params.control_rate)
+    (p00, p01), (p10, p11) = f.phi
+    return [p00, p01, p10, p11, f.gamma[0], f.gamma[1], f.wn ** 2, 2.0 * f.zeta * f.wn]
+
+
+class Program:
+    """A scenario's closed loop, compiled: observer, controller and plant set-up for :mod:`.core`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    roundtrip : bool
+        Measured attitude through the quaternion round trip (Euler ->
+        quaternion -> Euler, yaw unwrapped), exactly as the nodes read it.
+    """
+
+    def __init__(self, scenario, roundtrip: bool = False):
+        self.scenario = scenario
+        p = scenario.plant
+        self.rate = float(p.control_rate)
+        lo = np.zeros(core.L_SIZE)
+        lo[core.L_RATE], lo[core.L_PERIOD], lo[core.L_SUBSTEPS] = self.rate, 1.0 / self.rate, p.integration_substeps
+        lo[core.L_PLANT_LIMITED] = 1.0 if p.actuator.mode == "limited" else 0.0
+        lo[core.L_WMAX] = p.actuator.rotor_speed_max
+        lo[core.L_ROUNDTRIP] = 1.0 if roundtrip else 0.0
+        self.lo = lo
+        self.obs_body = body_of(scenario.observer.model)
+        self.ctl_body = body_of(scenario.controller.model)
+        nominal = RigidBody.from_params(scenario.observer.model)
+        self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso = observer_arrays(scenario.observer, nominal.drag)
+        self.cc, self.tc = controller_arrays(scenario.controller)
+
+    def steps(self, duration: float | None = None) -> int:
+        d = self.scenario.plant.duration if duration is None else duration
+        return int(round(d * self.rate))
+
+    def new_state(self, runs: Runs) -> np.ndarray:
+        state = np.zeros((runs.size, core.STATE_SIZE))
+        state[:, core.ST_X:core.ST_X + 12] = runs.initial_state
+        return state
+
+    def reference_position(self, t: float) -> np.ndarray:
+        ref = np.zeros((4, 3))
+        core.trajectory(self.tc, float(t), ref)
+        return ref[0].copy()
+
+    def run(self, runs: Runs, state: np.ndarray, k0: int, k1: int, *, metrics: np.ndarray | None = None,
+            lo: np.ndarray | None = None, rec: np.ndarray | None = None, rec_omega: np.ndarray | None = None,
+            quanta: np.ndarray | None = None, noise: np.ndarray | None = None, hist: np.ndarray | None = None,
+            parallel: bool = False) -> None:
+        """Step every run from ``k0`` to ``k1`` (state, metrics, records updated in place)."""
+        b = runs.size
+        lo = self.lo if lo is None else lo
+        kernel = core.run_parallel if parallel and b > 1 else core.run_serial
+        kernel(k0, k1, lo, runs.body, runs.family, runs.force_scale, runs.torque_scale, runs.fam_tab, runs.fam_n,
+               runs.fam_gain, self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso, self.obs_body, self.cc,
+               self.tc, self.ctl_body, state, np.zeros(6) if quanta is None else quanta, runs.noise_std,
+               runs.latency, np.zeros((b, 0, 6)) if noise is None else noise, k0,
+               np.zeros((b, 1, 6)) if hist is None else hist,
+               np.zeros((b, core.M_SIZE)) if metrics is None else metrics,
+               np.zeros((0, b, core.REC_SIZE)) if rec is None else rec,
+               np.zeros((0, b, 4)) if rec_omega is None else rec_omega)
+
+
+def warm(verbose: bool = True) -> dict:
+    """Compile (or load from the cache) every kernel on a short run of the paper scenario; seconds taken."""
+    import time
+
+    from ..experiment import scenario_for
+    from ..params import default_config_path, load_scenario
+    from ..simulation import simulate
+
+    out = {}
+    base = load_scenario(default_config_path())
+    start = time.perf_counter()
+    for scheme in ("gpebo", "eso", "nftsm"):
+        simulate(scenario_for(base, scheme), 0.01)
+    simulate(scenario_for(base, "gpebo"), 0.01, batch=2)
+    simulate(scenario_for(base, "gpebo"), 0.01, batch=2, parallel=True)
+    out["kernels_s"] = time.perf_counter() - start
+    if verbose:
+        print(f"numba kernels ready in {out['kernels_s']:.1f} s")
+    return out
