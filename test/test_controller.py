@@ -67,5 +67,6 @@ def test_halving_the_integration_step_changes_every_ise_by_less_than_one_percent
 def test_batched_closed_loop_equals_one_run():
     one = simulate(SCENARIO, duration=1.0)
     three = simulate(SCENARIO, duration=1.0, batch=3)
-    for i in range(3):
-        assert np.allclose(three.run(i).state, one.state, rtol=1e-12, atol=1e-12)
+    for i in range(3):  # bit for bit: every run of a batch is the single run's code (on any CPU)
+        for name in one.SERIES:
+            np.testing.assert_array_equal(getattr(three.run(i), name), getattr(one, name), err_msg=name)

@@ -1,0 +1,37 @@
+"""The closed loop in pure Python: the readable classes stepped one call at a time (the kernels' test oracle).
+
+This is the loop :func:`quad_gpebo_control.simulation.simulate` ran before it
+was compiled: :class:`~quad_sim.plant.Plant`, :class:`~quad_gpebo_control.simulation.ObserverStage`
+with the observer classes and :class:`~quad_gpebo_control.controller.Cnftsm`, with
+float arithmetic. It returns the same (N, 56) series as the kernel records.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_gpebo_control.controller import Cnftsm
+from quad_gpebo_control.observers import make_observer
+from quad_gpebo_control.simulation import ObserverStage, build_plant
+from quad_sim.dynamics import RigidBody
+
+
+def reference_run(scenario, duration: float) -> np.ndarray:
+    """(N, 56): state, true disturbance, x2_hat, eta_2_hat, reference, its rate, U, omega, surfaces."""
+    rate = scenario.plant.control_rate
+    steps = int(round(duration * rate))
+    plant = build_plant(scenario)
+    nominal = RigidBody.from_params(scenario.observer.model)
+    stage = ObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
+    controller = Cnftsm(scenario.controller, RigidBody.from_params(scenario.controller.model))
+    rows, omega = [], None
+    for k in range(steps):
+        y = plant.pose()
+        est = stage.step(y, omega)
+        out = controller.update(k / rate, y, est)
+        rows.append(list(plant.state) + plant.lumped_disturbance() + list(est.velocity) + list(est.disturbance)
+                    + list(out.reference) + list(out.reference_rate) + list(out.u) + list(out.omega)
+                    + list(out.surface))
+        omega = out.omega
+        plant.step(omega)
+    return np.array(rows, dtype=float)

@@ -1,0 +1,98 @@
+"""The compiled closed loop against the pure-Python classes, and batches against single runs (bit for bit)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quad_gpebo_control.experiment import scenario_for
+from quad_gpebo_control.kernels.core import REC_FIELDS
+from quad_gpebo_control.params import default_config_path, load_scenario
+from quad_gpebo_control.simulation import simulate
+
+sys.path.insert(0, str(Path(__file__).parent / "helpers"))
+from reference_loop import reference_run  # noqa: E402
+
+SCENARIO = load_scenario(default_config_path())
+
+
+def kernel_run(scenario, duration: float, **kwargs) -> np.ndarray:
+    log = simulate(scenario, duration, **kwargs)
+    return np.concatenate([getattr(log, k) for k, _ in REC_FIELDS], axis=2)  # (N, B, 56)
+
+
+def with_trajectory(scenario, kind: str):
+    traj = dataclasses.replace(scenario.controller.trajectory, kind=kind, step_time=0.1)
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, trajectory=traj))
+
+
+def with_actuator(scenario, mode: str):
+    rep = dataclasses.replace
+    return rep(scenario, plant=rep(scenario.plant, actuator=rep(scenario.plant.actuator, mode=mode)),
+               controller=rep(scenario.controller, actuator=rep(scenario.controller.actuator, mode=mode)))
+
+
+def restarting(scenario):
+    g = dataclasses.replace(scenario.observer.gpebo, restart_period=0.1, handover=0.03)
+    return dataclasses.replace(scenario, observer=dataclasses.replace(scenario.observer, gpebo=g))
+
+
+def substeps(scenario):
+    g = dataclasses.replace(scenario.observer.gpebo, substeps=2)
+    plant = dataclasses.replace(scenario.plant, integration_substeps=2)
+    return dataclasses.replace(scenario, plant=plant, observer=dataclasses.replace(scenario.observer, gpebo=g))
+
+
+CASES = {
+    "gpebo": scenario_for(SCENARIO, "gpebo"),
+    "eso": scenario_for(SCENARIO, "eso"),
+    "nftsm": scenario_for(SCENARIO, "nftsm"),
+    "gpebo-restarting": restarting(scenario_for(SCENARIO, "gpebo")),
+    "gpebo-substeps": substeps(scenario_for(SCENARIO, "gpebo")),
+    "limited": with_actuator(scenario_for(SCENARIO, "gpebo"), "limited"),
+    "hover": with_trajectory(scenario_for(SCENARIO, "eso"), "hover"),
+    "step": with_trajectory(scenario_for(SCENARIO, "nftsm"), "step"),
+    "figure_eight": with_trajectory(scenario_for(SCENARIO, "gpebo"), "figure_eight"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_kernel_equals_the_python_classes_bit_for_bit(case):
+    """Every observer kind (incl. the restarting wrapper), actuator mode and trajectory kind."""
+    scenario = CASES[case]
+    duration = 0.35 if case != "limited" else 0.2
+    if case == "gpebo-restarting":
+        duration = 0.4  # three restarts, two hand-overs
+    mine = kernel_run(scenario, duration)[:, 0]
+    ref = reference_run(scenario, duration)
+    assert np.isfinite(ref).all()
+    np.testing.assert_array_equal(mine, ref)
+
+
+def test_the_restarting_case_does_restart_and_hand_over():
+    """The restart test above exercises the hand-over: its estimate differs from the plain GPEBO's."""
+    plain = kernel_run(CASES["gpebo"], 0.4)[:, 0, 18:30]
+    restarted = kernel_run(CASES["gpebo-restarting"], 0.4)[:, 0, 18:30]
+    assert np.array_equal(plain[:100], restarted[:100])  # before the first restart
+    assert not np.array_equal(plain[150:], restarted[150:])
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_run_i_of_a_batch_is_the_single_run_bit_for_bit(parallel):
+    one = kernel_run(CASES["gpebo"], 0.5)
+    batch = kernel_run(CASES["gpebo"], 0.5, batch=3, parallel=parallel)
+    assert one.shape[1] == 1 and batch.shape[1] == 3
+    for i in range(3):
+        np.testing.assert_array_equal(batch[:, i], one[:, 0])
+    np.testing.assert_array_equal(kernel_run(CASES["gpebo"], 0.5, batch=1), one)  # a batch of one
+
+
+def test_quaternion_round_trip_moves_the_measurement_only_in_the_last_bits():
+    plain = kernel_run(CASES["eso"], 0.3)[:, 0]
+    seen = kernel_run(CASES["eso"], 0.3, roundtrip=True)[:, 0]
+    assert not np.array_equal(plain, seen)
+    np.testing.assert_allclose(seen, plain, rtol=1e-6, atol=1e-9)
