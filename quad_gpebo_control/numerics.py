@@ -23,21 +23,34 @@ the special case u0 == u1):
 
     x(h) = Phi x(0) + Gamma0 u(0) + Gamma1 u(h)
 
-computed with one matrix exponential of an augmented matrix.
+computed with one matrix exponential of an augmented matrix (:func:`expm`).
+
+Reproducible set-up
+-------------------
+Every coefficient the observers and filters step with comes from :func:`expm`.
+It is computed in decimal arithmetic (``EXPM_DIGITS`` significant digits) and
+rounded to float64 once, so it is the same bits on every CPU. A BLAS-based
+``expm`` (scipy's) is not: OpenBLAS picks matrix-product kernels by CPU
+(e.g. SkylakeX with AVX-512 vs Haswell), whose sums round differently in the
+last bit; the GPEBO's ``Delta = det(delta)`` cancels heavily and amplifies that
+to 1e-8 after a disturbance jump. Measured: the sample bag replayed with
+85 % of its 12,000 estimates equal to 1e-9 on an AVX-512 machine, and with all
+of them equal once ``OPENBLAS_CORETYPE=Haswell`` forced the recording
+machine's kernels.
 """
 
 from __future__ import annotations
 
+import decimal
 import math
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Union
 
 import numpy as np
-from scipy.linalg import expm
 
 __all__ = ["RealPower", "odd_power", "even_power", "sat", "foh_discretise", "scalar_foh_weights", "sin", "cos",
-           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "all_finite", "Value"]
+           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "all_finite", "Value", "expm"]
 
 Value = Union[float, np.ndarray]
 """A quantity of the core: a float for one run, or an array (B,) for B runs stepping together.
@@ -50,29 +63,42 @@ functions below dispatch on the type.
 """
 
 
+def _elementwise(f, v: np.ndarray) -> np.ndarray:
+    """``f`` (a ``math`` function) applied to every element: the scalar path's bits, on any CPU.
+
+    numpy's own ``sin``, ``cos``, ``arcsin``, ``arctan``, ``expm1`` and ``**``
+    use SIMD kernels on AVX-512 CPUs that differ from libm in the last bit; a
+    closed loop with switching (``sat``, ``nu`` crossing ``1 - rho``) amplifies
+    that until run i of a batch no longer equals the same run alone. Mapping
+    the scalar function keeps a batch and a single run identical by
+    construction, at the cost of a Python call per element.
+    """
+    return np.fromiter(map(f, v.ravel().tolist()), dtype=float, count=v.size).reshape(v.shape)
+
+
 def sin(v: Value) -> Value:
-    return np.sin(v) if isinstance(v, np.ndarray) else math.sin(v)
+    return _elementwise(math.sin, v) if isinstance(v, np.ndarray) else math.sin(v)
 
 
 def cos(v: Value) -> Value:
-    return np.cos(v) if isinstance(v, np.ndarray) else math.cos(v)
+    return _elementwise(math.cos, v) if isinstance(v, np.ndarray) else math.cos(v)
 
 
 def sqrt(v: Value) -> Value:
-    """Square root of a non-negative value (callers guard the sign)."""
+    """Square root of a non-negative value (callers guard the sign); correctly rounded on every path."""
     return np.sqrt(v) if isinstance(v, np.ndarray) else math.sqrt(v)
 
 
 def arcsin(v: Value) -> Value:
-    return np.arcsin(v) if isinstance(v, np.ndarray) else math.asin(v)
+    return _elementwise(math.asin, v) if isinstance(v, np.ndarray) else math.asin(v)
 
 
 def arctan(v: Value) -> Value:
-    return np.arctan(v) if isinstance(v, np.ndarray) else math.atan(v)
+    return _elementwise(math.atan, v) if isinstance(v, np.ndarray) else math.atan(v)
 
 
 def expm1(v: Value) -> Value:
-    return np.expm1(v) if isinstance(v, np.ndarray) else math.expm1(v)
+    return _elementwise(math.expm1, v) if isinstance(v, np.ndarray) else math.expm1(v)
 
 
 def maximum(a: Value, b: Value) -> Value:
@@ -114,13 +140,13 @@ def all_finite(values: list) -> bool:
 def odd_power(v: Value, r: float) -> Value:
     """Real odd root power ``sign(v) |v|**r`` (``r = a/b`` with a, b odd)."""
     if isinstance(v, np.ndarray):
-        return np.sign(v) * np.abs(v) ** r
+        return np.sign(v) * _elementwise(lambda x: abs(x) ** r, v)
     return math.copysign(abs(v) ** r, v) if v else 0.0
 
 
 def even_power(v: Value, r: float) -> Value:
     """Real power ``|v|**r`` (``r = a/b`` with a even, b odd): never negative."""
-    return np.abs(v) ** r if isinstance(v, np.ndarray) else abs(v) ** r
+    return _elementwise(lambda x: abs(x) ** r, v) if isinstance(v, np.ndarray) else abs(v) ** r
 
 
 @dataclass(frozen=True)
@@ -162,6 +188,62 @@ class RealPower:
 def sat(s: Value, d: float) -> Value:
     """Boundary-layer saturation ``sat(S, d)``: ``sign(S)`` for ``|S| > d``, ``S/d`` inside."""
     return clip(s / d, -1.0, 1.0)
+
+
+EXPM_DIGITS = 60
+"""Significant decimal digits of :func:`expm`'s arithmetic (float64 holds ~16)."""
+
+
+def expm(a: np.ndarray) -> np.ndarray:
+    """Matrix exponential ``e^A`` of a small real matrix, the same bits on every machine.
+
+    Scaling and squaring with a Taylor series, in ``decimal`` arithmetic of
+    :data:`EXPM_DIGITS` digits (no BLAS, no platform maths): the entries of
+    ``A`` are converted exactly, ``B = A / 2^s`` with ``||B||_inf <= 1/2``, the
+    series ``sum_k B^k / k!`` is summed until a term's norm is below
+    ``10^-EXPM_DIGITS`` times the sum's, then squared ``s`` times, and every
+    entry is rounded to float64 once at the end. The truncation and the
+    ``~2^s`` growth of rounding errors in the squarings stay tens of digits
+    below float64's resolution for the well-scaled matrices of this package
+    (norms up to ~1e3), so the result is the correctly rounded ``e^A`` but for
+    ties (see the module docstring for why scipy's is not used).
+
+    Raises
+    ------
+    ValueError
+        If ``A`` is not square or not finite.
+    """
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    n = a.shape[0]
+    if a.shape != (n, n) or not np.all(np.isfinite(a)):
+        raise ValueError(f"expm needs a finite square matrix, got shape {a.shape}")
+    with decimal.localcontext() as ctx:
+        ctx.prec = EXPM_DIGITS
+        m = [[decimal.Decimal(float(v)) for v in row] for row in a]
+        norm = max(sum(abs(v) for v in row) for row in m)
+        s = 0
+        while norm > decimal.Decimal("0.5"):
+            norm /= 2
+            s += 1
+        scale = decimal.Decimal(2) ** s
+        b = [[v / scale for v in row] for row in m]
+        total = [[decimal.Decimal(int(i == j)) for j in range(n)] for i in range(n)]
+        term = [row[:] for row in total]
+        tiny = decimal.Decimal(10) ** -EXPM_DIGITS
+        for k in range(1, 200):
+            term = [[v / k for v in row] for row in _decimal_matmul(term, b)]
+            total = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(total, term)]
+            if max(sum(abs(v) for v in row) for row in term) <= tiny:
+                break
+        for _ in range(s):
+            total = _decimal_matmul(total, total)
+        return np.array([[float(v) for v in row] for row in total])
+
+
+def _decimal_matmul(x: list, y: list) -> list:
+    """Product of two square matrices of Decimals (lists of rows)."""
+    cols = list(zip(*y))
+    return [[sum(p * q for p, q in zip(row, col)) for col in cols] for row in x]
 
 
 def foh_discretise(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

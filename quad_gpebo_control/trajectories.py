@@ -19,9 +19,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-import math
 
 import numpy as np
+
+from .numerics import cos, sin
 
 __all__ = ["Reference", "make_trajectory"]
 
@@ -41,7 +42,7 @@ class Reference:
 def _sine(amplitude: float, rate: float, t, phase: float = 0.0):
     """``A sin(w t + phase)`` and its first two derivatives."""
     arg = rate * t + phase
-    s, c = (math.sin(arg), math.cos(arg)) if isinstance(arg, float) else (np.sin(arg), np.cos(arg))
+    s, c = sin(arg), cos(arg)
     return amplitude * s, amplitude * rate * c, -amplitude * rate * rate * s
 
 

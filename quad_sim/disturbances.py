@@ -24,6 +24,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.numerics import sin
 
 __all__ = ["Profile", "Constant", "Step", "Ramp", "Sine", "Piecewise", "Sum", "parse_piece",
            "profile_from_params", "external_disturbance"]
@@ -80,7 +81,7 @@ class Sine:
     def __call__(self, t):
         if isinstance(t, float):
             return self.offset + self.amplitude * math.sin(self.omega * t + self.phase)
-        return self.offset + self.amplitude * np.sin(self.omega * np.asarray(t, dtype=float) + self.phase)
+        return self.offset + self.amplitude * sin(self.omega * np.asarray(t, dtype=float) + self.phase)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from quad_gpebo_control.numerics import RealPower, even_power, foh_discretise, odd_power, sat, scalar_foh_weights
+from quad_gpebo_control.numerics import (RealPower, even_power, expm, foh_discretise, odd_power, sat,
+                                         scalar_foh_weights)
 
 
 @pytest.mark.parametrize("v", [-8.0, -0.5, 0.0, 0.5, 8.0])
@@ -50,3 +51,29 @@ def test_foh_of_a_double_integrator_with_held_input():
     gamma = (g0 + g1)[:, 0]
     assert np.allclose(phi, [[1.0, 0.1], [0.0, 1.0]])
     assert np.allclose(gamma, [0.1 ** 2 / 2, 0.1])
+
+
+@pytest.mark.parametrize("x", [-2000.0 * 1e-3, -0.5, -1e-3, 0.0, 0.7, 3.0])
+def test_expm_of_a_scalar_is_the_correctly_rounded_exponential(x):
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = 50
+        exact = float(Decimal(x).exp())
+    assert expm(np.array([[x]]))[0, 0] == exact
+
+
+def test_expm_of_a_rotation_generator_and_of_a_nilpotent_matrix():
+    t = 0.3
+    assert np.allclose(expm(np.array([[0.0, -t], [t, 0.0]])),
+                       [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]], rtol=0, atol=1e-16)
+    # N^3 = 0: e^N = I + N + N^2/2 exactly
+    n = np.array([[0.0, 2.0, 3.0], [0.0, 0.0, 4.0], [0.0, 0.0, 0.0]])
+    assert np.array_equal(expm(n), np.eye(3) + n + n @ n / 2)
+
+
+def test_expm_refuses_what_it_cannot_exponentiate():
+    with pytest.raises(ValueError, match="finite square"):
+        expm(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="finite square"):
+        expm(np.array([[math.nan]]))

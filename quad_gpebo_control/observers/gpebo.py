@@ -92,9 +92,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
-from ..numerics import all_finite, foh_discretise, scalar_foh_weights
+from ..numerics import all_finite, expm, foh_discretise, scalar_foh_weights
 from .base import Estimate, LinearStep
 
 __all__ = ["Gpebo", "DremRegressor", "adaptation_step"]
