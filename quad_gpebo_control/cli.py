@@ -183,6 +183,43 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds per run (default 50)")
     parser.add_argument("--skip-nodes", action="store_true", help="only the offline core")
     parser.add_argument("--skip-batch", action="store_true", help="skip the batched Monte Carlo figure")
+    parser.add_argument("--skip-compile", action="store_true",
+                        help="skip timing numba's first compile (a fresh cache; ~20-40 s)")
+
+
+_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.kernels.program import warm; "
+         "warm(verbose=False); print(time.perf_counter() - t)")
+
+
+def bench_compile(skip_first: bool = False) -> dict:
+    """Seconds to get the kernels ready in a new process: from numba's cache, and compiled afresh."""
+    import os
+    import subprocess
+    import tempfile
+
+    out = {}
+
+    def timed(env) -> float:
+        done = subprocess.run([sys.executable, "-c", _WARM], env=env, capture_output=True, text=True, check=True)
+        return float(done.stdout.strip().splitlines()[-1])
+
+    if not skip_first:
+        with tempfile.TemporaryDirectory(prefix="quad_gpebo_numba_") as tmp:
+            out["first_compile_s"] = timed({**os.environ, "NUMBA_CACHE_DIR": tmp})
+    out["cache_load_s"] = timed(dict(os.environ))
+    return out
+
+
+def bench_experiment_wall(config) -> float:
+    """Wall seconds of ``quad-gpebo experiment`` (3 schemes, no figures) including process start."""
+    import subprocess
+
+    cmd = [sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--no-figures", "--no-progress"]
+    if config:
+        cmd += ["--config", str(config)]
+    start = time.perf_counter()
+    subprocess.run(cmd, capture_output=True, check=True)
+    return time.perf_counter() - start
 
 
 def run_bench(args) -> int:
@@ -191,14 +228,22 @@ def run_bench(args) -> int:
 
     scenario = _load(args)
     duration = scenario.plant.duration if args.duration is None else args.duration
-    print(f"offline core, {duration:g} s simulated at {scenario.plant.control_rate:g} Hz, one run (floats):")
+    c = bench_compile(args.skip_compile)
+    print("numba kernels, a new process (import + warm-up of every kernel):")
+    if "first_compile_s" in c:
+        print(f"  first compile (empty cache): {c['first_compile_s']:.1f} s")
+    print(f"  from the cache:              {c['cache_load_s']:.2f} s")
+    simulate(scenario_for(scenario, args.schemes[0]), 0.01)  # this process: load the kernels once
+    print(f"offline core, {duration:g} s simulated at {scenario.plant.control_rate:g} Hz, one run (compiled kernel):")
     print(f"{'scheme':>8s}{'wall [s]':>10s}{'x real time':>13s}{'us/step':>10s}")
     for scheme in args.schemes:
         start = time.perf_counter()
         simulate(scenario_for(scenario, scheme), duration)
         wall = time.perf_counter() - start
         steps = duration * scenario.plant.control_rate
-        print(f"{scheme:>8s}{wall:10.2f}{duration / wall:13.1f}{wall / steps * 1e6:10.1f}")
+        print(f"{scheme:>8s}{wall:10.3f}{duration / wall:13.1f}{wall / steps * 1e6:10.2f}")
+    print(f"the 3-scheme experiment (quad-gpebo experiment --no-figures), incl. process start: "
+          f"{bench_experiment_wall(args.config):.2f} s wall")
     if not args.skip_batch:
         try:
             from .montecarlo.bench import print_batch_bench

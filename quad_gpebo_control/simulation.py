@@ -22,34 +22,17 @@ from typing import Callable
 import numpy as np
 
 from quad_sim.disturbances import external_disturbance
-from quad_sim.dynamics import RigidBody, mixer
+from quad_sim.dynamics import RigidBody
 from quad_sim.plant import Plant
 
-from .observers import Estimate
+from .kernels.stages import CompiledObserverStage
 from .params import Scenario
 
 __all__ = ["ObserverStage", "RunLog", "simulate", "build_plant"]
 
 
-class ObserverStage:
-    """An observer fed with pose and rotor speeds, as the observer node feeds it."""
-
-    def __init__(self, observer, body: RigidBody):
-        self.observer = observer
-        self.body = body
-        self.y_prev = None
-
-    def step(self, y, omega_prev) -> Estimate:
-        """Estimate at pose ``y`` (6); ``omega_prev`` (4) was held since the previous pose (None at start)."""
-        if self.y_prev is None or omega_prev is None:
-            est = self.observer.reset(y)
-        else:
-            u = mixer(omega_prev, self.body)
-            b0 = self.body.channel_inputs(u, self.y_prev[3:])
-            b1 = self.body.channel_inputs(u, y[3:])
-            est = self.observer.update(y, b0, b1)
-        self.y_prev = list(y)
-        return est
+ObserverStage = CompiledObserverStage
+"""An observer fed with pose and rotor speeds, one compiled step per call, as the observer node feeds it."""
 
 
 @dataclass

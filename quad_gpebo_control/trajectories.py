@@ -47,7 +47,13 @@ def _sine(amplitude: float, rate: float, t, phase: float = 0.0):
 
 
 def make_trajectory(p) -> Callable[[float | np.ndarray], Reference]:
-    """The trajectory described by a :class:`~quad_gpebo_control.params.TrajectoryParams`."""
+    """The trajectory described by a :class:`~quad_gpebo_control.params.TrajectoryParams` (kept as ``.params``)."""
+    traj = _make_trajectory(p)
+    traj.params = p  # what the compiled controller (quad_gpebo_control.kernels) steps
+    return traj
+
+
+def _make_trajectory(p) -> Callable[[float | np.ndarray], Reference]:
     center = np.asarray(p.center, dtype=float)
 
     def yaw(t):

@@ -68,8 +68,10 @@ ST_FILT = 24  # 4: phi_d, phi_d', theta_d, theta_d'
 ST_HAS_LAST = 28  # controller has a previous pose (the fallback's backward difference)
 ST_LAST_T = 29
 ST_LAST_Y = 30  # 6
-ST_PSI_PREV = 36  # last measured yaw (unwrap of the quaternion round trip)
+ST_PSI_PREV = 36  # last measured yaw of the observer (unwrap of the quaternion round trip)
 ST_HAS_PSI = 37
+ST_CPSI_PREV = 38  # last yaw the controller acted on (its own unwrap)
+ST_HAS_CPSI = 39
 ST_OBS = 40  # observer state (below)
 # restarting wrapper, at ST_OBS
 R_K, R_SERVING, R_FRESH, R_READY, R_NEXT, R_RESTARTS, R_WEIGHT = range(7)
@@ -400,8 +402,42 @@ def quaternion_round_trip(phi, theta, psi, out):
     r21 = 2.0 * (w * z + x * y)
     r11 = 1.0 - 2.0 * (y * y + z * z)
     out[0] = math.atan2(r32, r33)
-    out[1] = math.atan2(-r31, math.hypot(r32, r33))
+    out[1] = math.atan2(-r31, math.sqrt(r32 * r32 + r33 * r33))
     out[2] = math.atan2(r21, r11)
+
+
+@njit(cache=True)
+def body_twist(pose, velocity, out):
+    """``(R^T v, p, q, r)`` from the core's velocity at ``pose`` (the observer node's odometry twist)."""
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), \
+        math.cos(psi)
+    vx, vy, vz = velocity[0], velocity[1], velocity[2]
+    dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
+    a, b = cp * st, sp * st
+    out[0] = cp * ct * vx + sp * ct * vy - st * vz
+    out[1] = (a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz
+    out[2] = (a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz
+    out[3] = dphi - st * dpsi
+    out[4] = cf * dtheta + sf * ct * dpsi
+    out[5] = -sf * dtheta + cf * ct * dpsi
+
+
+@njit(cache=True)
+def core_velocity(pose, twist, out):
+    """World velocity + Euler rates from a body twist at ``pose`` (the controller node's reading)."""
+    u, v, w, p, q, r = twist[0], twist[1], twist[2], twist[3], twist[4], twist[5]
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), \
+        math.cos(psi)
+    a, b = cp * st, sp * st
+    out[0] = cp * ct * u + (a * sf - sp * cf) * v + (a * cf + sp * sf) * w
+    out[1] = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
+    out[2] = -st * u + ct * sf * v + ct * cf * w
+    c = sf * q + cf * r
+    out[3] = p + st * c / ct
+    out[4] = cf * q - sf * r
+    out[5] = c / ct
 
 
 @njit(cache=True)
@@ -893,8 +929,10 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
 
     1. the pose ``y_k`` is measured: the plant's pose, optionally ``latency`` steps
-       old, plus noise, rounded, and (``L_ROUNDTRIP``) the attitude through the
-       quaternion round trip with the yaw unwrapped, as the nodes read it;
+       old, plus noise, rounded; with ``L_ROUNDTRIP`` every conversion the nodes
+       make: the observer reads the attitude through the quaternion round trip
+       (yaw unwrapped), the controller reads the observer's odometry (pose round
+       trip again, velocity through the body twist and back, its own unwrap);
     2. the observer updates with ``y_k`` and the rotor speeds held since ``t_{k-1}``;
     3. the controller computes rotor speeds;
     4. the metric accumulators and (after the step) the divergence checks of a
@@ -916,6 +954,9 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     rt = np.empty(3)
     ref1 = np.empty((4, 3))
     xsave = np.empty(12)
+    yc = np.empty(6)
+    twist = np.empty(6)
+    est_c = np.empty(12)
     rate, period, substeps = lo[L_RATE], lo[L_PERIOD], int(lo[L_SUBSTEPS])
     x = st[ST_X:ST_X + 12]
     monitor = lo[L_MONITOR] != 0.0
@@ -927,14 +968,28 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
         t = k / rate
         # 1. measurement
         measure(lo, x, k, latency, std, noise, k - noise_k0, quanta, hist, y)
-        if lo[L_ROUNDTRIP] != 0.0:
+        nodes = lo[L_ROUNDTRIP] != 0.0
+        if nodes:  # the observer node reads the pose message: quaternion round trip, yaw unwrapped
             quaternion_round_trip(y[3], y[4], y[5], rt)
             y[3], y[4] = rt[0], rt[1]
             y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
             st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
         # 2. observer, 3. controller
         observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws)
-        controller_step(cc, tc, ctl_body, st, t, y, est, out, ws)
+        if nodes:  # the controller node reads the odometry: pose round trip, body twist back to Euler rates
+            quaternion_round_trip(y[3], y[4], y[5], rt)
+            for i in range(3):
+                yc[i] = y[i]
+                yc[3 + i] = rt[i]
+            body_twist(y, est, twist)
+            core_velocity(yc, twist, est_c)
+            for i in range(6, 12):
+                est_c[i] = est[i]
+            yc[5] = unwrap(rt[2], st[ST_CPSI_PREV]) if st[ST_HAS_CPSI] != 0.0 else rt[2]
+            controller_step(cc, tc, ctl_body, st, t, yc, est_c, out, ws)
+            st[ST_CPSI_PREV], st[ST_HAS_CPSI] = yc[5], 1.0
+        else:
+            controller_step(cc, tc, ctl_body, st, t, y, est, out, ws)
         omega = out[0, :4]
         if nrec:
             r = rec[k, b]

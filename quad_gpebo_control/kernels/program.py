@@ -21,12 +21,11 @@ from quad_sim.dynamics import RigidBody
 
 from ..command_filter import CommandFilter
 from ..controller import SlidingModeLoop
-from ..observers import Eso, Gpebo
+from ..observers import Eso, FiniteDifference, Gpebo, RestartingGpebo, make_observer
 from . import core
 
 __all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario", "warm"]
 
-_KINDS = {"gpebo": 0.0, "eso": 1.0, "none": 2.0}
 _TRAJECTORIES = {"helix": 0.0, "hover": 1.0, "step": 2.0, "figure_eight": 3.0}
 
 
@@ -115,39 +114,53 @@ def runs_of_scenario(scenario, batch: int = 1) -> Runs:
 
 
 def observer_arrays(params, drag) -> tuple[np.ndarray, ...]:
-    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6).
+    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6)."""
+    return arrays_of_observer(make_observer(params, drag, 1.0 / params.control_rate))
 
-    The exact one-step maps are taken from the observer classes' own set-up
-    (:class:`~quad_gpebo_control.observers.Gpebo`, :class:`~quad_gpebo_control.observers.Eso`).
+
+def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
+    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an observer object (``observers.make_observer``).
+
+    The exact one-step maps are the observer classes' own set-up
+    (:class:`~quad_gpebo_control.observers.Gpebo`, :class:`~quad_gpebo_control.observers.Eso`),
+    so the kernels step the very coefficients they compute; run-time gains
+    (``set_gains``) are read from the object too.
     """
-    period = 1.0 / params.control_rate
+    period = obs.period
     oc = np.zeros(core.O_SIZE)
     m_chan = np.zeros((6, 4, 8))
     m_reg = np.zeros((6, 8, 8))
     reg_w = np.zeros((6, 3))
     m_eso = np.zeros((6, 3, 7))
-    oc[core.O_KIND] = _KINDS[params.kind]
     oc[core.O_PERIOD] = period
-    if params.kind == "gpebo":
-        g = params.gpebo
-        obs = Gpebo(drag, g, period)
-        oc[core.O_LAM], oc[core.O_H], oc[core.O_SUBSTEPS], oc[core.O_RHO] = g.lam, obs.h, obs.substeps, obs.rho
-        oc[core.O_RESTARTING] = 1.0 if g.restart_period > 0.0 else 0.0
-        oc[core.O_RESTART_SAMPLES] = max(1, int(round(g.restart_period / period)))
-        oc[core.O_HANDOVER_SAMPLES] = max(0, int(round(g.handover / period)))
-        oc[core.O_RPHI:core.O_RC1 + 1] = obs.r_weights
-        oc[core.O_NREG] = len(obs._unique)
-        oc[core.O_GAMMA:core.O_GAMMA + 6] = obs.gamma
-        for j, reg in enumerate(obs._unique):
+    if isinstance(obs, (Gpebo, RestartingGpebo)):
+        oc[core.O_KIND] = 0.0
+        g = obs.params
+        if isinstance(obs, RestartingGpebo):
+            oc[core.O_RESTARTING] = 1.0
+            oc[core.O_RESTART_SAMPLES] = obs.restart_samples
+            oc[core.O_HANDOVER_SAMPLES] = obs.handover_samples
+            gp = obs.slots[0]
+        else:
+            gp = obs
+        oc[core.O_LAM], oc[core.O_H], oc[core.O_SUBSTEPS], oc[core.O_RHO] = g.lam, gp.h, gp.substeps, gp.rho
+        oc[core.O_RPHI:core.O_RC1 + 1] = gp.r_weights
+        oc[core.O_NREG] = len(gp._unique)
+        oc[core.O_GAMMA:core.O_GAMMA + 6] = gp.gamma
+        for j, reg in enumerate(gp._unique):
             m_reg[j] = reg._advance.matrix
             reg_w[j] = reg.weights
         for i in range(6):
-            m_chan[i] = obs.steps[i].matrix
-            oc[core.O_REG_OF + i] = next(j for j, reg in enumerate(obs._unique) if reg is obs.regressors[i])
-    elif params.kind == "eso":
-        obs = Eso(drag, params.eso, period)
+            m_chan[i] = gp.steps[i].matrix
+            oc[core.O_REG_OF + i] = next(j for j, reg in enumerate(gp._unique) if reg is gp.regressors[i])
+    elif isinstance(obs, Eso):
+        oc[core.O_KIND] = 1.0
         for i in range(6):
             m_eso[i] = obs.steps[i].matrix
+    elif isinstance(obs, FiniteDifference):
+        oc[core.O_KIND] = 2.0
+    else:
+        raise TypeError(f"no kernel for observer {obs!r}")
     return oc, m_chan, m_reg, reg_w, m_eso
 
 
@@ -258,6 +271,16 @@ def warm(verbose: bool = True) -> dict:
         simulate(scenario_for(base, scheme), 0.01)
     simulate(scenario_for(base, "gpebo"), 0.01, batch=2)
     simulate(scenario_for(base, "gpebo"), 0.01, batch=2, parallel=True)
+    from .stages import CompiledController, CompiledObserverStage  # the nodes' one-step calls
+
+    for scheme in ("gpebo", "eso", "nftsm"):
+        sc = scenario_for(base, scheme)
+        nominal = RigidBody.from_params(sc.observer.model)
+        stage = CompiledObserverStage(make_observer(sc.observer, nominal.drag), nominal)
+        ctl = CompiledController(sc.controller, RigidBody.from_params(sc.controller.model))
+        y, omega = list(sc.plant.initial_state[:6]), None
+        for k in range(3):
+            omega = ctl.update(k / sc.controller.control_rate, y, stage.step(y, omega)).omega
     out["kernels_s"] = time.perf_counter() - start
     if verbose:
         print(f"numba kernels ready in {out['kernels_s']:.1f} s")

@@ -1,11 +1,13 @@
-"""The batch speed-up, measured: one run with floats against B runs as (B,) arrays.
+"""Monte Carlo throughput of the compiled kernel: one run alone, a batch, a batch over threads.
 
 :func:`print_batch_bench` (called by ``quad-gpebo bench``) times the sweep's
 own code path (perturbed plant, pose noise, on-the-fly metrics and divergence
-checks) on 1 s of simulated time, once for one run with float arithmetic and
-once for B runs stepped together, in the same process one after the other,
-and extrapolates the wall time of 1,000 runs of the scenario's duration on
-two workers.
+checks) on ``seconds`` of simulated time: one run alone (a batch of one), B
+runs in one kernel call one after the other, and B runs spread over numba's
+threads (``prange``), in the same process one after the other, and
+extrapolates the wall time of 1,000 and 10,000 runs of the scenario's
+duration on two cores. Every run of a batch is the run alone, bit for bit, so
+batching only saves Python overhead between kernel calls.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import time
 
 from ..params import Scenario
-from .runner import Job, run_batch, run_variant
+from .runner import Job, run_variant, simulate_job
 from .sampling import sample_variants
 from .spec import InitialOffset, Measurement, SweepSpec, Uncertainty
 
@@ -28,40 +30,40 @@ def _bench_spec(scenario: Scenario, runs: int, seconds: float, scheme: str) -> S
                      initial_offset=InitialOffset(position=0.1, attitude=0.02))
 
 
-def batch_bench(scenario: Scenario, *, scheme: str = "gpebo", batches: tuple[int, ...] = (256, 512),
-                seconds: float = 1.0) -> dict:
-    """Run-steps per second of one run (floats) and of each batch size, measured back to back."""
-    spec = _bench_spec(scenario, max(batches), seconds, scheme)
+def batch_bench(scenario: Scenario, *, scheme: str = "gpebo", batch: int = 64, seconds: float = 5.0) -> dict:
+    """Run-steps per second of one run, of ``batch`` runs serially and over threads, measured back to back."""
+    spec = _bench_spec(scenario, batch, seconds, scheme)
     variants = sample_variants(spec)
     steps = int(round(seconds * scenario.plant.control_rate))
+    run_variant(spec, variants[0], scheme)  # kernels loaded
     start = time.perf_counter()
     run_variant(spec, variants[0], scheme)
     single = steps / (time.perf_counter() - start)
-    out = {"scheme": scheme, "seconds": seconds, "steps": steps, "single": single, "batched": {}}
-    for b in batches:
+    out = {"scheme": scheme, "seconds": seconds, "steps": steps, "single": single, "batch": batch}
+    job = Job(scheme, spec, tuple(variants[:batch]))
+    for name, parallel in (("serial", False), ("threads", True)):
+        simulate_job(Job(scheme, spec, tuple(variants[:2])), parallel=parallel)
         start = time.perf_counter()
-        run_batch(Job(scheme, spec, tuple(variants[:b])))
-        out["batched"][b] = steps * b / (time.perf_counter() - start)
+        simulate_job(job, parallel=parallel)
+        out[name] = steps * batch / (time.perf_counter() - start)
     return out
 
 
-def print_batch_bench(scenario: Scenario, *, runs: int = 1000, workers: int = 2) -> dict:
-    """Print the batch speed-up and the extrapolated wall time of ``runs`` full-length runs."""
+def print_batch_bench(scenario: Scenario, *, workers: int = 2) -> dict:
+    """Print the throughput and the extrapolated wall time of 1,000 and 10,000 full-length runs."""
     r = batch_bench(scenario)
     rate = scenario.plant.control_rate
     duration = scenario.plant.duration
-    print(f"\nMonte Carlo batching ({r['scheme']}, {r['seconds']:g} s simulated, perturbed plant + pose noise, "
+    print(f"\nMonte Carlo ({r['scheme']}, {r['seconds']:g} s simulated, perturbed plant + pose noise, compiled kernel, "
           "measured back to back in this process):")
-    print(f"{'runs stepped together':>24s}{'run-steps/s':>14s}{'speed-up':>10s}")
-    print(f"{'1 (floats)':>24s}{r['single']:14,.0f}{1.0:10.1f}")
-    for b, v in r["batched"].items():
-        print(f"{f'{b} ((B,) arrays)':>24s}{v:14,.0f}{v / r['single']:10.1f}")
-    total = runs * duration * rate
-    best_b, best = max(r["batched"].items(), key=lambda kv: kv[1])
-    batched = total / (workers * best)
-    alone = total / (workers * r["single"])
-    print(f"{runs:,} runs x {duration:g} s ({total:,.0f} run-steps) on {workers} workers, extrapolated: "
-          f"{batched / 60:.1f} min batched (B = {best_b}), {alone / 60:.1f} min one at a time "
-          "(assumes a free core per worker)")
-    r.update(extrapolated_batched_s=batched, extrapolated_single_s=alone)
+    print(f"{'runs':>34s}{'run-steps/s':>14s}{'x real time':>13s}")
+    print(f"{'1 alone':>34s}{r['single']:14,.0f}{r['single'] / rate:13.0f}")
+    print(f"{r['batch']:>4d}{' in one call, one after the other':>30s}{r['serial']:14,.0f}{r['serial'] / rate:13.0f}")
+    print(f"{r['batch']:>4d}{' in one call, over threads':>30s}{r['threads']:14,.0f}{r['threads'] / rate:13.0f}")
+    for runs in (1_000, 10_000):
+        total = runs * duration * rate
+        wall = total / (workers * r["serial"])
+        print(f"{runs:,} runs x {duration:g} s ({total:,.0f} run-steps) on {workers} workers, extrapolated: "
+              f"{wall:.0f} s ({wall / 60:.1f} min; assumes a free core per worker)")
+        r[f"extrapolated_{runs}_s"] = wall
     return r

@@ -42,7 +42,7 @@ import math
 import sys
 import time
 
-from quad_gpebo_control.controller import Cnftsm
+from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # the compiled CNFTSM, one step per message
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import ControllerParams

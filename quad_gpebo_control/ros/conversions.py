@@ -22,7 +22,7 @@ Conventions (REP-103, REP-105)
   c_phi s_theta s_psi - c_psi s_phi, c_phi c_theta]`` is the paper's thrust
   direction (:func:`quad_sim.dynamics.thrust_direction`). Carried as the unit
   quaternion ``(x, y, z, w)`` of R. Quaternion -> Euler uses the standard ZYX
-  formulas (``theta = atan2(-R31, hypot(R32, R33))``, accurate near +-90 deg),
+  formulas (``theta = atan2(-R31, sqrt(R32^2 + R33^2))``, accurate near +-90 deg),
   giving ``phi, psi`` in (-pi, pi]; the caller unwraps yaw against its
   previous value with :func:`unwrap` (the core's yaw is continuous).
 * A pose is 6 floats ``[x, y, z, phi, theta, psi]`` (m, rad).
@@ -83,7 +83,7 @@ __all__ = [
 ]
 
 _isfinite = math.isfinite
-_sin, _cos, _atan2, _hypot = math.sin, math.cos, math.atan2, math.hypot
+_sin, _cos, _atan2, _sqrt = math.sin, math.cos, math.atan2, math.sqrt
 _TWO_PI = 2.0 * math.pi
 _QUAT_TOLERANCE = 1e-3  # |q| must be 1 within this (then it is normalised)
 
@@ -154,7 +154,9 @@ def quaternion_to_euler(x: float, y: float, z: float, w: float) -> tuple[float, 
     r31 = 2.0 * (x * z - w * y)
     r21 = 2.0 * (w * z + x * y)
     r11 = 1.0 - 2.0 * (y * y + z * z)
-    return _atan2(r32, r33), _atan2(-r31, _hypot(r32, r33)), _atan2(r21, r11)
+    # sqrt of the sum (|r3j| <= 1: no overflow), not math.hypot: CPython's hypot is its own algorithm, and
+    # the compiled loop (quad_gpebo_control.kernels) must read the attitude bit for bit as the nodes do
+    return _atan2(r32, r33), _atan2(-r31, _sqrt(r32 * r32 + r33 * r33)), _atan2(r21, r11)
 
 
 def unwrap(angle: float, previous: float | None) -> float:

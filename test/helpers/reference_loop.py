@@ -1,7 +1,7 @@
 """The closed loop in pure Python: the readable classes stepped one call at a time (the kernels' test oracle).
 
 This is the loop :func:`quad_gpebo_control.simulation.simulate` ran before it
-was compiled: :class:`~quad_sim.plant.Plant`, :class:`~quad_gpebo_control.simulation.ObserverStage`
+was compiled: :class:`~quad_sim.plant.Plant`, the observer stage (below)
 with the observer classes and :class:`~quad_gpebo_control.controller.Cnftsm`, with
 float arithmetic. It returns the same (N, 56) series as the kernel records.
 """
@@ -12,8 +12,28 @@ import numpy as np
 
 from quad_gpebo_control.controller import Cnftsm
 from quad_gpebo_control.observers import make_observer
-from quad_gpebo_control.simulation import ObserverStage, build_plant
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.simulation import build_plant
+from quad_sim.dynamics import RigidBody, mixer
+
+
+class PythonObserverStage:
+    """The observer stage in pure Python: reset at the first pose, else update with the held rotor speeds."""
+
+    def __init__(self, observer, body: RigidBody):
+        self.observer = observer
+        self.body = body
+        self.y_prev = None
+
+    def step(self, y, omega_prev):
+        if self.y_prev is None or omega_prev is None:
+            est = self.observer.reset(y)
+        else:
+            u = mixer(omega_prev, self.body)
+            b0 = self.body.channel_inputs(u, self.y_prev[3:])
+            b1 = self.body.channel_inputs(u, y[3:])
+            est = self.observer.update(y, b0, b1)
+        self.y_prev = list(y)
+        return est
 
 
 def reference_run(scenario, duration: float) -> np.ndarray:
@@ -22,7 +42,7 @@ def reference_run(scenario, duration: float) -> np.ndarray:
     steps = int(round(duration * rate))
     plant = build_plant(scenario)
     nominal = RigidBody.from_params(scenario.observer.model)
-    stage = ObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
+    stage = PythonObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
     controller = Cnftsm(scenario.controller, RigidBody.from_params(scenario.controller.model))
     rows, omega = [], None
     for k in range(steps):

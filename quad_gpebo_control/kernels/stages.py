@@ -1,0 +1,133 @@
+"""One step per call: the compiled observer stage and controller, as the nodes use them.
+
+:class:`CompiledObserverStage` and :class:`CompiledController` hold one run's
+kernel state row and call the same kernels as the offline loop
+(:func:`.core.observer_stage`, :func:`.core.controller_step`), so a lockstep
+run through the nodes steps exactly the offline arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..observers.base import Estimate
+from . import core
+from .program import arrays_of_observer, body_of, controller_arrays
+
+__all__ = ["CompiledObserverStage", "CompiledController"]
+
+
+class _Observed:
+    """The stage's observer object; ``set_gains`` also refreshes the kernel's coefficients."""
+
+    def __init__(self, observer, stage: "CompiledObserverStage"):
+        object.__setattr__(self, "_obj", observer)
+        object.__setattr__(self, "_stage", stage)
+
+    def __getattr__(self, name):
+        return getattr(self._obj, name)
+
+    def set_gains(self, *gains) -> None:
+        self._obj.set_gains(*gains)
+        self._stage._arrays = arrays_of_observer(self._obj)
+
+
+class CompiledObserverStage:
+    """An observer fed with pose and rotor speeds, as the observer node feeds it (compiled).
+
+    ``observer`` (from :func:`~quad_gpebo_control.observers.make_observer`)
+    supplies the set-up; ``body`` is the observer's nominal model.
+    """
+
+    def __init__(self, observer, body):
+        self.observer = _Observed(observer, self)
+        self.body = body
+        self._arrays = arrays_of_observer(observer)
+        self._body = body_of(body)
+        self.state = np.zeros(core.STATE_SIZE)
+        self._est = np.zeros(12)
+        self._ws = np.zeros((18, 12))
+        self.y_prev = None
+
+    def step(self, y, omega_prev) -> Estimate:
+        """Estimate at pose ``y`` (6); ``omega_prev`` (4) was held since the previous pose (None: reset)."""
+        st = self.state
+        if self.y_prev is None or omega_prev is None:
+            st[core.ST_STARTED] = 0.0
+        else:
+            st[core.ST_OMEGA:core.ST_OMEGA + 4] = omega_prev
+        oc, m_chan, m_reg, reg_w, m_eso = self._arrays
+        core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, self._body, st, np.asarray(y, dtype=float), self._est,
+                            self._ws)
+        self.y_prev = list(y)
+        e = self._est.tolist()
+        return Estimate(velocity=e[:6], disturbance=e[6:])
+
+
+class CompiledController:
+    """CNFTSM position + attitude controller, compiled: the interface of :class:`~.controller.Cnftsm`.
+
+    Parameters
+    ----------
+    params : ControllerParams
+    body : quad_sim.dynamics.RigidBody
+        Nominal model (the controller's knowledge of the vehicle).
+    """
+
+    def __init__(self, params, body, period: float | None = None):
+        from ..trajectories import make_trajectory
+
+        if period is not None and period != 1.0 / params.control_rate:
+            raise ValueError("the compiled controller runs at 1/control_rate")
+        self.params = params
+        self.body = body
+        self._body = body_of(body)
+        self.cc, self.tc = controller_arrays(params)
+        self._trajectory = make_trajectory(params.trajectory)
+        self.state = np.zeros(core.STATE_SIZE)
+        self._out = np.zeros((5, 6))
+        self._ws = np.zeros((18, 12))
+        self._est = np.zeros(12)
+
+    def set_gains(self, params) -> None:
+        """Gains that may change at run time (validated by the caller); the trajectory is kept."""
+        self.params = params
+        self.cc, _ = controller_arrays(params)
+
+    @property
+    def trajectory(self):
+        return self._trajectory
+
+    @trajectory.setter
+    def trajectory(self, traj) -> None:
+        """A :func:`~quad_gpebo_control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
+        self._trajectory = traj
+        p = traj.params
+        self.tc = controller_arrays(_with_trajectory(self.params, p))[1]
+
+    def reference(self, t: float):
+        return self._trajectory(t)
+
+    def update(self, t: float, y, estimate: Estimate):
+        """Rotor speeds for measured pose ``y`` (6) and observer ``estimate`` at time ``t``."""
+        from ..controller import ControlOutput
+
+        est = self._est
+        est[:6] = estimate.velocity
+        est[6:] = estimate.disturbance
+        core.controller_step(self.cc, self.tc, self._body, self.state, float(t), np.asarray(y, dtype=float), est,
+                             self._out, self._ws)
+        o = self._out.tolist()
+        fallback = None
+        if not math.isfinite(sum(est.tolist())):
+            fallback = [not (math.isfinite(est[i]) and math.isfinite(est[6 + i])) for i in range(6)]
+        return ControlOutput(omega=o[0][:4], u=o[1][:4], reference=o[2], reference_rate=o[3], surface=o[4],
+                             fallback=fallback)
+
+
+def _with_trajectory(params, trajectory):
+    import dataclasses
+
+    return dataclasses.replace(params, trajectory=trajectory)
