@@ -74,7 +74,7 @@ def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | 
 
 
 def simulate(scenario: Scenario, duration: float | None = None, batch: int | None = None, *,
-             progress: Callable[[int], None] | None = None, record: bool = True, roundtrip: bool = False,
+             progress: Callable[[int], None] | None = None, record: bool = True, roundtrip: bool = True,
              parallel: bool = False) -> RunLog:
     """Run the closed loop for ``duration`` seconds (default: the scenario's), compiled.
 
@@ -82,9 +82,12 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
     (one code path: a single run is a batch of one, ``batch=B`` steps B
     identical runs, each exactly the single run). ``progress(n)`` is called
     every 1000 steps. ``record=False`` keeps no time series (the log's series
-    are then empty, (0, B, 0)). ``roundtrip``: the measured attitude goes
-    through the quaternion round trip as the nodes read it. ``parallel``:
-    runs of a batch spread over numba's threads.
+    are then empty, (0, B, 0)). ``roundtrip`` (default): every conversion the
+    nodes make between the core and their messages (the pose's quaternion round
+    trip, the estimate's body twist and back, yaw unwrapping), so a lockstep
+    run through the nodes gives this loop's numbers bit for bit; ``False``: the
+    core alone (the readable classes' arithmetic). ``parallel``: runs of a
+    batch spread over numba's threads.
     """
     from .kernels.core import REC_FIELDS
     from .kernels.program import Program, runs_of_scenario

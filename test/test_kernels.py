@@ -67,16 +67,23 @@ def test_kernel_equals_the_python_classes_bit_for_bit(case):
     duration = 0.35 if case != "limited" else 0.2
     if case == "gpebo-restarting":
         duration = 0.4  # three restarts, two hand-overs
-    mine = kernel_run(scenario, duration)[:, 0]
+    mine = kernel_run(scenario, duration, roundtrip=False)[:, 0]
     ref = reference_run(scenario, duration)
     assert np.isfinite(ref).all()
     np.testing.assert_array_equal(mine, ref)
 
 
+@pytest.mark.parametrize("case", ["gpebo", "eso", "nftsm"])
+def test_kernel_with_the_nodes_conversions_equals_the_python_classes_and_conversions(case):
+    """The default offline loop reads pose and estimate as the nodes do (ros/conversions.py), bit for bit."""
+    scenario = CASES[case]
+    np.testing.assert_array_equal(kernel_run(scenario, 0.3)[:, 0], reference_run(scenario, 0.3, nodes=True))
+
+
 def test_the_restarting_case_does_restart_and_hand_over():
     """The restart test above exercises the hand-over: its estimate differs from the plain GPEBO's."""
-    plain = kernel_run(CASES["gpebo"], 0.4)[:, 0, 18:30]
-    restarted = kernel_run(CASES["gpebo-restarting"], 0.4)[:, 0, 18:30]
+    plain = kernel_run(CASES["gpebo"], 0.4, roundtrip=False)[:, 0, 18:30]
+    restarted = kernel_run(CASES["gpebo-restarting"], 0.4, roundtrip=False)[:, 0, 18:30]
     assert np.array_equal(plain[:100], restarted[:100])  # before the first restart
     assert not np.array_equal(plain[150:], restarted[150:])
 
@@ -92,7 +99,7 @@ def test_run_i_of_a_batch_is_the_single_run_bit_for_bit(parallel):
 
 
 def test_quaternion_round_trip_moves_the_measurement_only_in_the_last_bits():
-    plain = kernel_run(CASES["eso"], 0.3)[:, 0]
-    seen = kernel_run(CASES["eso"], 0.3, roundtrip=True)[:, 0]
+    plain = kernel_run(CASES["eso"], 0.3, roundtrip=False)[:, 0]
+    seen = kernel_run(CASES["eso"], 0.3)[:, 0]
     assert not np.array_equal(plain, seen)
     np.testing.assert_allclose(seen, plain, rtol=1e-6, atol=1e-9)

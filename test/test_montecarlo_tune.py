@@ -81,6 +81,6 @@ def test_a_tiny_tune_runs_end_to_end():
     assert "The paper's table under the rule" in format_tune(rows, select(rows))
 
 
-def test_batch_bench_measures_both_paths():
-    r = batch_bench(load_scenario(default_config_path()), batches=(16,), seconds=0.05)
-    assert r["single"] > 0 and r["batched"][16] > 0 and r["steps"] == 50
+def test_batch_bench_measures_every_path():
+    r = batch_bench(load_scenario(default_config_path()), batch=16, seconds=0.05)
+    assert r["single"] > 0 and r["serial"] > 0 and r["threads"] > 0 and r["steps"] == 50 and r["batch"] == 16

@@ -40,9 +40,9 @@ def test_lockstep_through_the_nodes_equals_the_offline_loop(ros_env, scheme):
     log = simulation.simulate(load_scenario(CONFIG).with_observer(kind), duration=duration)
     offline = tracking_metrics(log.t, log.position_error[:, 0])
     got = nodes["schemes"][scheme]
-    for metric in ("ISE", "IAE"):
+    for metric in ("ISE", "IAE"):  # the nodes call the offline kernels, with the offline loop's conversions
         for axis in "xyz":
-            assert got[metric][axis] == pytest.approx(offline[metric][axis], rel=1e-6), (metric, axis)
+            assert got[metric][axis] == pytest.approx(offline[metric][axis], rel=1e-12), (metric, axis)
     run = nodes["runs"][scheme]
     assert run["steps"] == 10_000
     assert run["counts"]["republished"] == 0 and run["counts"]["rejected"] == 0

@@ -204,11 +204,13 @@ class Program:
     ----------
     scenario : Scenario
     roundtrip : bool
-        Measured attitude through the quaternion round trip (Euler ->
-        quaternion -> Euler, yaw unwrapped), exactly as the nodes read it.
+        Every conversion the nodes make (default): the observer reads the
+        attitude through the quaternion round trip (yaw unwrapped), the
+        controller the observer's odometry (pose round trip again, velocity
+        through the body twist and back). ``False``: the core alone.
     """
 
-    def __init__(self, scenario, roundtrip: bool = False):
+    def __init__(self, scenario, roundtrip: bool = True):
         self.scenario = scenario
         p = scenario.plant
         self.rate = float(p.control_rate)

@@ -13,7 +13,9 @@ that varies per run is a row of the kernel's per-run arrays
   ``p(t_j)`` held at ``p(t_0)`` for ``j < 0``, ``n_k`` standard normal from the
   run's own stream (:func:`~.sampling.noise_generator`, drawn in chunks of
   1000 steps x 6 channels), ``q`` the quantum, no rounding where ``q = 0``).
-  Each stage is on when the sweep enables it for any run.
+  Each stage is on when the sweep enables it for any run. Then, as in
+  :func:`~quad_gpebo_control.simulation.simulate`, every conversion the nodes
+  make (quaternion round trips, body twist), so a run is what the nodes would fly.
 
 The kernel (:func:`quad_gpebo_control.kernels.core.run_one`) accumulates
 ISE/IAE/RMSE/peak while stepping (no time series are kept) and checks every

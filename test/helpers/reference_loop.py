@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from quad_gpebo_control.controller import Cnftsm
-from quad_gpebo_control.observers import make_observer
+from quad_gpebo_control.observers import Estimate, make_observer
+from quad_gpebo_control.ros import conversions
 from quad_gpebo_control.simulation import build_plant
 from quad_sim.dynamics import RigidBody, mixer
 
@@ -36,8 +37,12 @@ class PythonObserverStage:
         return est
 
 
-def reference_run(scenario, duration: float) -> np.ndarray:
-    """(N, 56): state, true disturbance, x2_hat, eta_2_hat, reference, its rate, U, omega, surfaces."""
+def reference_run(scenario, duration: float, nodes: bool = False) -> np.ndarray:
+    """(N, 56): state, true disturbance, x2_hat, eta_2_hat, reference, its rate, U, omega, surfaces.
+
+    ``nodes``: with every conversion the nodes make (:mod:`quad_gpebo_control.ros.conversions`):
+    the observer reads the pose message, the controller the observer's odometry.
+    """
     rate = scenario.plant.control_rate
     steps = int(round(duration * rate))
     plant = build_plant(scenario)
@@ -45,10 +50,20 @@ def reference_run(scenario, duration: float) -> np.ndarray:
     stage = PythonObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
     controller = Cnftsm(scenario.controller, RigidBody.from_params(scenario.controller.model))
     rows, omega = [], None
+    obs_psi = ctl_psi = None
     for k in range(steps):
-        y = plant.pose()
+        y = list(plant.pose())
+        if nodes:  # observer node: PoseStamped -> pose, yaw unwrapped
+            y = conversions._pose_values(y[:3] + list(conversions.euler_to_quaternion(*y[3:])))
+            y[5] = obs_psi = conversions.unwrap(y[5], obs_psi)
         est = stage.step(y, omega)
-        out = controller.update(k / rate, y, est)
+        yc, est_c = y, est
+        if nodes:  # controller node: Odometry (pose + body twist) -> pose, velocity; its own unwrap
+            twist = conversions._body_twist(y, est.velocity)
+            yc = conversions._pose_values(y[:3] + list(conversions.euler_to_quaternion(*y[3:])))
+            est_c = Estimate(velocity=conversions._core_velocity(yc, twist), disturbance=list(est.disturbance))
+            yc[5] = ctl_psi = conversions.unwrap(yc[5], ctl_psi)
+        out = controller.update(k / rate, yc, est_c)
         rows.append(list(plant.state) + plant.lumped_disturbance() + list(est.velocity) + list(est.disturbance)
                     + list(out.reference) + list(out.reference_rate) + list(out.u) + list(out.omega)
                     + list(out.surface))
