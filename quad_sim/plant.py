@@ -8,6 +8,8 @@ period, the external disturbance evaluated at the RK4 stage times.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quad_gpebo_control.errors import DivergedError
@@ -41,8 +43,12 @@ class Plant:
     """
 
     def __init__(self, body: RigidBody, disturbance: ExternalDisturbance, period: float, substeps: int = 1,
-                 initial_state=None, batch: int | None = None, rotor_limits: tuple[float, float] | None = None):
+                 initial_state=None, batch: int | None = None, rotor_limits: tuple[float, float] | None = None,
+                 compiled: bool = True):
         self.body = body
+        # one run with the scenario's piece tables: the compiled step of the offline loop
+        # (quad_gpebo_control.kernels.core.plant_step); else the float/array code below
+        self.compiled = bool(compiled and batch is None and (rotor_limits is None or rotor_limits[0] == 0.0))
         self.disturbance = disturbance
         self.period = float(period)
         self.substeps = int(substeps)
@@ -52,8 +58,25 @@ class Plant:
             self.state: list[Value] = [float(v) for v in init]
         else:
             self.state = [np.array(np.broadcast_to(np.asarray(v, dtype=float), (batch,))) for v in init]
+        self._ws = np.zeros((10, 12))
         self.k = 0  # periods stepped; time is k * period (no accumulated rounding)
         self.t = 0.0
+
+    @property
+    def disturbance(self):
+        return self._disturbance
+
+    @disturbance.setter
+    def disturbance(self, value) -> None:
+        self._disturbance = value
+        self._kernel = None
+        if self.compiled and isinstance(value, ExternalDisturbance):
+            from quad_gpebo_control.kernels.program import body_of, disturbance_table
+
+            try:
+                self._kernel = (body_of(self.body), *disturbance_table(value))
+            except TypeError:  # a piece the kernel does not know: the float code
+                self._kernel = None
 
     def apply_limits(self, omega) -> list[Value]:
         """Rotor speeds the hardware realises (clipped in actuator-limits mode)."""
@@ -76,6 +99,8 @@ class Plant:
         run's state leaves the float range (a batch's arrays carry NaN instead,
         and the Monte Carlo runner masks that run).
         """
+        if self._kernel is not None:
+            return self._step_compiled(omega)
         u = mixer(self.apply_limits(omega), self.body)
         h = self.period / self.substeps
         f = self.body.derivative
@@ -87,6 +112,21 @@ class Plant:
         self.k += 1
         self.state, self.t = x, self.k * self.period
         return x
+
+    def _step_compiled(self, omega) -> list[Value]:
+        from quad_gpebo_control.kernels import core
+
+        body, tab, n, gain = self._kernel
+        x = np.array(self.state, dtype=float)
+        limited = self.rotor_limits is not None
+        core.plant_step(body, x, np.asarray(omega, dtype=float), self.k, self.period, self.substeps, limited,
+                        self.rotor_limits[1] if limited else 0.0, tab, n, gain, 0, 1.0, 1.0, self._ws)
+        state = x.tolist()
+        if not math.isfinite(sum(state)):
+            raise DivergedError(f"the simulated vehicle diverged at t = {self.t:g} s: its state left the float range")
+        self.k += 1
+        self.state, self.t = state, self.k * self.period
+        return state
 
     def _integrate(self, x, u, h, f):
         """``substeps`` RK4 steps of ``f`` from ``x`` with ``u`` held."""

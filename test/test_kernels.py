@@ -103,3 +103,19 @@ def test_quaternion_round_trip_moves_the_measurement_only_in_the_last_bits():
     seen = kernel_run(CASES["eso"], 0.3)[:, 0]
     assert not np.array_equal(plain, seen)
     np.testing.assert_allclose(seen, plain, rtol=1e-6, atol=1e-9)
+
+
+def test_the_plant_nodes_compiled_step_equals_the_float_code():
+    from quad_gpebo_control.simulation import build_plant
+    from quad_sim.plant import Plant
+
+    compiled = build_plant(SCENARIO)
+    assert compiled._kernel is not None
+    p = SCENARIO.plant
+    floats = Plant(compiled.body, compiled.disturbance, 1.0 / p.control_rate, p.integration_substeps, p.initial_state,
+                   compiled=False)
+    rng = np.random.default_rng(3)
+    for k in range(12_000):  # through the disturbance switches at 10 s
+        omega = list(400.0 + 50.0 * rng.standard_normal(4))
+        assert compiled.step(omega) == floats.step(omega)
+        assert compiled.lumped_disturbance() == floats.lumped_disturbance()

@@ -82,6 +82,19 @@ def family_table(disturbances: Sequence) -> tuple[np.ndarray, np.ndarray, np.nda
     return tab, n, gain
 
 
+def disturbance_table(d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Piece tables (one family) of a :class:`quad_sim.disturbances.ExternalDisturbance`."""
+    rows = [[_piece_row(float(s), piece) for s, piece in zip(prof.starts, prof.pieces)] for prof in (d.force, d.torque)]
+    most = max(1, max(len(r) for r in rows))
+    tab = np.zeros((1, 2, most, 6))
+    n = np.zeros((1, 2), dtype=np.int64)
+    for j, r in enumerate(rows):
+        n[0, j] = len(r)
+        if r:
+            tab[0, j, :len(r)] = r
+    return tab, n, np.array([[*d.force_gain, *d.torque_gain]], dtype=float)
+
+
 @dataclass
 class Runs:
     """The per-run inputs of a batch (one row per run)."""
@@ -283,6 +296,9 @@ def warm(verbose: bool = True) -> dict:
         y, omega = list(sc.plant.initial_state[:6]), None
         for k in range(3):
             omega = ctl.update(k / sc.controller.control_rate, y, stage.step(y, omega)).omega
+    from ..simulation import build_plant
+
+    build_plant(base).step([400.0] * 4)  # the plant node's one-step call
     out["kernels_s"] = time.perf_counter() - start
     if verbose:
         print(f"numba kernels ready in {out['kernels_s']:.1f} s")

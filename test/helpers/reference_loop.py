@@ -13,7 +13,8 @@ import numpy as np
 from quad_gpebo_control.controller import Cnftsm
 from quad_gpebo_control.observers import Estimate, make_observer
 from quad_gpebo_control.ros import conversions
-from quad_gpebo_control.simulation import build_plant
+from quad_sim.disturbances import external_disturbance
+from quad_sim.plant import Plant
 from quad_sim.dynamics import RigidBody, mixer
 
 
@@ -45,7 +46,10 @@ def reference_run(scenario, duration: float, nodes: bool = False) -> np.ndarray:
     """
     rate = scenario.plant.control_rate
     steps = int(round(duration * rate))
-    plant = build_plant(scenario)
+    p = scenario.plant
+    limits = (0.0, p.actuator.rotor_speed_max) if p.actuator.mode == "limited" else None
+    plant = Plant(RigidBody.from_params(p.model), external_disturbance(p.disturbance), 1.0 / p.control_rate,
+                  p.integration_substeps, p.initial_state, None, limits, compiled=False)  # the float code
     nominal = RigidBody.from_params(scenario.observer.model)
     stage = PythonObserverStage(make_observer(scenario.observer, nominal.drag), nominal)
     controller = Cnftsm(scenario.controller, RigidBody.from_params(scenario.controller.model))
