@@ -235,13 +235,14 @@ def run_bench(args) -> int:
     print(f"  from the cache:              {c['cache_load_s']:.2f} s")
     simulate(scenario_for(scenario, args.schemes[0]), 0.01)  # this process: load the kernels once
     print(f"offline core, {duration:g} s simulated at {scenario.plant.control_rate:g} Hz, one run (compiled kernel):")
-    print(f"{'scheme':>8s}{'wall [s]':>10s}{'x real time':>13s}{'us/step':>10s}")
+    print("(set-up included; CPU: this process's CPU time, less sensitive to other load than wall time)")
+    print(f"{'scheme':>8s}{'wall [s]':>10s}{'x real time':>13s}{'us/step':>10s}{'CPU us/step':>13s}")
     for scheme in args.schemes:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         simulate(scenario_for(scenario, scheme), duration)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         steps = duration * scenario.plant.control_rate
-        print(f"{scheme:>8s}{wall:10.3f}{duration / wall:13.1f}{wall / steps * 1e6:10.2f}")
+        print(f"{scheme:>8s}{wall:10.3f}{duration / wall:13.1f}{wall / steps * 1e6:10.2f}{cpu / steps * 1e6:13.2f}")
     print(f"the 3-scheme experiment (quad-gpebo experiment --no-figures), incl. process start: "
           f"{bench_experiment_wall(args.config):.2f} s wall")
     if not args.skip_batch:

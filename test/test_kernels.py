@@ -115,7 +115,7 @@ def test_the_plant_nodes_compiled_step_equals_the_float_code():
     floats = Plant(compiled.body, compiled.disturbance, 1.0 / p.control_rate, p.integration_substeps, p.initial_state,
                    compiled=False)
     rng = np.random.default_rng(3)
-    for k in range(12_000):  # through the disturbance switches at 10 s
+    for _ in range(12_000):  # through the disturbance switches at 10 s
         omega = list(400.0 + 50.0 * rng.standard_normal(4))
         assert compiled.step(omega) == floats.step(omega)
         assert compiled.lumped_disturbance() == floats.lumped_disturbance()

@@ -11,6 +11,7 @@ noise, latency) have one row per run; a single run is a batch of one.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -126,8 +127,13 @@ def runs_of_scenario(scenario, batch: int = 1) -> Runs:
                 latency=np.zeros(batch, dtype=np.int64))
 
 
-def observer_arrays(params, drag) -> tuple[np.ndarray, ...]:
-    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6)."""
+@functools.lru_cache(maxsize=64)
+def observer_arrays(params, drag: tuple) -> tuple[np.ndarray, ...]:
+    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6), shared, not to be changed.
+
+    Memoised per process: the GPEBO's set-up (matrix exponentials in decimal
+    arithmetic, :func:`~quad_gpebo_control.numerics.expm`) takes about a second.
+    """
     return arrays_of_observer(make_observer(params, drag, 1.0 / params.control_rate))
 
 
@@ -236,7 +242,8 @@ class Program:
         self.obs_body = body_of(scenario.observer.model)
         self.ctl_body = body_of(scenario.controller.model)
         nominal = RigidBody.from_params(scenario.observer.model)
-        self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso = observer_arrays(scenario.observer, nominal.drag)
+        self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso = observer_arrays(scenario.observer,
+                                                                                    tuple(nominal.drag))
         self.cc, self.tc = controller_arrays(scenario.controller)
 
     def steps(self, duration: float | None = None) -> int:

@@ -43,9 +43,10 @@ def batch_bench(scenario: Scenario, *, scheme: str = "gpebo", batch: int = 64, s
     job = Job(scheme, spec, tuple(variants[:batch]))
     for name, parallel in (("serial", False), ("threads", True)):
         simulate_job(Job(scheme, spec, tuple(variants[:2])), parallel=parallel)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         simulate_job(job, parallel=parallel)
         out[name] = steps * batch / (time.perf_counter() - start)
+        out[name + "_cpu_us"] = (time.process_time() - cpu) / (steps * batch) * 1e6
     return out
 
 
@@ -58,12 +59,16 @@ def print_batch_bench(scenario: Scenario, *, workers: int = 2) -> dict:
           "measured back to back in this process):")
     print(f"{'runs':>34s}{'run-steps/s':>14s}{'x real time':>13s}")
     print(f"{'1 alone':>34s}{r['single']:14,.0f}{r['single'] / rate:13.0f}")
-    print(f"{r['batch']:>4d}{' in one call, one after the other':>30s}{r['serial']:14,.0f}{r['serial'] / rate:13.0f}")
-    print(f"{r['batch']:>4d}{' in one call, over threads':>30s}{r['threads']:14,.0f}{r['threads'] / rate:13.0f}")
+    print(f"{r['batch']:>4d}{' in one call, one after the other':>30s}{r['serial']:14,.0f}{r['serial'] / rate:13.0f}"
+          f"   ({r['serial_cpu_us']:.2f} CPU us per run-step)")
+    print(f"{r['batch']:>4d}{' in one call, over threads':>30s}{r['threads']:14,.0f}{r['threads'] / rate:13.0f}"
+          f"   ({r['threads_cpu_us']:.2f} CPU us per run-step, all threads)")
     for runs in (1_000, 10_000):
         total = runs * duration * rate
         wall = total / (workers * r["serial"])
+        free = total * r["serial_cpu_us"] * 1e-6 / workers
         print(f"{runs:,} runs x {duration:g} s ({total:,.0f} run-steps) on {workers} workers, extrapolated: "
-              f"{wall:.0f} s ({wall / 60:.1f} min; assumes a free core per worker)")
+              f"{wall:.0f} s at the measured wall rate, {free:.0f} s on {workers} free cores (CPU time)")
         r[f"extrapolated_{runs}_s"] = wall
+        r[f"extrapolated_{runs}_free_s"] = free
     return r
