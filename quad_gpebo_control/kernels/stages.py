@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..controller import ControlOutput
 from ..observers.base import Estimate
 from . import core
 from .program import arrays_of_observer, body_of, controller_arrays
@@ -59,9 +60,9 @@ class CompiledObserverStage:
         else:
             st[core.ST_OMEGA:core.ST_OMEGA + 4] = omega_prev
         oc, m_chan, m_reg, reg_w, m_eso = self._arrays
-        core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, self._body, st, np.asarray(y, dtype=float), self._est,
+        core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, self._body, st, np.array(y, dtype=float), self._est,
                             self._ws)
-        self.y_prev = list(y)
+        self.y_prev = y
         e = self._est.tolist()
         return Estimate(velocity=e[:6], disturbance=e[6:])
 
@@ -89,7 +90,6 @@ class CompiledController:
         self.state = np.zeros(core.STATE_SIZE)
         self._out = np.zeros((5, 6))
         self._ws = np.zeros((18, 12))
-        self._est = np.zeros(12)
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller); the trajectory is kept."""
@@ -110,19 +110,16 @@ class CompiledController:
     def reference(self, t: float):
         return self._trajectory(t)
 
-    def update(self, t: float, y, estimate: Estimate):
+    def update(self, t: float, y, estimate: Estimate) -> ControlOutput:
         """Rotor speeds for measured pose ``y`` (6) and observer ``estimate`` at time ``t``."""
-        from ..controller import ControlOutput
-
-        est = self._est
-        est[:6] = estimate.velocity
-        est[6:] = estimate.disturbance
-        core.controller_step(self.cc, self.tc, self._body, self.state, float(t), np.asarray(y, dtype=float), est,
+        values = list(estimate.velocity) + list(estimate.disturbance)
+        est = np.array(values, dtype=float)
+        core.controller_step(self.cc, self.tc, self._body, self.state, float(t), np.array(y, dtype=float), est,
                              self._out, self._ws)
         o = self._out.tolist()
         fallback = None
-        if not math.isfinite(sum(est.tolist())):
-            fallback = [not (math.isfinite(est[i]) and math.isfinite(est[6 + i])) for i in range(6)]
+        if not math.isfinite(sum(values)):  # which channels the law refused (non-finite estimates)
+            fallback = [not (math.isfinite(values[i]) and math.isfinite(values[6 + i])) for i in range(6)]
         return ControlOutput(omega=o[0][:4], u=o[1][:4], reference=o[2], reference_rate=o[3], surface=o[4],
                              fallback=fallback)
 
