@@ -25,6 +25,7 @@ from quad_sim.disturbances import external_disturbance
 from quad_sim.dynamics import RigidBody
 from quad_sim.plant import Plant
 
+from .errors import DivergedError
 from .kernels.stages import CompiledObserverStage
 from .params import Scenario
 
@@ -80,7 +81,9 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
 
     The loop is the numba kernel :func:`quad_gpebo_control.kernels.core.run_one`
     (one code path: a single run is a batch of one, ``batch=B`` steps B
-    identical runs, each exactly the single run). ``progress(n)`` is called
+    identical runs, each exactly the single run; a single run whose state
+    leaves the float range raises :class:`~quad_gpebo_control.errors.DivergedError`,
+    a batch carries the non-finite values). ``progress(n)`` is called
     every 1000 steps. ``record=False`` keeps no time series (the log's series
     are then empty, (0, B, 0)). ``roundtrip`` (default): every conversion the
     nodes make between the core and their messages (the pose's quaternion round
@@ -103,6 +106,11 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
         for k0 in range(0, steps, chunk):
             k1 = min(steps, k0 + chunk)
             program.run(runs, state, k0, k1, rec=rec, parallel=parallel)
+            if batch is None and not np.isfinite(state[0, :12]).all():
+                bad = ~np.isfinite(rec[k0:k1, 0, :12]).all(axis=1) if record else np.ones(1, dtype=bool)
+                k = k0 + int(np.argmax(bad)) if record and bad.any() else k1
+                raise DivergedError(f"the simulated vehicle diverged at t = {(k - 1) / program.rate:g} s: "
+                                    "its state left the float range")
             if progress is not None and k1 - k0 == chunk:
                 progress(chunk)
     series, col = {}, 0
