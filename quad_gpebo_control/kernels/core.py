@@ -72,7 +72,8 @@ ST_PSI_PREV = 36  # last measured yaw of the observer (unwrap of the quaternion 
 ST_HAS_PSI = 37
 ST_CPSI_PREV = 38  # last yaw the controller acted on (its own unwrap)
 ST_HAS_CPSI = 39
-ST_OBS = 40  # observer state (below)
+ST_CPREV = 40  # 2: the commands phi_c, theta_c of the previous call (command filter)
+ST_OBS = 44  # observer state (below)
 # restarting wrapper, at ST_OBS
 R_K, R_SERVING, R_FRESH, R_READY, R_NEXT, R_RESTARTS, R_WEIGHT = range(7)
 R_SLOTS = 8
@@ -121,8 +122,8 @@ C_D = 60  # boundary layer
 C_FLOOR = 61  # thrust floor
 C_LIMITED = 62  # actuator mode: 0 signed, 1 limited
 C_WMAX2 = 63  # rotor_speed_max ** 2
-C_FILT = 64  # 8: command filter p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n
-C_SIZE = 72
+C_FILT = 64  # 11: command filter p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start (1: attitude)
+C_SIZE = 75
 
 # ---- trajectory configuration vector
 T_KIND = 0  # 0 helix, 1 hover, 2 step, 3 figure_eight
@@ -821,29 +822,36 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
 
 
 @njit(cache=True)
-def command_filter_step(fc, st, c_phi, c_theta, out):
-    """Second-order command filter on ``phi_c``, ``theta_c`` (coefficients from Python set-up).
+def command_filter_step(fc, st, c_phi, c_theta, phi, theta, out):
+    """Second-order command filter on ``phi_c``, ``theta_c`` (coefficients computed in Python set-up).
 
-    ``fc`` = (p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n): the exact
-    held-input step ``[v, r] <- Phi [v, r] + Gamma c``; the first call starts
-    at ``[c, 0]``. ``out`` (3, 2): values, rates, accelerations
+    ``fc`` = (p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start):
+    the linear map ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` of
+    :mod:`~quad_gpebo_control.command_filter` with ``s = [v, r]``. The first
+    call starts at the measured attitude ``phi``, ``theta`` (start = 1) or at the
+    command, rate 0. ``out`` (3, 2): values, rates, accelerations
     ``w_n^2 (c - v) - 2 zeta w_n r`` of phi_d, theta_d.
     """
     if st[ST_FILT_ON] == 0.0:
-        st[ST_FILT], st[ST_FILT + 1] = c_phi, 0.0 * c_phi
-        st[ST_FILT + 2], st[ST_FILT + 3] = c_theta, 0.0 * c_theta
+        attitude = fc[10] != 0.0
+        v0 = phi if attitude else c_phi
+        v1 = theta if attitude else c_theta
+        st[ST_FILT], st[ST_FILT + 1] = v0 + 0.0 * c_phi, 0.0 * c_phi
+        st[ST_FILT + 2], st[ST_FILT + 3] = v1 + 0.0 * c_theta, 0.0 * c_theta
         st[ST_FILT_ON] = 1.0
     else:
         for j in range(2):
             c = c_phi if j == 0 else c_theta
+            cp = st[ST_CPREV + j]
             v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
-            st[ST_FILT + 2 * j] = fc[0] * v + fc[1] * r + fc[4] * c
-            st[ST_FILT + 2 * j + 1] = fc[2] * v + fc[3] * r + fc[5] * c
+            st[ST_FILT + 2 * j] = fc[0] * v + fc[1] * r + fc[4] * cp + fc[6] * c
+            st[ST_FILT + 2 * j + 1] = fc[2] * v + fc[3] * r + fc[5] * cp + fc[7] * c
+    st[ST_CPREV], st[ST_CPREV + 1] = c_phi, c_theta
     for j in range(2):
         c = c_phi if j == 0 else c_theta
         v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
         out[0, j], out[1, j] = v, r
-        out[2, j] = fc[6] * (c - v) - fc[7] * r
+        out[2, j] = fc[8] * (c - v) - fc[9] * r
 
 
 @njit(cache=True)
@@ -903,7 +911,7 @@ def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
     phi_c = math.asin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
     theta_c = math.atan((ux * cpsi + uy * spsi) / vz)
     att = ws[15:18, :2]
-    command_filter_step(cc[C_FILT:C_FILT + 8], st, phi_c, theta_c, att)
+    command_filter_step(cc[C_FILT:C_FILT + 11], st, phi_c, theta_c, y[3], y[4], att)
     out[1, 0] = ctl_body[B_MASS] * norm
     for i in range(3):
         c = 3 + i

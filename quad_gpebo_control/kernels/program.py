@@ -196,7 +196,7 @@ def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
     cc[core.C_FLOOR] = params.thrust_floor
     cc[core.C_LIMITED] = 1.0 if params.actuator.mode == "limited" else 0.0
     cc[core.C_WMAX2] = params.actuator.rotor_speed_max ** 2
-    cc[core.C_FILT:core.C_FILT + 8] = command_filter_coefficients(params)
+    cc[core.C_FILT:core.C_FILT + 11] = command_filter_coefficients(params)
     p = params.trajectory
     tc = np.zeros(core.T_SIZE)
     tc[core.T_KIND] = _TRAJECTORIES[p.kind]
@@ -209,11 +209,23 @@ def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
 
 
 def command_filter_coefficients(params) -> list[float]:
-    """``(p00, p01, p10, p11, g0, g1, w_n^2, 2 zeta w_n)`` of the controller's command filter."""
-    f = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
-                      1.0 / params.control_rate)
+    """``(p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start)`` of the controller's command filter.
+
+    ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` (``a = Gamma0``, ``b = Gamma1``),
+    read from the :class:`~quad_gpebo_control.command_filter.CommandFilter` itself;
+    a filter that steps with the current command only (``gamma``) has ``Gamma0 = 0``.
+    ``start``: 1 to start at the measured attitude, 0 at the first command.
+    """
+    cf = params.command_filter
+    kwargs = {k: getattr(cf, k) for k in ("start", "scheme") if hasattr(cf, k)}
+    f = CommandFilter(cf.natural_frequency, cf.damping, 1.0 / params.control_rate, **kwargs)
     (p00, p01), (p10, p11) = f.phi
-    return [p00, p01, p10, p11, f.gamma[0], f.gamma[1], f.wn ** 2, 2.0 * f.zeta * f.wn]
+    if hasattr(f, "gamma0"):
+        (a0, a1), (b0, b1) = f.gamma0, f.gamma1
+    else:
+        (a0, a1), (b0, b1) = (0.0, 0.0), f.gamma
+    start = 1.0 if getattr(f, "start", "command") == "attitude" else 0.0
+    return [p00, p01, p10, p11, a0, a1, b0, b1, f.wn ** 2, 2.0 * f.zeta * f.wn, start]
 
 
 class Program:
