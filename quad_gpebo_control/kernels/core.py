@@ -3,7 +3,9 @@
 Each function is plain Python syntax compiled by numba (``@njit(cache=True)``,
 no ``fastmath``: every operation is the IEEE operation Python performs, in the
 same order, and ``math.sin`` etc. call the same scalar libm as Python's
-``math`` module). The equations, units and guards are those of the readable
+``math`` module; ``error_model="numpy"``: a division by zero gives the IEEE
+inf/NaN instead of raising, so a run that overflows carries non-finite values,
+is detected and stopped, and cannot abort a batch). The equations, units and guards are those of the readable
 modules they mirror, which keep the derivations:
 
 * plant: :mod:`quad_sim.dynamics` (model, mixer), :mod:`quad_sim.plant`
@@ -163,7 +165,7 @@ M_SIZE = 19
 
 # ---------------------------------------------------------------- numerics
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def clip(v, low, high):
     """``low if v < low else high if v > high else v`` (NaN passes through)."""
     if v < low:
@@ -173,7 +175,7 @@ def clip(v, low, high):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def odd_power(v, r):
     """Real odd root power ``sign(v) |v|**r`` (``r = a/b``, a and b odd); 0 at v = 0."""
     if v != 0.0:
@@ -181,24 +183,24 @@ def odd_power(v, r):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def even_power(v, r):
     """Real power ``|v|**r`` (``r = a/b``, a even, b odd): never negative."""
     return abs(v) ** r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sat(s, d):
     """``sat(S, d)``: ``sign(S)`` for ``|S| > d``, ``S/d`` inside."""
     return clip(s / d, -1.0, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finite(v):
     return math.isfinite(v)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def linear_step(m, v, out):
     """``out = m v`` as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
 
@@ -226,7 +228,7 @@ def linear_step(m, v, out):
 
 # ---------------------------------------------------------------- plant
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
     """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_sim.dynamics.RigidBody`)."""
     out[B_MASS], out[B_G], out[B_IX], out[B_IY], out[B_IZ] = mass, gravity, ix, iy, iz
@@ -243,7 +245,7 @@ def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
     out[B_COUP + 2] = (ix - iy) / iz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mixer(omega, body, u):
     """Rotor speeds w (4) -> U1..U4: ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
     ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``, ``s_i = w_i |w_i|``."""
@@ -258,7 +260,7 @@ def mixer(omega, body, u):
     u[3] = body[B_CM] * (s1 + s2 - s3 - s4)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def piece_value(row, t):
     """One disturbance piece at ``t``: row = (start, kind, p0, p1, p2, p3).
 
@@ -276,7 +278,7 @@ def piece_value(row, t):
     return row[2] + row[3] * math.sin(row[4] * t + row[5])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def piecewise(table, n, t):
     """``pieces[i](t)`` on ``[starts[i], starts[i+1])``; 0 before the first start."""
     for i in range(n - 1, -1, -1):
@@ -285,7 +287,7 @@ def piecewise(table, n, t):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
     """``[F_d, tau_d]`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
     f = piecewise(fam_tab[family, 0], fam_n[family, 0], t)
@@ -299,7 +301,7 @@ def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
     out[5] = tscale * (g[5] * tau)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative(body, x, u, ext, out):
     """``dx/dt`` of the paper's model (:meth:`quad_sim.dynamics.RigidBody.derivative`)."""
     phi, theta, psi = x[3], x[4], x[5]
@@ -317,7 +319,7 @@ def derivative(body, x, u, ext, out):
     out[11] = body[B_DRAG + 5] * r + u[3] / body[B_IZ] + body[B_COUP + 2] * p * q + ext[5]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_n, fam_gain, family, fscale,
                tscale, ws):
     """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
@@ -355,7 +357,7 @@ def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_
             x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lumped_disturbance(body, x, ext, out):
     """The paper's eta_2: ``[F_d, tau_d + gyroscopic coupling]`` (6)."""
     p, q, r = x[9], x[10], x[11]
@@ -365,7 +367,7 @@ def lumped_disturbance(body, x, ext, out):
     out[5] = ext[5] + body[B_COUP + 2] * p * q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def channel_inputs(body, u, phi, theta, psi, out):
     """Known input ``b_i`` of each channel: ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ..."""
     sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
@@ -383,7 +385,7 @@ def channel_inputs(body, u, phi, theta, psi, out):
 
 # ---------------------------------------------------------------- measurement as the nodes see it
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quaternion_round_trip(phi, theta, psi, out):
     """Euler -> quaternion -> Euler (:mod:`quad_gpebo_control.ros.conversions`): the attitude a node reads."""
     cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
@@ -407,7 +409,7 @@ def quaternion_round_trip(phi, theta, psi, out):
     out[2] = math.atan2(r21, r11)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_twist(pose, velocity, out):
     """``(R^T v, p, q, r)`` from the core's velocity at ``pose`` (the observer node's odometry twist)."""
     phi, theta, psi = pose[3], pose[4], pose[5]
@@ -424,7 +426,7 @@ def body_twist(pose, velocity, out):
     out[5] = -sf * dtheta + cf * ct * dpsi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def core_velocity(pose, twist, out):
     """World velocity + Euler rates from a body twist at ``pose`` (the controller node's reading)."""
     u, v, w, p, q, r = twist[0], twist[1], twist[2], twist[3], twist[4], twist[5]
@@ -441,14 +443,14 @@ def core_velocity(pose, twist, out):
     out[5] = c / ct
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unwrap(angle, previous):
     """``angle + 2 pi n`` closest to ``previous``."""
     two_pi = 2.0 * math.pi
     return angle + two_pi * round((previous - angle) / two_pi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure(lo, pose, k, latency, std, noise, j, quanta, hist, y):
     """The pose the observer and controller see at step ``k`` (Monte Carlo corruption), into ``y`` (6).
 
@@ -479,7 +481,7 @@ def measure(lo, pose, k, latency, std, noise, j, quanta, hist, y):
 
 # ---------------------------------------------------------------- trajectories
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sine(amplitude, rate, t, phase, out, i):
     """``A sin(w t + phase)`` and its first two derivatives into out[0, i], out[1, i], out[2, i]."""
     arg = rate * t + phase
@@ -489,7 +491,7 @@ def _sine(amplitude, rate, t, phase, out, i):
     out[2, i] = -amplitude * rate * rate * s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def trajectory(tc, t, ref):
     """Reference at ``t`` into ``ref`` (4, 3): rows position, velocity, acceleration and
     (yaw, yaw rate, yaw acceleration) (:mod:`quad_gpebo_control.trajectories`)."""
@@ -523,7 +525,7 @@ def trajectory(tc, t, ref):
 
 # ---------------------------------------------------------------- observers
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gpebo_output(oc, st, base, est):
     """``xi = eta_hat / (1 - w_c)``; ``x2_hat = chi xi_1 + Ichi xi_2 + eps``, ``eta_2_hat = xi_2``."""
     rho = oc[O_RHO]
@@ -538,7 +540,7 @@ def gpebo_output(oc, st, base, est):
         est[6 + i] = xi2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gpebo_reset(oc, st, base, y, est):
     """The paper's initial conditions at the first sample ``y`` (6)."""
     for j in range(int(oc[O_NREG])):
@@ -562,7 +564,7 @@ def gpebo_reset(oc, st, base, y, est):
         st[base + G_LAST + m] = est[m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def adaptation_step(gamma, det, h):
     """``(g, g/Delta)`` of the exact update-law step, ``g = -expm1(-gamma Delta^2 h)``.
 
@@ -576,7 +578,7 @@ def adaptation_step(gamma, det, h):
     return g, (gamma * det * h if abs(det) < TINY_DELTA else g / det)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def regressor_step(m_reg, w, st, reg, ws):
     """One (sub)step of a DREM regressor: ``z <- e^{M h} z``, ``delta`` filtered, ``Delta = det(delta)``."""
     z = ws[:8]
@@ -595,7 +597,7 @@ def regressor_step(m_reg, w, st, reg, ws):
     st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, ws):
     """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`)."""
     n = int(oc[O_SUBSTEPS])
@@ -657,7 +659,7 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, ws):
         st[base + G_LAST + m] = est[m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smootherstep(s):
     """``s^3 (10 - 15 s + 6 s^2)`` on [0, 1], 0 below and 1 above."""
     if s <= 0.0:
@@ -667,12 +669,12 @@ def smootherstep(s):
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _slot(oc, index):
     return ST_OBS + R_SLOTS + G_SIZE * index
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def restarting_reset(oc, st, y, est):
     """Slot 0 starts from ``y``; slot 1 waits for the first restart (:mod:`~.observers.restarting`)."""
     r = ST_OBS
@@ -681,7 +683,7 @@ def restarting_reset(oc, st, y, est):
     gpebo_reset(oc, st, _slot(oc, 0), y, est)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
     """Two staggered GPEBOs, periodic restarts, smootherstep hand-over."""
     r = ST_OBS
@@ -722,7 +724,7 @@ def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
         est[m] = est[m] + weight * (new[m] - est[m])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eso_reset(st, y, est):
     """``x1_hat = y``, ``x2_hat = x3_hat = 0``."""
     zero = 0.0 * y[0]
@@ -733,7 +735,7 @@ def eso_reset(st, y, est):
         est[i], est[6 + i] = zero, zero
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eso_update(m_eso, st, y, b0, b1, est, ws):
     """Linear ESO per channel, stepped exactly for inputs ``[b, x1]`` linear over the step."""
     v = ws[0, :7]
@@ -746,7 +748,7 @@ def eso_update(m_eso, st, y, b0, b1, est, ws):
         est[i], est[6 + i] = st[z + 1], st[z + 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fd_reset(st, y, est):
     for i in range(6):
         st[ST_OBS + i] = y[i]
@@ -754,7 +756,7 @@ def fd_reset(st, y, est):
         est[6 + i] = 0.0 * y[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fd_update(oc, st, y, est):
     """``x2_hat = (y_k - y_{k-1}) / h``, ``eta_2_hat = 0``."""
     for i in range(6):
@@ -763,7 +765,7 @@ def fd_update(oc, st, y, est):
         st[ST_OBS + i] = y[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
     """The observer node's step: reset at the first pose, else update with the held rotor speeds.
 
@@ -803,7 +805,7 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
 
 # ---------------------------------------------------------------- controller
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
     """Required channel input ``b`` and surface ``S`` of channel i (0..5), the corrected-sign law:
 
@@ -821,7 +823,7 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
     return b, s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def command_filter_step(fc, st, c_phi, c_theta, phi, theta, out):
     """Second-order command filter on ``phi_c``, ``theta_c`` (coefficients computed in Python set-up).
 
@@ -854,7 +856,7 @@ def command_filter_step(fc, st, c_phi, c_theta, phi, theta, out):
         out[2, j] = fc[8] * (c - v) - fc[9] * r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def allocate(cc, body, u, omega):
     """Rotor speeds for U (4): the paper's inverse mixer, then signed or limited square roots."""
     lct = body[B_L] * body[B_CT]
@@ -870,7 +872,7 @@ def allocate(cc, body, u, omega):
             omega[i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
     """CNFTSM at time ``t`` for pose ``y`` (6), estimate ``est`` (12) (:class:`~quad_gpebo_control.controller.Cnftsm`).
 
@@ -930,7 +932,7 @@ def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
 
 # ---------------------------------------------------------------- the closed loop
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
             m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
             rec_omega):
@@ -1061,7 +1063,7 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                 metrics[M_REF + i] = ref1[0, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
                m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
                rec_omega):
@@ -1072,7 +1074,7 @@ def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                 noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def run_parallel(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg,
                  reg_w, m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist,
                  metrics, rec, rec_omega):
