@@ -177,8 +177,8 @@ class Cnftsm:
         self.trajectory = make_trajectory(params.trajectory)
         self.drag = body.drag
         self.inertia = (body.ix, body.iy, body.iz)
-        self.filter = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
-                                    self.period)
+        cf = params.command_filter
+        self.filter = CommandFilter(cf.natural_frequency, cf.damping, self.period, cf.start)
         self.set_gains(params)
         self._last_pose = None  # (t, y) of the previous call: the fallback's backward difference
 
@@ -211,7 +211,7 @@ class Cnftsm:
         # desired thrust and attitude (guarded, see module docstring)
         norm, phi_c, theta_c = desired_attitude(u_pos[0], u_pos[1], u_pos[2], y[5], self.body.gravity,
                                                 self.thrust_floor)
-        att, att_rate, att_acc = self.filter.update((phi_c, theta_c))
+        att, att_rate, att_acc = self.filter.update((phi_c, theta_c), (y[3], y[4]))
         att.append(ref.yaw)
         att_rate.append(ref.yaw_rate)
         att_acc.append(ref.yaw_acceleration)

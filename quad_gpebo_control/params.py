@@ -201,6 +201,10 @@ class PlantParams:
                         read_only=True)
     disturbance: DisturbanceParams = section(DisturbanceParams)
     watchdog: WatchdogParams = section(WatchdogParams)
+    loop: str = param("sampled", "offline runner only: 'sampled' (the nodes' loop: observer and controller once "
+                      "per period, rotor speeds held) or 'continuous' (the paper-style reference: controller, "
+                      "command filter and observer evaluated at every RK4 stage, quad_gpebo_control/continuous.py)",
+                      choices=("sampled", "continuous"), read_only=True)
 
     def __post_init__(self) -> None:
         if len(self.initial_state) != 12:
@@ -312,6 +316,9 @@ class CommandFilterParams:
 
     natural_frequency: float = _positive("w_n", 100.0, "rad/s")
     damping: float = _positive("zeta", 1.0)
+    start: str = param("command", "initial filter state: 'command' (phi_d, theta_d start at the first command), "
+                       "'attitude' (at the measured roll and pitch; rate zero in both)",
+                       choices=("command", "attitude"), read_only=True)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,536 @@
+"""The paper-style reference: one continuous-time closed loop (``loop: continuous``).
+
+Papers of this kind simulate the closed loop as one system of ODEs: the
+plant, the controller, the command filter and the observer are evaluated at
+every stage of one integrator. This module does exactly that with classical
+RK4 of step ``h = 1 / (control_rate * integration_substeps)`` (1 ms in the
+paper scenario), so nothing is sampled or held except where stated:
+
+State of the ODE (one run)
+--------------------------
+* plant (12): ``x' = f(x, U(w), d(t))`` of :mod:`quad_sim.dynamics`, the true
+  model, the external disturbance evaluated at the stage times;
+* command filter (4): ``phi_d'' = w_n^2 (phi_c - phi_d) - 2 zeta w_n phi_d'``
+  (likewise ``theta_d``), ``phi_c`` the *current* output of the position law;
+* observer, per channel ``i`` (``x1' = x2``, ``x2' = A x2 + b + eta_2``):
+
+  - ARGPEBO (17): ``eps' = A eps + b``, ``chi' = A chi``, ``Ichi' = chi``,
+    ``kappa' = -lam kappa + lam [chi, Ichi]``, ``omega' = -lam omega + lam (lam x1 + eps)``,
+    ``q = lam x1 - omega``, ``q_f,j' = -b_j q_f,j + a_j q``,
+    ``kappa_f,j' = -b_j kappa_f,j + a_j kappa^T``, ``r' = -lam r + kappa_f^T q_f``,
+    ``delta' = -lam delta + kappa_f^T kappa_f`` (the paper's dynamic extension,
+    LRE and DREM, :mod:`.observers.gpebo`);
+  - ESO (3): ``x1h' = x2h + l1 e``, ``x2h' = A x2h + b + x3h + l2 e``,
+    ``x3h' = l3 e``, ``e = x1 - x1h`` (:mod:`.observers.eso`);
+  - none (1): a continuous-time dirty derivative ``z' = w_f (x1 - z)``,
+    ``x2_hat = w_f (x1 - z)``, ``z(0) = x1(0)``, with ``w_f = 2 control_rate``
+    (see below).
+
+``b`` is the known channel input from the *current* rotor speeds and the
+measured angles (observer's nominal model).
+
+The update law ``eta_hat' = -gamma Delta (Delta eta_hat - Y)``,
+``nu' = -gamma Delta^2 nu`` is stiff (``gamma Delta^2`` reaches ~1e12 1/s), so,
+as in the sampled observer, ``eta_hat`` and ``nu`` are stepped once per step
+by the exact step with ``Delta = det(delta)``, ``Y = adj(delta) r`` from the
+end of the step: ``g = -expm1(-gamma Delta^2 h)``,
+``eta_hat <- (1 - g) eta_hat + (g / Delta) Y``, ``nu <- (1 - g) nu``; within a
+step they are held. Outputs: ``xi = eta_hat / (1 - w_c)`` (``w_c = 1 - rho``
+while ``nu > 1 - rho``, else ``nu``), ``x2_hat = chi xi_1 + Ichi xi_2 + eps``,
+``eta_2_hat = xi_2``, evaluated with the stage values of ``chi, Ichi, eps``.
+
+At every stage the controller (:mod:`.controller`, the same CNFTSM law and
+guards) sees only the measured pose and the observer's estimates, never the
+true velocity or disturbance.
+
+Velocity without observer (NFTSM)
+---------------------------------
+The sampled loop's NFTSM uses the backward difference ``(y_k - y_{k-1}) / h_s``
+(``h_s = 1/control_rate``), which for smooth signals is the velocity delayed
+by ``h_s / 2``. Its continuous-time counterpart chosen here is the dirty
+derivative ``w_f s / (s + w_f)`` with ``w_f = 2 / h_s``: the same low-frequency
+delay ``1/w_f = h_s/2``, no sampling, starting at zero like the backward
+difference. The true velocity is never used (the brief), and a pure
+differentiator cannot be built from the pose alone.
+
+Discretisation variants (for measuring what sampling costs)
+-----------------------------------------------------------
+``hold=True``: the control law is computed once per step at ``t_k`` and the
+rotor speeds are held over the step (zero-order hold); the command filter
+(input ``phi_c(t_k)`` held) and the observer stay continuous.
+``filter_map=(Phi, Gamma0, Gamma1)`` (with ``hold``): the command filter is the
+sampled loop's linear map ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k``
+instead of the ODE. ``quad-gpebo experiment --discretisation`` prints these
+beside the sampled loop.
+
+Speed: the whole loop is one numba-compiled function (``cache=True``, no
+fastmath), ~0.1 s per 50 s run once compiled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from quad_sim.disturbances import external_disturbance
+from quad_sim.dynamics import RigidBody
+
+from .controller import SIGNAL_LIMIT, SlidingModeLoop
+from .simulation import RunLog
+from .trajectories import make_trajectory
+
+__all__ = ["simulate_continuous", "OBSERVER_CODES"]
+
+OBSERVER_CODES = {"none": 0, "eso": 1, "gpebo": 2}
+_NSTATE = {0: 1, 1: 3, 2: 17}  # observer ODE states per channel
+_SQRT2_2 = math.sqrt(2.0) / 2.0
+_S4 = math.sqrt(2.0) / 4.0
+_TINY_DELTA = 1e-150
+
+
+# ------------------------------------------------------------------ small pieces of the law (as controller.py)
+
+@njit(cache=True)
+def _odd(v, r):
+    """Real odd power ``sign(v) |v|^r``."""
+    if v == 0.0:
+        return 0.0
+    return math.copysign(abs(v) ** r, v)
+
+
+@njit(cache=True)
+def _clip(v, lo, hi):
+    return min(max(v, lo), hi)
+
+
+@njit(cache=True)
+def _law(g, i, e, edot, ref_acc, drag, x2_hat, eta_hat, d):
+    """Channel input b and surface S of :meth:`SlidingModeLoop.law`; ``g`` (10, 3) packed gains."""
+    lim = SIGNAL_LIMIT
+    e, edot = _clip(e, -lim, lim), _clip(edot, -lim, lim)
+    x2_hat, eta_hat = _clip(x2_hat, -lim, lim), _clip(eta_hat, -lim, lim)
+    alpha, beta, k1, k2 = g[0, i], g[1, i], g[2, i], g[3, i]
+    mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq = g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i]
+    s = e + _odd(e, e_mn) / alpha + _odd(edot, e_pq) / beta
+    shaping = qp_gain * _odd(edot, e_2pq) * (1.0 + mn_gain * abs(e) ** e_mn1)
+    sat = _clip(s / d, -1.0, 1.0)
+    return ref_acc - drag * x2_hat - eta_hat - shaping - k1 * s - k2 * sat, s
+
+
+@njit(cache=True)
+def _drag(body):
+    """``A_i`` per channel of a packed body ``[m, g, Ix, Iy, Iz, l, k_t, k_c, C_T, C_m]``."""
+    m, ix, iy, iz, arm, kt, kc = body[0], body[2], body[3], body[4], body[5], body[6], body[7]
+    return np.array([-kt / m, -kt / m, -kt / m, -kc * arm / ix, -kc * arm / iy, -kc / iz])
+
+
+@njit(cache=True)
+def _mixer(w, body):
+    """Rotor speeds -> U1..U4 (thrust C_T w|w|), :func:`quad_sim.dynamics.mixer`."""
+    s1, s2, s3, s4 = w[0] * abs(w[0]), w[1] * abs(w[1]), w[2] * abs(w[2]), w[3] * abs(w[3])
+    ct, cm = body[8], body[9]
+    lct = _SQRT2_2 * body[5] * ct
+    return np.array([ct * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
+                     cm * (s1 + s2 - s3 - s4)])
+
+
+@njit(cache=True)
+def _channel_inputs(u, phi, theta, psi, body):
+    """Known inputs b_i (6): :meth:`quad_sim.dynamics.RigidBody.channel_inputs`."""
+    sphi, cphi, sth, cth, spsi, cpsi = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), \
+        math.sin(psi), math.cos(psi)
+    cs = cphi * sth
+    a = u[0] / body[0]
+    return np.array([a * (cs * cpsi + spsi * sphi), a * (cs * spsi - cpsi * sphi), a * cphi * cth - body[1],
+                     u[1] / body[2], u[2] / body[3], u[3] / body[4]])
+
+
+@njit(cache=True)
+def _plant_derivative(x, u, ext, body, out):
+    """``dx/dt`` of the 12 plant states: :meth:`quad_sim.dynamics.RigidBody.derivative`."""
+    a = _drag(body)
+    ix, iy, iz = body[2], body[3], body[4]
+    sphi, cphi, sth, cth, spsi, cpsi = math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]), \
+        math.sin(x[5]), math.cos(x[5])
+    thrust = u[0] / body[0]
+    cs = cphi * sth
+    p, q, r = x[9], x[10], x[11]
+    for k in range(6):
+        out[k] = x[6 + k]
+    out[6] = a[0] * x[6] + thrust * (cs * cpsi + spsi * sphi) + ext[0]
+    out[7] = a[1] * x[7] + thrust * (cs * spsi - cpsi * sphi) + ext[1]
+    out[8] = a[2] * x[8] + thrust * cphi * cth - body[1] + ext[2]
+    out[9] = a[3] * p + u[1] / ix + (iy - iz) / ix * q * r + ext[3]
+    out[10] = a[4] * q + u[2] / iy + (iz - ix) / iy * p * r + ext[4]
+    out[11] = a[5] * r + u[3] / iz + (ix - iy) / iz * p * q + ext[5]
+
+
+# ------------------------------------------------------------------ observer outputs and derivatives
+
+@njit(cache=True)
+def _estimate(kind, x, off, eta_hat, gain, wf, vel, dist):
+    """Observer outputs from the ODE state (offset ``off``) and the held ``eta_hat`` (6, 2)."""
+    for i in range(6):
+        if kind == 2:
+            o = off + 17 * i
+            xi1, xi2 = gain[i] * eta_hat[i, 0], gain[i] * eta_hat[i, 1]
+            vel[i] = x[o + 1] * xi1 + x[o + 2] * xi2 + x[o]  # chi xi_1 + Ichi xi_2 + eps
+            dist[i] = xi2
+        elif kind == 1:
+            o = off + 3 * i
+            vel[i], dist[i] = x[o + 1], x[o + 2]
+        else:
+            vel[i] = wf * (x[i] - x[off + i])
+            dist[i] = 0.0
+
+
+@njit(cache=True)
+def _observer_derivative(kind, x, off, b, drag, obs, out):
+    """Observer ODEs (module docstring); ``obs`` = [lam, a1(6), b1(6), a2(6), b2(6)] or ESO/dirty gains."""
+    for i in range(6):
+        y = x[i]
+        a = drag[i]
+        if kind == 2:
+            o = off + 17 * i
+            lam, a1, b1, a2, b2 = obs[0], obs[1 + i], obs[7 + i], obs[13 + i], obs[19 + i]
+            eps, chi, ichi, k1, k2, om = x[o], x[o + 1], x[o + 2], x[o + 3], x[o + 4], x[o + 5]
+            qf1, qf2 = x[o + 6], x[o + 7]
+            kf11, kf12, kf21, kf22 = x[o + 8], x[o + 9], x[o + 10], x[o + 11]
+            r1, r2, d11, d12, d22 = x[o + 12], x[o + 13], x[o + 14], x[o + 15], x[o + 16]
+            q = lam * y - om
+            out[o] = a * eps + b[i]
+            out[o + 1] = a * chi
+            out[o + 2] = chi
+            out[o + 3] = -lam * k1 + lam * chi
+            out[o + 4] = -lam * k2 + lam * ichi
+            out[o + 5] = -lam * om + lam * (lam * y + eps)
+            out[o + 6] = -b1 * qf1 + a1 * q
+            out[o + 7] = -b2 * qf2 + a2 * q
+            out[o + 8] = -b1 * kf11 + a1 * k1
+            out[o + 9] = -b1 * kf12 + a1 * k2
+            out[o + 10] = -b2 * kf21 + a2 * k1
+            out[o + 11] = -b2 * kf22 + a2 * k2
+            out[o + 12] = -lam * r1 + kf11 * qf1 + kf21 * qf2
+            out[o + 13] = -lam * r2 + kf12 * qf1 + kf22 * qf2
+            out[o + 14] = -lam * d11 + kf11 * kf11 + kf21 * kf21
+            out[o + 15] = -lam * d12 + kf11 * kf12 + kf21 * kf22
+            out[o + 16] = -lam * d22 + kf12 * kf12 + kf22 * kf22
+        elif kind == 1:
+            o = off + 3 * i
+            w = obs[i]
+            e = y - x[o]
+            out[o] = x[o + 1] + 3.0 * w * e
+            out[o + 1] = a * x[o + 1] + b[i] + x[o + 2] + 3.0 * w * w * e
+            out[o + 2] = w * w * w * e
+        else:
+            out[off + i] = obs[0] * (y - x[off + i])
+
+
+# ------------------------------------------------------------------ the controller at one instant
+
+@njit(cache=True)
+def _position_commands(t_idx, x, vel, dist, ref, cg, cbody, ctrl):
+    """Position loop -> (u_x, u_y, u_z), surfaces, then ``(|u|, phi_c, theta_c)`` (desired_attitude)."""
+    drag = _drag(cbody)
+    u = np.empty(3)
+    s = np.empty(3)
+    for i in range(3):
+        u[i], s[i] = _law(cg[0], i, x[i] - ref[t_idx, i], vel[i] - ref[t_idx, 3 + i], ref[t_idx, 6 + i],
+                          drag[i], vel[i], dist[i], ctrl[0])
+    vz = max(u[2] + cbody[1], ctrl[1])
+    norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + vz * vz)
+    spsi, cpsi = math.sin(x[5]), math.cos(x[5])
+    phi_c = math.asin(_clip((u[0] * spsi - u[1] * cpsi) / norm, -1.0, 1.0))
+    theta_c = math.atan((u[0] * cpsi + u[1] * spsi) / vz)
+    return norm, phi_c, theta_c, s
+
+
+@njit(cache=True)
+def _attitude_speeds(t_idx, x, vel, dist, ref, cg, cbody, ctrl, norm, att, rate, acc, surf):
+    """Attitude loop with reference ``att, rate, acc`` (3 each) -> U (4) and rotor speeds (4)."""
+    drag = _drag(cbody)
+    u = np.empty(4)
+    u[0] = cbody[0] * norm
+    inertia = (cbody[2], cbody[3], cbody[4])
+    for i in range(3):
+        b, s = _law(cg[1], i, x[3 + i] - att[i], vel[3 + i] - rate[i], acc[i], drag[3 + i], vel[3 + i],
+                    dist[3 + i], ctrl[0])
+        u[1 + i] = inertia[i] * b
+        surf[3 + i] = s
+    lct = cbody[5] * cbody[8]
+    v = (u[0] / cbody[8], u[1] / lct, u[2] / lct, u[3] / cbody[9])
+    rows = ((0.25, -_S4, _S4, 0.25), (0.25, _S4, -_S4, 0.25), (0.25, _S4, _S4, -0.25), (0.25, -_S4, -_S4, -0.25))
+    w = np.empty(4)
+    for k in range(4):
+        r = rows[k]
+        w2 = r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3]
+        if ctrl[4] > 0.0:  # limited
+            w[k] = math.sqrt(_clip(w2, 0.0, ctrl[5] * ctrl[5]))
+        else:
+            w[k] = math.copysign(math.sqrt(abs(w2)), w2)
+    return u, w
+
+
+@njit(cache=True)
+def _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt, held_c, out_u, out_w, out_ref,
+             out_rate, out_vel, out_dist, out_surf):
+    """The controller at one instant: outputs in ``out_*``; returns ``(phi_c, theta_c)``.
+
+    ``filt`` = (phi_d, phi_d', theta_d, theta_d'); with ``held_c`` finite (hold
+    variants) the filter's acceleration uses it instead of the current command.
+    """
+    _estimate(kind, x, off, eta_hat, gain, wf, out_vel, out_dist)
+    norm, phi_c, theta_c, s = _position_commands(t_idx, x, out_vel, out_dist, ref, cg, cbody, ctrl)
+    wn, zeta = ctrl[2], ctrl[3]
+    w2, zw = wn * wn, 2.0 * zeta * wn
+    att = np.array([filt[0], filt[2], ref[t_idx, 9]])
+    rate = np.array([filt[1], filt[3], ref[t_idx, 10]])
+    acc = np.array([w2 * (phi_c - filt[0]) - zw * filt[1], w2 * (theta_c - filt[2]) - zw * filt[3],
+                    ref[t_idx, 11]])
+    for i in range(3):
+        out_surf[i] = s[i]
+    u, w = _attitude_speeds(t_idx, x, out_vel, out_dist, ref, cg, cbody, ctrl, norm, att, rate, acc, out_surf)
+    for k in range(4):
+        out_u[k] = u[k]
+        out_w[k] = w[k]
+    for i in range(3):
+        out_ref[i] = ref[t_idx, i]
+        out_ref[3 + i] = att[i]
+        out_rate[i] = ref[t_idx, 3 + i]
+        out_rate[3 + i] = rate[i]
+    return phi_c, theta_c, acc[0], acc[1]
+
+
+@njit(cache=True)
+def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf,
+                hold, w_held, c_held, filt_ode, out):
+    """Right-hand side of the whole loop at stage time index ``t_idx`` (half steps)."""
+    u = np.empty(4)
+    w = np.empty(4)
+    r6 = np.empty(6)
+    r6b = np.empty(6)
+    vel = np.empty(6)
+    dist = np.empty(6)
+    surf = np.empty(6)
+    filt = x[12:16]
+    if hold:
+        for k in range(4):
+            w[k] = w_held[k]
+        phi_c, theta_c = c_held[0], c_held[1]
+    else:
+        phi_c, theta_c, _, _ = _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt, c_held,
+                                        u, w, r6, r6b, vel, dist, surf)
+    wlim = w.copy()
+    if ctrl[4] > 0.0:
+        for k in range(4):
+            wlim[k] = _clip(w[k], 0.0, ctrl[5])
+    _plant_derivative(x, _mixer(wlim, pbody), ext[t_idx], pbody, out)
+    wn, zeta = ctrl[2], ctrl[3]
+    if filt_ode:
+        out[12] = x[13]
+        out[13] = wn * wn * (phi_c - x[12]) - 2.0 * zeta * wn * x[13]
+        out[14] = x[15]
+        out[15] = wn * wn * (theta_c - x[14]) - 2.0 * zeta * wn * x[15]
+    else:
+        for k in range(12, 16):
+            out[k] = 0.0
+    b = _channel_inputs(_mixer(w, obody), x[3], x[4], x[5], obody)
+    _observer_derivative(kind, x, off, b, _drag(obody), obs, out)
+
+
+@njit(cache=True)
+def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, obs, gamma, rho, wf, hold,
+         fmap, use_fmap, start_attitude):
+    """The loop; returns the series at the control samples (every ``every`` steps)."""
+    n_rec = n_steps // every
+    states = np.empty((n_rec, 12))
+    refs = np.empty((n_rec, 6))
+    rates = np.empty((n_rec, 6))
+    vels = np.empty((n_rec, 6))
+    dists = np.empty((n_rec, 6))
+    us = np.empty((n_rec, 4))
+    ws = np.empty((n_rec, 4))
+    surfs = np.empty((n_rec, 6))
+    off = 16
+    x = x0.copy()
+    n = len(x)
+    eta_hat = np.zeros((6, 2))
+    nu = np.ones(6)
+    gain = np.empty(6)
+    u = np.empty(4)
+    w = np.empty(4)
+    r6 = np.empty(6)
+    r6b = np.empty(6)
+    vel = np.empty(6)
+    dist = np.empty(6)
+    surf = np.empty(6)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    xs = np.empty(n)
+    c_held = np.array([np.nan, np.nan])
+    c_prev = np.zeros(2)
+    for i in range(6):
+        gain[i] = 1.0 / (1.0 - (1.0 - rho if nu[i] > 1.0 - rho else nu[i]))
+    # the filter's start: the first command, or the measured attitude (zero rate)
+    _estimate(kind, x, off, eta_hat, gain, wf, vel, dist)
+    _, phi_c0, theta_c0, _ = _position_commands(0, x, vel, dist, ref, cg, cbody, ctrl)
+    if start_attitude:
+        x[12], x[14] = x[3], x[4]
+    else:
+        x[12], x[14] = phi_c0, theta_c0
+    x[13], x[15] = 0.0, 0.0
+    for k in range(n_steps):
+        j = 2 * k
+        if hold:
+            filt = x[12:16].copy()
+            phi_c, theta_c, _, _ = _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
+                                            c_held, u, w, r6, r6b, vel, dist, surf)
+            if use_fmap:
+                # the sampled loop's filter map, then the law again with the stepped filter
+                for m in range(2):
+                    c = phi_c if m == 0 else theta_c
+                    v, rr = x[12 + 2 * m], x[13 + 2 * m]
+                    if k > 0:
+                        x[12 + 2 * m] = fmap[0, 0] * v + fmap[0, 1] * rr + fmap[0, 2] * c_prev[m] + fmap[0, 3] * c
+                        x[13 + 2 * m] = fmap[1, 0] * v + fmap[1, 1] * rr + fmap[1, 2] * c_prev[m] + fmap[1, 3] * c
+                c_prev[0], c_prev[1] = phi_c, theta_c
+                filt = x[12:16].copy()
+                phi_c, theta_c, _, _ = _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
+                                                c_held, u, w, r6, r6b, vel, dist, surf)
+            c_held[0], c_held[1] = phi_c, theta_c
+        else:
+            _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, x[12:16].copy(), c_held, u, w,
+                     r6, r6b, vel, dist, surf)
+        if k % every == 0:
+            rec = k // every
+            if rec < n_rec:
+                states[rec] = x[:12]
+                refs[rec] = r6
+                rates[rec] = r6b
+                vels[rec] = vel
+                dists[rec] = dist
+                us[rec] = u
+                ws[rec] = w
+                surfs[rec] = surf
+        filt_ode = not use_fmap
+        _derivative(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
+                    c_held, filt_ode, k1)
+        for m in range(n):
+            xs[m] = x[m] + 0.5 * h * k1[m]
+        _derivative(j + 1, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
+                    c_held, filt_ode, k2)
+        for m in range(n):
+            xs[m] = x[m] + 0.5 * h * k2[m]
+        _derivative(j + 1, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
+                    c_held, filt_ode, k3)
+        for m in range(n):
+            xs[m] = x[m] + h * k3[m]
+        _derivative(j + 2, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
+                    c_held, filt_ode, k4)
+        for m in range(n):
+            x[m] = x[m] + (h / 6.0) * (k1[m] + 2.0 * (k2[m] + k3[m]) + k4[m])
+        if kind == 2:  # the update law, by its exact step (module docstring)
+            for i in range(6):
+                o = off + 17 * i
+                r1, r2, d11, d12, d22 = x[o + 12], x[o + 13], x[o + 14], x[o + 15], x[o + 16]
+                det = d11 * d22 - d12 * d12
+                if not math.isfinite(det):
+                    continue
+                y1 = d22 * r1 - d12 * r2
+                y2 = -d12 * r1 + d11 * r2
+                a = gamma[i] * det * det * h
+                g = -math.expm1(-a)
+                gd = gamma[i] * det * h if abs(det) < _TINY_DELTA else g / det
+                if g == 0.0 and gd == 0.0:
+                    continue
+                nu[i] *= 1.0 - g
+                eta_hat[i, 0] = (1.0 - g) * eta_hat[i, 0] + gd * y1
+                eta_hat[i, 1] = (1.0 - g) * eta_hat[i, 1] + gd * y2
+                gain[i] = 1.0 / (1.0 - (1.0 - rho if nu[i] > 1.0 - rho else nu[i]))
+        if not math.isfinite(x[0] + x[1] + x[2] + x[3] + x[4] + x[5]):
+            for rec in range((k + 1) // every, n_rec):
+                states[rec] = np.nan
+            break
+    return states, refs, rates, vels, dists, us, ws, surfs
+
+
+def _gains(loop: SlidingModeLoop) -> np.ndarray:
+    return np.array([loop.alpha, loop.beta, loop.k1, loop.k2, loop.mn_gain, loop.qp_gain, loop.e_mn, loop.e_mn1,
+                     loop.e_pq, loop.e_2pq], dtype=float)
+
+
+def _body(p) -> np.ndarray:
+    b = RigidBody.from_params(p)
+    return np.array([b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m], dtype=float)
+
+
+def simulate_continuous(scenario, duration: float | None = None, *, hold: bool = False,
+                        filter_map: tuple | None = None) -> RunLog:
+    """Run the continuous-time loop (module docstring) for one vehicle; a :class:`RunLog` at the control samples.
+
+    ``hold`` and ``filter_map`` select the discretisation variants used to
+    measure what sampling costs (module docstring); the default is the
+    paper-style reference.
+    """
+    p, c, o = scenario.plant, scenario.controller, scenario.observer
+    every = int(p.integration_substeps)
+    rate = float(p.control_rate)
+    h = 1.0 / (rate * every)
+    n_steps = int(round((p.duration if duration is None else duration) * rate)) * every
+    # reference and disturbance at every half step (the RK4 stage times)
+    times = np.arange(2 * n_steps + 1) / (2.0 * rate * every)
+    tr = make_trajectory(c.trajectory)(times)
+    ref = np.column_stack([tr.position, tr.velocity, tr.acceleration, tr.yaw, tr.yaw_rate,
+                           tr.yaw_acceleration]).astype(float)
+    dist = external_disturbance(p.disturbance)
+    ext = np.ascontiguousarray(dist.sample(times), dtype=float)
+    kind = OBSERVER_CODES[o.kind]
+    wf = 2.0 * rate
+    if kind == 2:
+        g = o.gpebo
+        obs = np.array([g.lam, *g.a1, *g.b1, *g.a2, *g.b2], dtype=float)
+        gamma, rho = np.array(g.gamma, dtype=float), float(g.rho)
+    elif kind == 1:
+        obs = np.array(o.eso.bandwidth, dtype=float)
+        gamma, rho = np.zeros(6), 0.5
+    else:
+        obs = np.array([wf])
+        gamma, rho = np.zeros(6), 0.5
+    x0 = np.zeros(16 + 6 * _NSTATE[kind])
+    x0[:12] = p.initial_state
+    y0 = x0[:6].copy()
+    off = 16
+    for i in range(6):
+        if kind == 2:
+            x0[off + 17 * i + 1] = 1.0  # chi(0) = 1
+            x0[off + 17 * i + 5] = g.lam * y0[i]  # omega(0) = lam x1(0)
+        elif kind == 1:
+            x0[off + 3 * i] = y0[i]
+        else:
+            x0[off + i] = y0[i]
+    cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer)),
+                   _gains(SlidingModeLoop(c.attitude, c.boundary_layer))])
+    ctrl = np.array([c.boundary_layer, c.thrust_floor, c.command_filter.natural_frequency, c.command_filter.damping,
+                     1.0 if c.actuator.mode == "limited" else 0.0, c.actuator.rotor_speed_max], dtype=float)
+    if filter_map is not None:
+        phi, g0, g1 = (np.asarray(m, dtype=float) for m in filter_map)
+        fmap = np.column_stack([phi, g0.reshape(2, 1), g1.reshape(2, 1)])
+    else:
+        fmap = np.zeros((2, 4))
+    series = _run(n_steps, every, h, x0, kind, cg, _body(c.model), ctrl, ref, ext, _body(p.model), _body(o.model),
+                  obs, gamma, rho, wf, bool(hold or filter_map is not None), fmap, filter_map is not None,
+                  c.command_filter.start == "attitude")
+    states, refs, rates, vels, dists, us, ws, surfs = series
+    t = np.arange(len(states)) / rate
+    body = RigidBody.from_params(p.model)
+    ext_k = dist.sample(t)
+    rates_body = states[:, 9:12].T
+    gyro = np.column_stack(body.gyroscopic(list(rates_body)))
+    eta = np.column_stack([ext_k[:, :3], ext_k[:, 3:] + gyro])
+    return RunLog(t=t, state=states[:, None], reference=refs[:, None], reference_rate=rates[:, None],
+                  velocity_hat=vels[:, None], disturbance_hat=dists[:, None], disturbance=eta[:, None],
+                  u=us[:, None], omega=ws[:, None], surface=surfs[:, None], scheme=o.kind)
