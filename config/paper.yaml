@@ -36,6 +36,9 @@
     # 1 m from x_d(0) = 1 and 2 m below z_d(0) = 2.
     initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     timing: lockstep
+    # Offline runner only (the nodes are always 'sampled'): 'continuous' is the
+    # paper-style reference (controller, command filter, observer at every RK4 stage).
+    loop: sampled
     disturbance:                # times absolute, as in the paper
       force:                    # F_dx = F_dy = F_dz [m/s^2]
         starts: [0.0, 10.0, 20.0, 30.0, 40.0]
@@ -115,4 +118,16 @@
     command_filter:
       natural_frequency: 100.0  # [rad/s]
       damping: 1.0
+      # OPEN (paper silent). 'attitude': the filter starts where the vehicle is
+      # (measured roll/pitch, zero rate): a bumpless start, no step in the attitude
+      # error when the controller engages (on the ground or mid-flight), and what the
+      # paper's block diagram with integrators at rest does. Cost: the filter's first
+      # acceleration w_n^2 (phi_c - phi) is fed forward (here ~1,360 / 2,020 N m in
+      # the first ms, as the vehicle starts 1 m / 2 m off the path). 'command' starts
+      # at the first command (step in the attitude error, ~40 N m). README "Fidelity".
+      start: attitude
+      # 'zoh': the exact samples of the filter driven by the held command (causal,
+      # consistent value/rate/acceleration at t_k). 'implicit' was the scheme before
+      # issue 9 (costs Y ISE x5.8 at 1 kHz): `quad-gpebo experiment --discretisation`.
+      scheme: zoh
     estimate_timeout: 0.05      # [s] stale estimates -> fallback (see README)

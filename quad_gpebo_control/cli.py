@@ -75,6 +75,13 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
     parser.add_argument("--actuator", choices=("signed", "limited"), default=None,
                         help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
+    parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
+                        help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
+                             "(the paper-style reference, quad_gpebo_control/continuous.py)")
+    parser.add_argument("--ranges", action="store_true",
+                        help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
+    parser.add_argument("--discretisation", action="store_true",
+                        help="also swap one discretised part at a time (continuous -> sampled loop), ARGPEBO")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -129,14 +136,18 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import PAPER_TABLE, eso_sweep, format_sweep, format_table, metrics_of, ordering_holds, \
-        run_schemes, write_json
+    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_discretisation, \
+        format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, run_schemes, with_loop, \
+        write_json
 
-    scenario = with_actuator(_load(args), args.actuator)
+    scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
         if args.actuator:
             raise ConfigError("actuator.mode", "--actuator is for the offline runner; set it in the params file")
+        if scenario.plant.loop != "sampled":
+            raise ConfigError("loop", f"got {scenario.plant.loop!r} with --via-nodes; allowed: 'sampled' "
+                              "(the nodes run the sampled loop; 'continuous' is offline only)")
         results, logs = run_experiment_via_nodes(args, scenario, duration)
         payload = {"schemes": results}
     else:
@@ -146,7 +157,11 @@ def run_experiment(args) -> int:
         results = {s: metrics_of(log) for s, log in logs.items()}
         payload = {"schemes": results}
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
-                   mode="nodes" if args.via_nodes else "offline")
+                   mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
+                   command_filter={"start": scenario.controller.command_filter.start,
+                                   "scheme": scenario.controller.command_filter.scheme})
+    print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
+          f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
@@ -160,8 +175,24 @@ def run_experiment(args) -> int:
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="ESO sweep") as bar:
             sweep = eso_sweep(scenario, grid, duration, progress=bar.update)
         print()
-        print(format_sweep(sweep, results.get("gpebo")))
+        print(format_sweep(sweep, results.get("gpebo"), results.get("nftsm")))
         payload["eso_sweep"] = sweep
+    if args.ranges:
+        steps = int(round(duration * scenario.plant.control_rate)) * 8 * len(LOOPS)
+        with tqdm(total=steps, unit="step", disable=args.no_progress, desc="ranges") as bar:
+            table = ranges(scenario, LOOPS, duration, progress=bar.update)
+        print()
+        print("CNFTSM+ARGPEBO at the corners of the paper's ranges (all channels alike):")
+        print(format_ranges(table))
+        payload["ranges"] = table
+    if args.discretisation:
+        steps = int(round(duration * scenario.plant.control_rate)) * 8
+        with tqdm(total=steps, unit="step", disable=args.no_progress, desc="discretisation") as bar:
+            study = discretisation_study(scenario, "gpebo", duration, progress=bar.update)
+        print()
+        print("CNFTSM+ARGPEBO, one discretised part swapped at a time:")
+        print(format_discretisation(study))
+        payload["discretisation"] = study
     if logs and not args.no_figures:
         from .plots import save_figures
 

@@ -84,7 +84,7 @@ class CommandFilter:
         Discretisation (module docstring).
     """
 
-    def __init__(self, natural_frequency: float, damping: float, period: float, start: str = "command",
+    def __init__(self, natural_frequency: float, damping: float, period: float, start: str = "attitude",
                  scheme: str = "zoh"):
         if start not in STARTS:
             raise ValueError(f"unknown command-filter start {start!r}; choose from {', '.join(STARTS)}")

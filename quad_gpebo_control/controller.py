@@ -178,7 +178,7 @@ class Cnftsm:
         self.drag = body.drag
         self.inertia = (body.ix, body.iy, body.iz)
         cf = params.command_filter
-        self.filter = CommandFilter(cf.natural_frequency, cf.damping, self.period, cf.start)
+        self.filter = CommandFilter(cf.natural_frequency, cf.damping, self.period, cf.start, cf.scheme)
         self.set_gains(params)
         self._last_pose = None  # (t, y) of the previous call: the fallback's backward difference
 

@@ -6,6 +6,10 @@ Scheme ids (the paper's names):
   velocity, no disturbance compensation);
 * ``eso``   -- CNFTSM + linear ESO;
 * ``gpebo`` -- CNFTSM + ARGPEBO (the paper's proposal).
+
+Loops (``loop`` in the plant section, ``--loop``): ``sampled`` is the nodes'
+loop (:func:`~.simulation.simulate`), ``continuous`` the paper-style
+continuous-time reference (:func:`~.continuous.simulate_continuous`).
 """
 
 from __future__ import annotations
@@ -21,8 +25,11 @@ from .metrics import AXES, divergence_time, tracking_metrics
 from .params import Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["SCHEMES", "PAPER_TABLE", "scenario_for", "run_schemes", "metrics_of", "format_table",
-           "ordering_holds", "eso_sweep", "format_sweep", "write_json"]
+__all__ = ["SCHEMES", "PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
+           "metrics_of", "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
+           "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
+
+LOOPS = ("continuous", "sampled")
 
 SCHEMES = {"nftsm": "none", "eso": "eso", "gpebo": "gpebo"}
 LABELS = {"nftsm": "NFTSM", "eso": "CNFTSM+ESO", "gpebo": "CNFTSM+ARGPEBO"}
@@ -42,6 +49,28 @@ def scenario_for(scenario: Scenario, scheme: str) -> Scenario:
     return scenario.with_observer(SCHEMES[scheme])
 
 
+def with_loop(scenario: Scenario, loop: str | None) -> Scenario:
+    """The scenario with ``plant.loop`` replaced (``None``: unchanged)."""
+    if loop is None:
+        return scenario
+    if loop not in LOOPS:
+        raise ValueError(f"unknown loop {loop!r}; choose from {', '.join(LOOPS)}")
+    return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, loop=loop))
+
+
+def simulate_loop(scenario: Scenario, duration: float | None = None,
+                  progress: Callable[[int], None] | None = None) -> RunLog:
+    """One run of the scenario's loop (``plant.loop``)."""
+    if scenario.plant.loop == "continuous":
+        from .continuous import simulate_continuous
+
+        log = simulate_continuous(scenario, duration)
+        if progress is not None:
+            progress(len(log.t))
+        return log
+    return simulate(scenario, duration, progress=progress)
+
+
 def metrics_of(log: RunLog, run: int = 0) -> dict:
     """ISE, IAE (whole run), RMSE, peak (after 5 s) of one run's position error, and when it diverged."""
     out = tracking_metrics(log.t, log.position_error[:, run])
@@ -51,8 +80,8 @@ def metrics_of(log: RunLog, run: int = 0) -> dict:
 
 def run_schemes(scenario: Scenario, schemes: Iterable[str] = SCHEMES, duration: float | None = None,
                 progress: Callable[[int], None] | None = None) -> dict[str, RunLog]:
-    """Run each scheme offline; returns the logs by scheme id."""
-    return {s: simulate(scenario_for(scenario, s), duration, progress=progress) for s in schemes}
+    """Run each scheme offline in the scenario's loop; returns the logs by scheme id."""
+    return {s: simulate_loop(scenario_for(scenario, s), duration, progress=progress) for s in schemes}
 
 
 def format_table(results: dict[str, dict], paper: dict = PAPER_TABLE) -> str:
@@ -90,21 +119,129 @@ def eso_sweep(scenario: Scenario, bandwidths: Iterable[float], duration: float |
         eso = dataclasses.replace(scenario.observer.eso, bandwidth=(float(w),) * 6)
         sc = dataclasses.replace(scenario_for(scenario, "eso"),
                                  observer=dataclasses.replace(scenario.observer, kind="eso", eso=eso))
-        out[float(w)] = metrics_of(simulate(sc, duration, progress=progress))
+        out[float(w)] = metrics_of(simulate_loop(sc, duration, progress=progress))
     return out
 
 
-def format_sweep(sweep: dict[float, dict], gpebo: dict | None = None) -> str:
-    """One line per bandwidth; total ISE over x, y, z, and where ESO first matches ARGPEBO."""
-    lines = [f"{'w_o [rad/s]':>12s}" + "".join(f"{'ISE ' + a:>11s}" for a in AXES) + f"{'ISE sum':>11s}"]
+def format_sweep(sweep: dict[float, dict], gpebo: dict | None = None, nftsm: dict | None = None) -> str:
+    """One line per bandwidth; total ISE over x, y, z, and where ESO first matches ARGPEBO.
+
+    With both ``gpebo`` and ``nftsm``: per bandwidth, the axes on which the
+    paper's ordering NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO holds (ISE / IAE).
+    """
+    both = gpebo is not None and nftsm is not None
+    lines = [f"{'w_o [rad/s]':>12s}" + "".join(f"{'ISE ' + a:>11s}" for a in AXES) + f"{'ISE sum':>11s}"
+             + ("  ordering holds (ISE | IAE)" if both else "")]
     for w, m in sweep.items():
-        lines.append(f"{w:12g}" + "".join(f"{m['ISE'][a]:11.4g}" for a in AXES) + f"{sum(m['ISE'].values()):11.4g}")
+        row = f"{w:12g}" + "".join(f"{m['ISE'][a]:11.4g}" for a in AXES) + f"{sum(m['ISE'].values()):11.4g}"
+        if both:
+            held = [ordering_holds({"nftsm": nftsm, "eso": m, "gpebo": gpebo}, k) for k in ("ISE", "IAE")]
+            row += "  " + " | ".join("".join(a if ok else "-" for a, ok in h.items()) for h in held)
+        lines.append(row)
     if gpebo is not None:
         target = sum(gpebo["ISE"].values())
         lines.append(f"{'ARGPEBO':>12s}" + "".join(f"{gpebo['ISE'][a]:11.4g}" for a in AXES) + f"{target:11.4g}")
         match = [w for w, m in sweep.items() if sum(m["ISE"].values()) <= target]
         lines.append(f"ESO matches ARGPEBO's total ISE from w_o = {min(match):g} rad/s" if match
                      else "ESO does not reach ARGPEBO's total ISE at any swept bandwidth")
+    return "\n".join(lines)
+
+
+RANGES = {"gamma": (0.40, 0.48), "a1": (70000.0, 300000.0), "b1": (4.5, 11.0)}
+"""The paper's ranges of the ARGPEBO's open gains (all channels alike)."""
+
+
+def ranges(scenario: Scenario, loops: Iterable[str] = LOOPS, duration: float | None = None,
+           progress: Callable[[int], None] | None = None) -> dict[str, dict[str, dict]]:
+    """CNFTSM+ARGPEBO ISE/IAE at the 8 corners of :data:`RANGES`, per loop: ``{loop: {"g=..,a1=..,b1=..": m}}``."""
+    out: dict[str, dict[str, dict]] = {}
+    base = scenario_for(scenario, "gpebo")
+    for loop in loops:
+        rows = {}
+        for gamma in RANGES["gamma"]:
+            for a1 in RANGES["a1"]:
+                for b1 in RANGES["b1"]:
+                    gp = dataclasses.replace(base.observer.gpebo, gamma=(gamma,) * 6, a1=(a1,) * 6, b1=(b1,) * 6)
+                    sc = dataclasses.replace(with_loop(base, loop),
+                                             observer=dataclasses.replace(base.observer, gpebo=gp))
+                    m = metrics_of(simulate_loop(sc, duration, progress=progress))
+                    m.update(gamma=gamma, a1=a1, b1=b1)
+                    rows[f"gamma={gamma:g},a1={a1:g},b1={b1:g}"] = m
+        out[loop] = rows
+    return out
+
+
+def format_ranges(table: dict[str, dict[str, dict]], paper: dict = PAPER_TABLE) -> str:
+    """One line per loop and corner; the paper's ARGPEBO row, and each metric's envelope per loop."""
+    ref = paper["gpebo"]
+    cols = [(m, a) for m in ("ISE", "IAE") for a in AXES]
+    head = f"{'loop':>10s}{'gamma':>7s}{'a1':>8s}{'b1':>6s}" + "".join(f"{m + ' ' + a:>9s}" for m, a in cols)
+    lines = [head, f"{'paper':>10s}{'':21s}" + "".join(f"{ref[m][a]:9.4g}" for m, a in cols)]
+    for loop, rows in table.items():
+        for m in rows.values():
+            lines.append(f"{loop:>10s}{m['gamma']:7g}{m['a1']:8g}{m['b1']:6g}"
+                         + "".join(f"{m[k][a]:9.4g}" for k, a in cols))
+        lo = [min(m[k][a] for m in rows.values()) for k, a in cols]
+        hi = [max(m[k][a] for m in rows.values()) for k, a in cols]
+        inside = ["yes" if lo_ <= ref[k][a] <= hi_ else "no" for (k, a), lo_, hi_ in zip(cols, lo, hi)]
+        lines.append(f"{loop + ' min':>31s}" + "".join(f"{v:9.4g}" for v in lo))
+        lines.append(f"{loop + ' max':>31s}" + "".join(f"{v:9.4g}" for v in hi))
+        lines.append(f"{'paper inside':>31s}" + "".join(f"{v:>9s}" for v in inside))
+    return "\n".join(lines)
+
+
+DISCRETISATION_ROWS = (
+    ("continuous", "continuous: law, filter, observer at every RK4 stage"),
+    ("hold", "law at t_k, rotor speeds held; filter, observer continuous"),
+    ("hold+zoh", "as hold, filter = sampled zoh map"),
+    ("hold+foh", "as hold, filter = sampled foh map"),
+    ("hold+implicit", "as hold, filter = sampled implicit map"),
+    ("sampled+zoh", "sampled loop (nodes), filter zoh"),
+    ("sampled+foh", "sampled loop (nodes), filter foh"),
+    ("sampled+implicit", "sampled loop (nodes), filter implicit"),
+)
+
+
+def discretisation_study(scenario: Scenario, scheme: str = "gpebo", duration: float | None = None,
+                         progress: Callable[[int], None] | None = None) -> dict[str, dict]:
+    """Swap one discretised part at a time, from the continuous loop to the sampled loop (:data:`DISCRETISATION_ROWS`).
+
+    ``hold+X`` vs ``sampled+X`` isolates the sampled observer (and the order
+    of updates), ``hold`` vs ``hold+X`` the command filter's discretisation,
+    ``continuous`` vs ``hold`` sampling the law and holding the rotor speeds.
+    """
+    from .command_filter import filter_map
+    from .continuous import simulate_continuous
+
+    base = scenario_for(scenario, scheme)
+    cf = base.controller.command_filter
+    h = 1.0 / base.controller.control_rate
+    out = {}
+    for key, _ in DISCRETISATION_ROWS:
+        kind, _, fs = key.partition("+")
+        if kind == "sampled":
+            sc = dataclasses.replace(base, controller=dataclasses.replace(
+                base.controller, command_filter=dataclasses.replace(cf, scheme=fs)))
+            log = simulate(sc, duration, progress=progress)
+        else:
+            fmap = filter_map(cf.natural_frequency, cf.damping, h, fs) if fs else None
+            log = simulate_continuous(base, duration, hold=kind == "hold", filter_map=fmap)
+            if progress is not None:
+                progress(len(log.t))
+        out[key] = metrics_of(log)
+    return out
+
+
+def format_discretisation(study: dict[str, dict]) -> str:
+    """ISE/IAE per row and the ratio to the continuous loop."""
+    ref = study["continuous"]
+    cols = [(m, a) for m in ("ISE", "IAE") for a in AXES]
+    lines = [f"{'variant':>18s}" + "".join(f"{m + ' ' + a:>9s}" for m, a in cols)
+             + "  ratio to continuous (same order)"]
+    for key, what in DISCRETISATION_ROWS:
+        m = study[key]
+        lines.append(f"{key:>18s}" + "".join(f"{m[k][a]:9.4g}" for k, a in cols) + "  "
+                     + " ".join(f"{m[k][a] / ref[k][a]:5.2f}" for k, a in cols) + f"  {what}")
     return "\n".join(lines)
 
 
