@@ -34,10 +34,15 @@ def test_law_gives_the_reaching_law_with_exact_estimates(loop):
 
 
 def test_attitude_surfaces_are_reached_along_the_closed_loop():
-    """From a tilted, yawed start: S S' < 0 wherever |S| > d, on the attitude channels."""
+    """From a tilted, yawed start: S S' < 0 wherever |S| > d, on the attitude channels.
+
+    The command filter starts at the command (level), so the run starts with an attitude error to reach
+    from (with the default 'attitude' start the roll and pitch errors would start at zero)."""
     plant = dataclasses.replace(SCENARIO.plant, initial_state=(0, 0, 2, 0.5, -0.4, 0.3) + (0.0,) * 6)
     controller = dataclasses.replace(SCENARIO.controller,
-                                     trajectory=dataclasses.replace(SCENARIO.controller.trajectory, kind="hover"))
+                                     trajectory=dataclasses.replace(SCENARIO.controller.trajectory, kind="hover"),
+                                     command_filter=dataclasses.replace(SCENARIO.controller.command_filter,
+                                                                        start="command"))
     log = simulate(dataclasses.replace(SCENARIO, plant=plant, controller=controller), duration=3.0)
     s = log.surface[:, 0, 3:]
     sdot = np.gradient(s, log.t, axis=0)
