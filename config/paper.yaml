@@ -118,13 +118,13 @@
     command_filter:
       natural_frequency: 100.0  # [rad/s]
       damping: 1.0
-      # OPEN (paper silent). 'attitude': the filter starts where the vehicle is
-      # (measured roll/pitch, zero rate): a bumpless start, no step in the attitude
-      # error when the controller engages (on the ground or mid-flight), and what the
-      # paper's block diagram with integrators at rest does. Cost: the filter's first
-      # acceleration w_n^2 (phi_c - phi) is fed forward (here ~1,360 / 2,020 N m in
-      # the first ms, as the vehicle starts 1 m / 2 m off the path). 'command' starts
-      # at the first command (step in the attitude error, ~40 N m). README "Fidelity".
+      # OPEN (paper silent). 'attitude': the filter's integrators start at rest where
+      # the vehicle is (measured roll/pitch, zero rate), as in the paper's block
+      # diagram (vehicle at rest, level; README "Fidelity" gives both starts' tables).
+      # It feeds the filter's first acceleration w_n^2 (phi_c - phi)
+      # forward: ~1,360 / 2,020 N m in the first ms (the vehicle starts 1 m / 2 m off
+      # the path). The code default, for real vehicles, is 'command' (start at the
+      # first command: ~40 N m, and a loop that does not amplify rounding).
       start: attitude
       # 'zoh': the exact samples of the filter driven by the held command (causal,
       # consistent value/rate/acceleration at t_k). 'implicit' was the scheme before

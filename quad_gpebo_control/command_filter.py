@@ -49,7 +49,7 @@ from .numerics import foh_discretise
 __all__ = ["CommandFilter", "SCHEMES", "STARTS", "filter_map"]
 
 SCHEMES = ("zoh", "foh", "implicit")
-STARTS = ("attitude", "command")
+STARTS = ("command", "attitude")
 
 
 def filter_map(natural_frequency: float, damping: float, period: float,
@@ -84,7 +84,7 @@ class CommandFilter:
         Discretisation (module docstring).
     """
 
-    def __init__(self, natural_frequency: float, damping: float, period: float, start: str = "attitude",
+    def __init__(self, natural_frequency: float, damping: float, period: float, start: str = "command",
                  scheme: str = "zoh"):
         if start not in STARTS:
             raise ValueError(f"unknown command-filter start {start!r}; choose from {', '.join(STARTS)}")

@@ -316,9 +316,9 @@ class CommandFilterParams:
 
     natural_frequency: float = _positive("w_n", 100.0, "rad/s")
     damping: float = _positive("zeta", 1.0)
-    start: str = param("attitude", "initial filter state: 'attitude' (phi_d, theta_d start at the measured roll "
-                       "and pitch) or 'command' (at the first command); rates zero in both",
-                       choices=("attitude", "command"), read_only=True)
+    start: str = param("command", "initial filter state: 'command' (phi_d, theta_d start at the first command) or "
+                       "'attitude' (at the measured roll and pitch); rates zero in both",
+                       choices=("command", "attitude"), read_only=True)
     scheme: str = param("zoh", "discretisation in the sampled loop: 'zoh' (exact samples of the filter driven by "
                         "the held command), 'foh' (command linear between samples) or 'implicit' (the command "
                         "at t_k held over the period before it, the scheme before issue 9)",

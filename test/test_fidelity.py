@@ -129,7 +129,10 @@ def test_command_filter_starts_where_the_parameter_says(start):
         assert np.all(log.reference_rate[0, 0, 3:5] == 0.0)
 
 
-def test_default_start_is_attitude_and_scheme_zoh():
-    cf = SCENARIO.controller.command_filter
-    assert (cf.start, cf.scheme) == ("attitude", "zoh")
-    assert SCENARIO.plant.loop == "sampled"
+def test_defaults_command_start_and_zoh_the_paper_scenario_attitude_start():
+    from quad_gpebo_control.params import ControllerParams, PlantParams
+
+    cf = ControllerParams().command_filter
+    assert (cf.start, cf.scheme) == ("command", "zoh")
+    assert PlantParams().loop == "sampled" and SCENARIO.plant.loop == "sampled"
+    assert SCENARIO.controller.command_filter.start == "attitude"
