@@ -120,7 +120,8 @@
       damping: 1.0
       # OPEN (paper silent). 'attitude': the filter's integrators start at rest where
       # the vehicle is (measured roll/pitch, zero rate), as in the paper's block
-      # diagram (vehicle at rest, level; README "Fidelity" gives both starts' tables).
+      # diagram (vehicle at rest, level; README "Results: the paper's experiment, and
+      # fidelity" gives both starts' numbers).
       # It feeds the filter's first acceleration w_n^2 (phi_c - phi)
       # forward: ~1,360 / 2,020 N m in the first ms (the vehicle starts 1 m / 2 m off
       # the path). The code default, for real vehicles, is 'command' (start at the

@@ -78,6 +78,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
                         help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
                              "(the paper-style reference, quad_gpebo_control/continuous.py)")
+    parser.add_argument("--filter-start", choices=("command", "attitude"), default=None,
+                        help="override command_filter.start (where phi_d, theta_d start)")
+    parser.add_argument("--filter-scheme", choices=("zoh", "foh", "implicit"), default=None,
+                        help="override command_filter.scheme (the sampled loop's filter discretisation)")
     parser.add_argument("--ranges", action="store_true",
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
@@ -141,6 +145,16 @@ def run_experiment(args) -> int:
         write_json
 
     scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
+    if args.filter_start or args.filter_scheme:
+        import dataclasses
+
+        if args.via_nodes:
+            raise ConfigError("command_filter", "--filter-start/--filter-scheme are for the offline runner; "
+                              "set them in the params file")
+        cf = scenario.controller.command_filter
+        cf = dataclasses.replace(cf, start=args.filter_start or cf.start, scheme=args.filter_scheme or cf.scheme)
+        scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
+                                                                                command_filter=cf))
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
         if args.actuator:

@@ -42,8 +42,8 @@ def test_lockstep_through_the_nodes_equals_the_offline_loop(ros_env, scheme):
     got = nodes["schemes"][scheme]
     # The nodes see the pose through quaternions (Euler -> quaternion -> Euler: ~1 ulp). With the paper
     # scenario's command_filter.start 'attitude' the loop amplifies that: 1 ulp on the measured angles changes
-    # the 10 s ISE by up to 1.1e-4 offline (4e-12 with start 'command'; README "Fidelity"). 1e-3 still catches
-    # any structural difference (one sample of delay, another filter start or scheme: > 1 %).
+    # the 10 s ISE by up to 1.1e-4 offline (4e-12 with start 'command'; README "Results ... and fidelity").
+    # 1e-3 still catches any structural difference (one sample of delay, another filter start or scheme: > 1 %).
     for metric in ("ISE", "IAE"):
         for axis in "xyz":
             assert got[metric][axis] == pytest.approx(offline[metric][axis], rel=1e-3), (metric, axis)
