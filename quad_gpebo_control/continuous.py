@@ -274,12 +274,12 @@ def _attitude_speeds(t_idx, x, vel, dist, ref, cg, cbody, ctrl, norm, att, rate,
 
 
 @njit(cache=True)
-def _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt, held_c, out_u, out_w, out_ref,
+def _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt, out_u, out_w, out_ref,
              out_rate, out_vel, out_dist, out_surf):
-    """The controller at one instant: outputs in ``out_*``; returns ``(phi_c, theta_c)``.
+    """The controller at one instant: outputs in ``out_*``; returns ``(phi_c, theta_c, phi_d'', theta_d'')``.
 
-    ``filt`` = (phi_d, phi_d', theta_d, theta_d'); with ``held_c`` finite (hold
-    variants) the filter's acceleration uses it instead of the current command.
+    ``filt`` = (phi_d, phi_d', theta_d, theta_d'), the command filter's state;
+    its acceleration uses the current commands ``phi_c``, ``theta_c``.
     """
     _estimate(kind, x, off, eta_hat, gain, wf, out_vel, out_dist)
     norm, phi_c, theta_c, s = _position_commands(t_idx, x, out_vel, out_dist, ref, cg, cbody, ctrl)
@@ -320,7 +320,7 @@ def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, p
             w[k] = w_held[k]
         phi_c, theta_c = c_held[0], c_held[1]
     else:
-        phi_c, theta_c, _, _ = _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt, c_held,
+        phi_c, theta_c, _, _ = _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
                                         u, w, r6, r6b, vel, dist, surf)
     wlim = w.copy()
     if ctrl[4] > 0.0:
@@ -388,7 +388,7 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
         if hold:
             filt = x[12:16].copy()
             phi_c, theta_c, _, _ = _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
-                                            c_held, u, w, r6, r6b, vel, dist, surf)
+                                            u, w, r6, r6b, vel, dist, surf)
             if use_fmap:
                 # the sampled loop's filter map, then the law again with the stepped filter
                 for m in range(2):
@@ -400,10 +400,10 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
                 c_prev[0], c_prev[1] = phi_c, theta_c
                 filt = x[12:16].copy()
                 phi_c, theta_c, _, _ = _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
-                                                c_held, u, w, r6, r6b, vel, dist, surf)
+                                                u, w, r6, r6b, vel, dist, surf)
             c_held[0], c_held[1] = phi_c, theta_c
         else:
-            _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, x[12:16].copy(), c_held, u, w,
+            _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, x[12:16].copy(), u, w,
                      r6, r6b, vel, dist, surf)
         if k % every == 0:
             rec = k // every
