@@ -11,8 +11,10 @@ with ``-p``: ``trace_path`` (write a ``.npz`` trace at the end, see below),
 observer, plus the controller in ``realtime``, the only mode in which it
 subscribes to pose), ``clock_rate`` (``/clock`` messages per second, default
 100: every 10th step at 1 kHz, as ``ros2 bag play --clock`` publishes at a
-fixed rate; each one costs the sim-time nodes ~75 us of CPU) and
-``executor`` (``events`` | ``single``).
+fixed rate; each one costs the sim-time nodes ~75 us of CPU),
+``wait_for_recorder`` (lockstep: the recorder is a lockstep participant, see
+below; the launcher sets it when it records) and ``executor`` (``events`` |
+``single``).
 
 Timing (``timing``)
 -------------------
@@ -24,6 +26,18 @@ both ends (graph); if no command arrives for 1 s of wall time the current
 pose is published again (the other nodes answer a duplicate stamp with
 their cached output). The run ends after ``duration``: the final state
 (step N) is published, a summary logged, exit 0.
+
+Lossless recording (``wait_for_recorder``): the recorder publishes
+``recorder/ack`` (``rosgraph_msgs/Clock``, the stamp t_k of the newest step
+of which it has written pose, ground truth, estimates and rotor speeds, see
+``bag/recorder_node.py``). The plant then also waits for the ack publisher
+before it starts, and integrates past step k only once the ack of step k is
+there (the command of step k is held meanwhile: ``recorder_waits`` counts
+those steps); at the end it waits for the ack of step N. So no writer ever
+has more than a step or two unacknowledged by the recorder, and no sample can
+be pushed out of a publisher's history (``publisher_qos``, depth 1000),
+whatever the load. If the ack publisher disappears (the recorder died), the
+plant stops waiting for it (warning, ``recorder_lost``).
 
 ``realtime``: after an arming handshake (pose 0 is answered by command 0
 before the clock starts: the first message over a new connection can take
@@ -41,6 +55,9 @@ commands return.
 In both modes the last line on stdout is ``QUAD_GPEBO_REPORT {json}`` with
 the counts, wall time, cycles/s and the pose -> rotor-speed latency (wall
 time between publishing pose k and receiving ``rotor_speeds`` k) p50/p99/max.
+Stopped by SIGINT / SIGTERM, the plant prints the same report for the steps
+run so far (``"stopped_by": "SIGINT"``) after an ``interrupted at step k``
+line, and exits 0.
 
 Trace (``trace_path``)
 ----------------------
@@ -53,7 +70,6 @@ with :func:`numpy.savez`.
 
 from __future__ import annotations
 
-import json
 import math
 from array import array
 import sys
@@ -73,6 +89,7 @@ from quad_gpebo_control.ros.conversions import (
     pose_stamped_bytes,
     reference_from_bytes,
     rotor_speeds_from_bytes,
+    step_from_bytes,
 )
 from quad_gpebo_control.ros.node_params import (
     EXECUTORS,
@@ -80,19 +97,25 @@ from quad_gpebo_control.ros.node_params import (
     SchemaParameters,
     Throttle,
     clock_qos,
+    count_publications,
     extra_param,
     loop_qos,
     make_executor,
+    print_report,
     publisher_qos,
     run_node,
+    running,
     spin_for,
     spin_until,
+    stop_signal,
 )
 
 from .disturbances import external_disturbance
 
 NODE_NAME = "plant"
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
+RECORDER_ACK = "recorder/ack"  # rosgraph_msgs/Clock: newest step the recorder has written (recorder_node)
+RECORDER_FINAL_WAIT = 30.0  # s of wall time the plant waits for the recorder's ack of the final step
 RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
 GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
 
@@ -103,6 +126,8 @@ EXTRAS = (
     extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
     extra_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
                 "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
+    extra_param("wait_for_recorder", False, "lockstep: integrate past step k only once the recorder has "
+                "confirmed step k on recorder/ack (lossless recording)"),
 )
 
 
@@ -152,6 +177,12 @@ def _make_node_class():
                                                      publisher_qos())
             self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
                                                       qos, raw=True)
+            # lockstep + recorder: the recorder's acknowledgements gate the steps (module docstring)
+            self.gate_recorder = self.lockstep and self.cfg.extra("wait_for_recorder")
+            self.acked = -1  # newest step the recorder confirmed
+            self.held: list | None = None  # the command of step k, waiting for the recorder's ack of k
+            self.ack_sub = (self.create_subscription(Clock, RECORDER_ACK, self._on_ack, loop_qos(), raw=True)
+                            if self.gate_recorder else None)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
@@ -164,7 +195,7 @@ def _make_node_class():
             self.latency: list[float] = []
             self.counts = dict(steps=0, republished=0, duplicate_commands=0, future_commands=0, rejected=0,
                                late=0, missing=0, stale_ticks=0, out_of_order=0, missed_deadlines=0,
-                               watchdog_ticks=0)
+                               watchdog_ticks=0, recorder_waits=0, recorder_lost=0)
             self.rejected_by_reason: dict[str, int] = {}
             # realtime state
             self.cmd = list(self.hover)
@@ -222,18 +253,17 @@ def _make_node_class():
                 self._reject(err, "rotor_speeds")
                 return
             if self.lockstep:
-                if j != self.k or self.finished:
-                    self.counts["duplicate_commands" if j < self.k else "future_commands"] += 1
+                if self.finished and j == self.k:  # the answer to the final pose: nothing left to integrate
+                    return
+                if j != self.k or self.finished or self.held is not None:
+                    self.counts["duplicate_commands" if j <= self.k else "future_commands"] += 1
                     return
                 self.latency.append(time.perf_counter() - self.t_pub)
-                if self.trace_path:
-                    self.trace_omega.append(omega)
-                self.plant.step(omega)
-                self.k += 1
-                self._publish_step()
-                if self.k >= self.steps:
-                    self.finished = True
-                    self.done.set_result(True)
+                if self.gate_recorder and self.acked < j:  # the recorder has not written step k yet
+                    self.held = omega
+                    self.counts["recorder_waits"] += 1
+                    return
+                self._advance(omega)
                 return
             # realtime: remember the newest command; the tick integrates it
             if 0 <= j < len(self.received):
@@ -250,6 +280,43 @@ def _make_node_class():
                 return
             self.cmd, self.cmd_k, self.cmd_wall = omega, j, time.monotonic()
 
+        def _advance(self, omega) -> None:
+            """Lockstep: integrate step k with its command, publish step k+1."""
+            if self.trace_path:
+                self.trace_omega.append(omega)
+            self.plant.step(omega)
+            self.k += 1
+            self._publish_step()
+            if self.k >= self.steps:
+                self.finished = True
+                self.done.set_result(True)
+
+        def _on_ack(self, msg) -> None:
+            try:
+                j = step_from_bytes(msg, self.pns)
+            except MessageError as err:
+                self._reject(err, RECORDER_ACK)
+                return
+            if j > self.acked:
+                self.acked = j
+            if self.held is not None and self.acked >= self.k:
+                omega, self.held = self.held, None
+                self._advance(omega)
+
+        def _recorder_gone(self) -> bool:
+            """The gating recorder is no longer there: stop waiting for it (counted, warned once)."""
+            if self.ack_sub is None or self.ack_sub.get_publisher_count() > 0:
+                return False
+            self.counts["recorder_lost"] += 1
+            self.get_logger().warning(f"the recorder's {RECORDER_ACK} publisher is gone at step {self.k}: "
+                                      "no longer waiting for it")
+            self.gate_recorder = False
+            self.ack_sub = None
+            if self.held is not None:
+                omega, self.held = self.held, None
+                self._advance(omega)
+            return True
+
         def _on_reference(self, msg) -> None:
             try:
                 j, ref, _ = reference_from_bytes(msg, self.pns)
@@ -264,6 +331,7 @@ def _make_node_class():
             wanted = self.cfg.extra("wait_for_subscribers") or (1 if self.lockstep else 2)
             return (self.pose_pub.get_subscription_count() >= wanted
                     and self.rotor_sub.get_publisher_count() >= 1
+                    and (self.ack_sub is None or self.ack_sub.get_publisher_count() >= 1)
                     and self.count_subscribers(topics.ROTOR_SPEEDS.name) >= 2
                     and self.count_publishers(topics.ESTIMATE_ODOMETRY.name) >= 1
                     and self.count_subscribers(topics.ESTIMATE_ODOMETRY.name) >= 1
@@ -273,13 +341,14 @@ def _make_node_class():
         def run(self) -> int:
             executor = make_executor(self.cfg.extra("executor"))
             executor.add_node(self)
+            self.published = count_publications(self)
             log = self.get_logger()
             log.info(f"{self.cfg.params.timing}: {self.steps} steps at {self.rate:g} Hz; waiting for the "
                      f"observer and controller")
             next_note = time.monotonic() + 5.0
             while not spin_until(executor, self._graph_ready, 0.05, next_note):
-                if not _ok():
-                    return 0
+                if not running():
+                    return self._interrupted()
                 log.info("still waiting for pose subscribers / rotor_speeds publisher ...")
                 next_note = time.monotonic() + 5.0
             spin_until(executor, lambda: False, 0.05, time.monotonic() + GRAPH_SETTLE)
@@ -290,17 +359,38 @@ def _make_node_class():
                 self._run_lockstep(executor)
             else:
                 self._run_realtime(executor)
-            if not _ok():
-                return 0
             self.wall = time.monotonic() - self.wall_start
+            if not running():
+                return self._interrupted()
             self._finish(executor)
+            return 0
+
+        def _interrupted(self) -> int:
+            """SIGINT / SIGTERM: the partial report (steps so far), no ROS traffic; exit 0."""
+            if not hasattr(self, "wall"):
+                self.wall = time.monotonic() - self.wall_start if hasattr(self, "wall_start") else 0.0
+            if not hasattr(self, "cpu_start"):
+                self.cpu_start = time.process_time()
+            if not self.lockstep:
+                self.counts["missing"] = sum(1 for b in self.received[:self.k] if not b)
+            self.counts["steps"] = self.k
+            rep = self.report()
+            c = self.counts
+            print(f"[INFO] [plant]: {stop_signal() or 'shutdown'}: interrupted at step {self.k} of {self.steps} "
+                  f"({self.k / self.rate:g} s of {self.steps / self.rate:g} s simulated, {self.wall:.2f} s wall); "
+                  f"watchdog ticks {c['watchdog_ticks']}, missed deadlines {c['missed_deadlines']}, "
+                  f"late {c['late']}, missing {c['missing']}, rejected {c['rejected']}",
+                  file=sys.stderr, flush=True)
+            print_report(rep)
             return 0
 
         def _run_lockstep(self, executor) -> None:
             self._publish_step()
-            while _ok() and not self.finished:
-                spin_for(executor, 0.25, self.done)
-                if time.monotonic() - self.last_pub_wall > RESEND_AFTER and not self.finished:
+            while running() and not self.finished:
+                spin_for(executor, 0.1, self.done)
+                if self.held is not None:  # waiting for the recorder, not for a lost command
+                    self._recorder_gone()
+                elif time.monotonic() - self.last_pub_wall > RESEND_AFTER and not self.finished:
                     self.counts["republished"] += 1
                     if self.warn_throttle():
                         self.get_logger().warning(f"no rotor_speeds for step {self.k} after {RESEND_AFTER:g} s: "
@@ -313,7 +403,7 @@ def _make_node_class():
             # arming: step 0 is a lockstep handshake, so every connection has carried one message (the
             # first one over a new connection can take tens of ms) before the wall-clock schedule starts
             self._publish_step()
-            while _ok() and self.cmd_k < 0:
+            while running() and self.cmd_k < 0:
                 executor.spin_once(timeout_sec=0.1)
                 if time.monotonic() - self.last_pub_wall > RESEND_AFTER:
                     self.counts["republished"] += 1
@@ -322,7 +412,7 @@ def _make_node_class():
             h = self.h
             start = self.wall_start = self.cmd_wall = time.monotonic()
             self.cpu_start = time.process_time()
-            while _ok() and self.k < self.steps:
+            while running() and self.k < self.steps:
                 deadline = start + (self.k + 1) * h
                 now = time.monotonic()
                 while now < deadline:
@@ -374,7 +464,7 @@ def _make_node_class():
                        wall_s=self.wall, cpu_s=time.process_time() - self.cpu_start,
                        cycles_per_s=steps / self.wall if self.wall > 0 else math.nan,
                        latency_ms=_percentiles(self.latency), counts=dict(self.counts),
-                       rejected_by_reason=dict(self.rejected_by_reason))
+                       rejected_by_reason=dict(self.rejected_by_reason), published=dict(self.published))
             if not self.lockstep:
                 rep["lateness_ms"] = _percentiles([max(v, 0.0) for v in self.lateness])
             return rep
@@ -384,6 +474,9 @@ def _make_node_class():
             if self.trace_path:
                 spin_until(executor, lambda: not np.isnan(self.trace_ref[-1, 0]) if self.steps else True, 0.05,
                            time.monotonic() + 1.0)
+            if self.gate_recorder:  # the recorder's ack of the final step (its command included)
+                spin_until(executor, lambda: self.acked >= self.steps or self._recorder_gone(), 0.05,
+                           time.monotonic() + RECORDER_FINAL_WAIT)
             for pub in (self.pose_pub, self.gt_odom_pub, self.gt_dist_pub):
                 pub.wait_for_all_acked(_duration(0.5))
             self.counts["steps"] = self.k
@@ -394,15 +487,17 @@ def _make_node_class():
             if self.trace_path:
                 self._write_trace()
             lat = rep["latency_ms"]
-            extra = ""
+            c = self.counts
+            extra = f"; watchdog ticks {c['watchdog_ticks']}"
             if not self.lockstep:
-                c = self.counts
-                extra = (f"; missed deadlines {c['missed_deadlines']}, late {c['late']}, missing "
-                         f"{c['missing']}, stale ticks {c['stale_ticks']}, watchdog ticks {c['watchdog_ticks']}")
+                extra += (f", missed deadlines {c['missed_deadlines']}, late {c['late']}, missing "
+                          f"{c['missing']}, stale ticks {c['stale_ticks']}")
+            elif self.cfg.extra("wait_for_recorder"):
+                extra += f", steps held for the recorder {c['recorder_waits']}"
             self.get_logger().info(
                 f"done: {rep['steps']} steps in {rep['wall_s']:.2f} s wall, {rep['cycles_per_s']:.0f} cycles/s; "
                 f"pose->rotor_speeds latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms{extra}")
-            print(REPORT_PREFIX + json.dumps(rep, allow_nan=True), flush=True)
+            print_report(rep)
 
         def _write_trace(self) -> None:
             n = self.steps
@@ -418,12 +513,6 @@ def _make_node_class():
                      rate=np.float64(self.rate))
 
     return PlantNode
-
-
-def _ok() -> bool:
-    import rclpy
-
-    return rclpy.ok()
 
 
 def _duration(seconds: float):

@@ -201,6 +201,7 @@ class _Probe:
         self.node = rclpy.create_node("fault_probe", namespace="/quad", context=self.context)
         self.lock = threading.Lock()
         self.commands: list[tuple] = []  # (frame, k, names, velocity) of every rotor_speeds message
+        self.undecodable = 0  # rotor_speeds messages that do not decode (only our truncated injections may)
         self.diagnostics: dict[str, dict[str, str]] = {}  # status name -> newest counters
         self.k = -1  # step of the newest controller command
         self.period = conv.period_ns(rate)
@@ -244,6 +245,13 @@ class _Probe:
                 return
             time.sleep(0.05)
 
+    def wait_for_step(self, k: int, timeout: float) -> None:
+        """Wait until a controller command of step >= ``k`` has arrived (the loop is at step k)."""
+        deadline = time.monotonic() + timeout
+        while self.k < k:
+            assert time.monotonic() < deadline, f"no command of step {k} within {timeout:g} s (newest {self.k})"
+            time.sleep(0.01)
+
     def close(self) -> None:
         self.stop_flag.set()
         self.thread.join(5)
@@ -276,7 +284,9 @@ class _Probe:
     def _on_rotor(self, data: bytes) -> None:
         try:
             sec, nanosec, frame, names, _pos, velocity, _eff = cdr.decode_joint_state(data)
-        except MessageError:  # our own truncated injections (the controller's are checked by count)
+        except MessageError:  # counted: the test compares the count with the truncated messages it injected
+            with self.lock:
+                self.undecodable += 1
             return
         t = sec * 1_000_000_000 + nanosec
         with self.lock:
@@ -383,10 +393,6 @@ OBSERVER_EXPECTED = {"non_finite": 2 * PER_KIND, "bad_names": PER_KIND, "bad_len
                      "malformed": PER_KIND}
 
 
-def _observer_rejections(probe) -> dict:
-    return {k: probe.counter("observer", f"rejected_{k}") for k in OBSERVER_EXPECTED}
-
-
 @pytest.mark.parametrize("timing", ["lockstep", "realtime"])
 def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     """Injects every kind of bad message PER_KIND times into a running loop (see the module docstring)."""
@@ -415,10 +421,6 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
         while probe.schedule and time.monotonic() < deadline:
             time.sleep(0.05)
         injected_by = time.monotonic()
-        # the observer publishes its counters once a second: wait for the final ones while it runs
-        deadline = time.monotonic() + 3.0
-        while time.monotonic() < deadline and _observer_rejections(probe) != OBSERVER_EXPECTED:
-            time.sleep(0.1)
         run.join(120)
         probe.drain()
     finally:
@@ -455,10 +457,14 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     if not realtime:
         assert counts["duplicate_commands"] == 2 * PER_KIND, counts
         assert counts["republished"] == 0, (counts, log)
-    # the observer too (its diagnostics; NaN poses count as non_finite)
-    observer = _observer_rejections(probe)
-    assert observer == OBSERVER_EXPECTED, (observer, probe.diagnostics, f"injected {injected_by - started:.1f} s "
-                                           f"after the start of a {duration:g} s run")
+    # the observer too (NaN poses count as non_finite): its end-of-run report, printed when the launcher
+    # stops it. (Its 1 Hz diagnostics were read here before: the last ones published before the stop could
+    # predate the last injections -- 11 of 12 per kind seen -- so they are no end-of-run figure.)
+    observer = {k: res.reports["observer"]["rejected_by_reason"].get(k, 0) for k in OBSERVER_EXPECTED}
+    assert observer == OBSERVER_EXPECTED, (observer, res.reports["observer"], f"injected "
+                                           f"{injected_by - started:.1f} s after the start of a {duration:g} s run")
+    # every rotor_speeds message the probe could not decode is one of its own truncated injections
+    assert probe.undecodable == PER_KIND, (probe.undecodable, PER_KIND)
 
 
 # ----------------------------------------------------------------------------- controller killed
@@ -470,17 +476,19 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     duration = 4.0
     overrides = _realtime_overrides(tmp_path, duration)
     trace = tmp_path / "trace.npz"
+    probe = _Probe(ros_env.domain_id)  # sees the controller's commands: when the run is 1 s in
     nodes = [_Node("observer", ros_env, overrides, "timing:=realtime"),
              _Node("controller", ros_env, overrides, "timing:=realtime")]
     plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}")
     nodes.append(plant)
     try:
         plant.out.wait_for("all topics matched", 60)
-        time.sleep(1.0)
+        probe.wait_for_step(int(RT_RATE), 30)
         nodes[1].kill()
         plant.proc.wait(30)
     finally:
         _stop_all(nodes)
+        probe.close()
     assert plant.proc.returncode == 0, plant.out.text()[-3000:]
     rep = plant.report()
     n = int(round(duration * RT_RATE))
@@ -518,8 +526,7 @@ def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
         extra_params={"all": {"control_rate": RT_RATE}})))
     run.start()
     try:
-        out.wait_for("all topics matched", 60)
-        time.sleep(1.0)
+        out.wait_for("all topics matched", 60)  # the run is under way: kill now (nothing here needs a later kill)
         pids = _children(NODE_MODULES["controller"])
         assert len(pids) == 1, pids
         os.kill(pids[0], signal.SIGKILL)
@@ -620,18 +627,20 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
     bag = tmp_path / "bag"
     out = _Lines()
     result: dict = {}
+    probe = _Probe(ros_env.domain_id)  # the kill comes when the loop has run 1000 steps (1 s simulated)
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=30.0, stream=out, timeout=90,
         record={"bag_path": str(bag), "storage": storage})))
     run.start()
     try:
         out.wait_for("all topics matched", 60)
-        time.sleep(2.0)
+        probe.wait_for_step(1000, 60)
         pids = _children(NODE_MODULES[victim])
         assert len(pids) == 1, pids
         os.kill(pids[0], signal.SIGKILL)
     finally:
         run.join(90)
+        probe.close()
     res = result["res"]
     assert res.failed == victim and res.returncode == -signal.SIGKILL, (res.failed, res.returncode)
     assert res.returncodes["recorder"] == 0, "\n".join(res.output[-30:])
@@ -641,7 +650,9 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
     with Reader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert sum(1 for _ in reader.messages()) == reader.message_count
-    assert counts["/quad/pose"] > 500, counts
+    # the recorder gates the lockstep plant (it acknowledges each step), so the bag holds at least the
+    # 1000 steps the probe saw before the kill
+    assert counts["/quad/pose"] >= 1000, counts
     for topic in ("/quad/rotor_speeds", "/quad/estimate/odometry", "/quad/ground_truth/odometry"):
         assert counts[topic] > 0, counts
     period = conv.period_ns(SCENARIO.plant.control_rate)
@@ -665,5 +676,6 @@ def test_a_diverging_plant_ends_the_run_with_one_error_line(ros_env):
     plant_lines = [line for line in result.output if line.startswith("[plant]")]
     assert result.returncode != 0 and result.failed == "plant"
     assert result.returncodes["plant"] == 3
-    assert any("error: the simulated vehicle diverged at t = " in line for line in plant_lines)
+    errors = [line for line in plant_lines if "error" in line.lower()]
+    assert len(errors) == 1 and "error: the simulated vehicle diverged at t = " in errors[0], plant_lines
     assert not any("Traceback" in line for line in plant_lines)

@@ -16,6 +16,8 @@ loses, see ``writer``). ``depth`` (1000): subscription queue depth.
 ``gate_topic`` (default "": off): subscribe to this topic only once every
 other topic has a matched publisher (or after ``gate_timeout`` s); the
 launcher gates ``pose``, so a lockstep plant waits for a fully matched recorder.
+``ack`` (default false): lockstep acknowledgements for lossless recording
+(below; the launcher sets it for lockstep runs).
 ``topics`` (default: all of ``topics.ALL_TOPICS``): relative or absolute
 names, resolved in the node's namespace. ``executor``: ``events`` (default,
 ``rclpy.experimental.EventsExecutor`` driven by a ``spin_once`` loop) or
@@ -46,6 +48,28 @@ DDS does not propagate history/depth, they read ``unknown``/0); topics that
 never received a message are added at the end with the default profile, so
 ``bag info`` lists every subscribed topic.
 
+Lossless in lockstep (``ack``)
+------------------------------
+With ``ack:=true`` the recorder is a lockstep participant: after writing a
+message of one of the per-step topics (``pose``, ``rotor_speeds``,
+``estimate/*``, ``ground_truth/*``, those of them it records) it publishes
+on ``recorder/ack`` (``rosgraph_msgs/Clock``) the stamp of the newest step of
+which it has written *all* of them, whenever that advances. A plant with
+``wait_for_recorder`` integrates past step k only once step k is
+acknowledged (``quad_sim/plant_node.py``), so the loop cannot run ahead of
+the recorder and no publisher's history (1000 samples) can overflow: a
+lockstep bag holds every message of every step, under any load. (The
+``reference`` of step k is published by the controller right after its
+``rotor_speeds``, and is not part of the condition: on a fallback step the
+controller sends none, and waiting for it would stall the loop.)
+
+What was missed
+---------------
+At the end the per-topic counts are printed as ``QUAD_GPEBO_REPORT {json}``
+(``counts``); the launcher compares them with what the nodes report having
+published, and reports the difference (what the recorder missed; in real
+time, where nothing gates the loop, it may be non-zero on a loaded machine).
+
 Shutdown
 --------
 rclpy's own signal handlers are disabled (``SignalHandlerOptions.NO``); SIGINT
@@ -73,6 +97,8 @@ from .qos import default_offered_qos, qos_from_rclpy
 from .writer import STORAGES, BagWriter, leading_stamp_reader
 
 NODE_NAME = "recorder"
+ACK_TOPIC = "recorder/ack"
+REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 TIME_SOURCES = ("header", "receive")
 EXECUTORS = ("events", "single")
 DRAIN_QUIET = 0.1  # s without a message that ends the drain after a signal
@@ -127,6 +153,7 @@ def _make_node_class():
             self.drain_timeout = float(p("drain_timeout", 0.5).value)
             self.executor_kind = p("executor", "events").value
             gate = p("gate_topic", "").value
+            ack = bool(p("ack", False).value)
             self.gate_timeout = float(p("gate_timeout", 10.0).value)
             if self.executor_kind not in EXECUTORS:
                 raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)}, "
@@ -170,6 +197,18 @@ def _make_node_class():
             self._subs = []
             self._qos = qos
             self._gate = None  # (name, type): subscribed once every other topic has a matched publisher
+            # lockstep acknowledgements: newest stamp written per per-step topic; the ack is their minimum
+            step_topics = {contract.POSE.name, contract.ROTOR_SPEEDS.name, contract.ESTIMATE_ODOMETRY.name,
+                           contract.ESTIMATE_DISTURBANCE.name, contract.GROUND_TRUTH_ODOMETRY.name,
+                           contract.GROUND_TRUTH_DISTURBANCE.name}
+            self._newest = {self.resolve_topic_name(n): -1 for n in names if ack and n in step_topics}
+            self._acked = -1
+            self._ack_pub = None
+            if self._newest:
+                from rosgraph_msgs.msg import Clock as ClockMsg
+
+                self._ack_pub = self.create_publisher(ClockMsg, ACK_TOPIC, qos)
+                self._ack_msg = ClockMsg()
             for name in names:
                 if gate and name == gate:
                     self._gate = (name, types[name])
@@ -224,6 +263,8 @@ def _make_node_class():
                                                           and msgtype != contract.DIAGNOSTICS.type) else None
             clock = self.get_clock()
             perf = time.perf_counter
+            newest = self._newest
+            ack_tracked = name in newest
 
             def on_message(data: bytes) -> None:
                 if name in self._pending:
@@ -238,6 +279,9 @@ def _make_node_class():
                     t = clock.now().nanoseconds
                 t0 = perf()
                 writer.write(name, t, data)
+                if ack_tracked and t > newest[name]:
+                    newest[name] = t
+                    self._maybe_ack()
                 dt = perf() - t0
                 self.write_s += dt
                 self.max_write_s = max(self.max_write_s, dt)
@@ -245,6 +289,14 @@ def _make_node_class():
                 self.bytes += len(data)
 
             return on_message
+
+        def _maybe_ack(self) -> None:
+            """Publish the newest step of which every per-step topic has been written, if it advanced."""
+            t = min(self._newest.values())
+            if t > self._acked:
+                self._acked = t
+                self._ack_msg.clock.sec, self._ack_msg.clock.nanosec = divmod(t, 1_000_000_000)
+                self._ack_pub.publish(self._ack_msg)
 
         def _add_topic(self, name: str) -> None:
             msgtype = self._pending.pop(name)
@@ -275,6 +327,10 @@ def _make_node_class():
                     f"max {self.max_write_s * 1e3:.2f} ms, {self.bytes / self.received:.0f} B/msg payload, "
                     f"{w.flushes} flushes")
             self.get_logger().info("\n".join(lines))
+            import json
+
+            print(REPORT_PREFIX + json.dumps(dict(node=NODE_NAME, bag=str(w.path), counts=dict(w.counts),
+                                                  messages=sum(w.counts.values()))), flush=True)
 
     return RecorderNode
 

@@ -15,6 +15,13 @@ domain: given, or random in 10..99), streams their output line by line with a
 * Ctrl-C (or SIGTERM to the launcher in :func:`run_launch`) sends SIGINT to
   every child, then SIGTERM after 5 s, SIGKILL after 2 s more.
 
+At the end a ``[launcher] summary: ...`` line gives every node's report in
+one place (also after Ctrl-C, when the plant's report is a partial one):
+steps, wall time, cycles/s, the watchdog and real-time counters, the
+rejected / fallback counts of the observer and controller, and the recorder's
+messages with what it missed (published by the nodes minus written, per
+topic; 0 in lockstep, where the recorder gates the plant).
+
 Overrides (``scheme``, ``timing``, ``duration``, ``extra_params``) go into a
 generated params file passed *after* the config, with sections named by the
 nodes' full names (``/quad/plant``...): a ROS ``-p name:=value`` would lose
@@ -35,6 +42,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
 import os
 import random
 import signal
@@ -82,6 +90,11 @@ class LaunchResult:
     domain_id : the ROS domain used.
     returncodes : exit code of every process.
     output : every line printed by the children, prefixed.
+    reports : every node's ``QUAD_GPEBO_REPORT`` by node name (the observer's, controller's and
+        recorder's are printed when they are stopped).
+    missed : per topic, messages the nodes published that the recorder did not write (empty
+        without a recorder or without every node's report).
+    summary : the ``summary:`` line printed at the end.
     """
 
     returncode: int
@@ -90,6 +103,9 @@ class LaunchResult:
     domain_id: int
     returncodes: dict[str, int | None] = field(default_factory=dict)
     output: list[str] = field(default_factory=list)
+    reports: dict[str, dict] = field(default_factory=dict)
+    missed: dict[str, int] = field(default_factory=dict)
+    summary: str = ""
 
 
 def _yaml_value(value: Any) -> Any:
@@ -255,15 +271,14 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         local["plant"]["trace_path"] = str(trace_path)
 
     lines: list[str] = []
-    report: dict | None = None
+    reports: dict[str, dict] = {}
     ready = threading.Event()
     lock = threading.Lock()
 
     def sink(name: str, line: str, is_err: bool) -> None:
-        nonlocal report
-        if name == "plant" and line.startswith(REPORT_PREFIX):
+        if line.startswith(REPORT_PREFIX):
             try:
-                report = json.loads(line[len(REPORT_PREFIX):])
+                reports[name] = json.loads(line[len(REPORT_PREFIX):])
             except json.JSONDecodeError:
                 pass
         if name == "plant" and "all topics matched" in line:
@@ -282,6 +297,9 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         recorder_argv = _recorder_argv(record, env, namespace, scheme)
         if recorder_argv is not None:  # the observer (+ the controller in realtime) and the recorder
             local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" else 3)
+            if timing == "lockstep" and not callable(record):  # lossless: the recorder gates the plant
+                recorder_argv += ["-p", "ack:=true"]
+                local["plant"].setdefault("wait_for_recorder", True)
 
         def argv(node: str) -> list[str]:
             out = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "--params-file", str(config_path),
@@ -325,8 +343,63 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             _stop([c for c in children if c.name == "recorder"])
     if failed in NODE_MODULES or failed == "recorder":
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
-    return LaunchResult(returncode=code, report=report, failed=failed, domain_id=domain_id,
-                        returncodes={c.name: c.proc.returncode for c in children}, output=lines)
+    missed = _missed(reports)
+    summary = _summary(reports, missed, failed)
+    sink("launcher", summary, False)
+    return LaunchResult(returncode=code, report=reports.get("plant"), failed=failed, domain_id=domain_id,
+                        returncodes={c.name: c.proc.returncode for c in children}, output=lines,
+                        reports=dict(reports), missed=missed, summary=summary)
+
+
+def _missed(reports: dict[str, dict]) -> dict[str, int]:
+    """Per recorded topic: published by the loop nodes minus written by the recorder (diagnostics excluded:
+    each node publishes a last one as it stops)."""
+    rec = reports.get("recorder")
+    if rec is None or any(n not in reports for n in NODE_MODULES):
+        return {}
+    published: dict[str, int] = {}
+    for node in NODE_MODULES:
+        for topic, n in reports[node].get("published", {}).items():
+            published[topic] = published.get(topic, 0) + n
+    return {topic: max(0, published.get(topic, 0) - n) for topic, n in sorted(rec.get("counts", {}).items())
+            if not topic.endswith("/diagnostics")}
+
+
+def _summary(reports: dict[str, dict], missed: dict[str, int], failed: str | None) -> str:
+    """One line with every node's report (see the module docstring)."""
+    parts = []
+    plant = reports.get("plant")
+    if plant is not None:
+        c = plant.get("counts", {})
+        head = (f"plant {plant.get('steps')} steps in {plant.get('wall_s', math.nan):.2f} s wall "
+                f"({plant.get('cycles_per_s', math.nan):.0f} cycles/s)")
+        if plant.get("stopped_by"):
+            head += f", stopped by {plant['stopped_by']}"
+        parts.append(head + f"; watchdog ticks {c.get('watchdog_ticks', 0)}, missed deadlines "
+                     f"{c.get('missed_deadlines', 0)}, late {c.get('late', 0)}, missing {c.get('missing', 0)}, "
+                     f"rejected {c.get('rejected', 0)}, republished {c.get('republished', 0)}")
+    else:
+        parts.append("plant: no report")
+    obs = reports.get("observer")
+    if obs is not None:
+        c = obs.get("counts", {})
+        parts.append(f"observer {c.get('estimates', 0)} estimates, rejected {c.get('rejected', 0)}, "
+                     f"held commands {c.get('held_commands', 0)}")
+    ctl = reports.get("controller")
+    if ctl is not None:
+        c = ctl.get("counts", {})
+        parts.append(f"controller {c.get('commands', 0)} commands, rejected {c.get('rejected', 0)}, "
+                     f"fallback steps {c.get('fallback_steps', 0)}, stale steps {c.get('stale_steps', 0)}")
+    rec = reports.get("recorder")
+    if rec is not None:
+        if not missed:
+            lost = "? (a node's report is missing)"
+        else:
+            lost = str(sum(missed.values()))
+            detail = ", ".join(f"{t} {n}" for t, n in missed.items() if n)
+            lost += f" ({detail})" if detail else ""
+        parts.append(f"recorder {rec.get('messages', 0)} messages, missed {lost}")
+    return "summary: " + "; ".join(parts) + (f" [{failed}]" if failed else "")
 
 
 def _recorder_argv(record: Any, env: dict[str, str], namespace: str, scheme: str) -> list[str] | None:

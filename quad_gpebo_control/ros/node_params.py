@@ -79,7 +79,11 @@ from quad_gpebo_control.params import (
 from . import dds
 
 __all__ = ["SchemaParameters", "extra_param", "loop_qos", "publisher_qos", "clock_qos", "params_files_in", "run_node",
-           "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
+           "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu",
+           "running", "stop_signal", "print_report", "count_publications", "REPORT_PREFIX", "STOP_POLL"]
+
+REPORT_PREFIX = "QUAD_GPEBO_REPORT "
+STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notices SIGINT / SIGTERM when idle
 
 EXECUTORS = ("events", "single")
 TIMINGS = ("lockstep", "realtime")
@@ -303,9 +307,7 @@ def _never():
 def spin_until(executor, done: Callable[[], bool], timeout_sec: float = 0.1,
                deadline: float | None = None) -> bool:
     """``spin_once`` until ``done()`` (True) or the monotonic ``deadline`` / shutdown (False)."""
-    import rclpy
-
-    while rclpy.ok():
+    while running():
         if done():
             return True
         if deadline is not None:
@@ -324,7 +326,7 @@ def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
     text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
     import rclpy
 
-    if rclpy.ok():
+    if rclpy.ok():  # (a node stopped by a signal still has its context: see run_node)
         logger.info(text)
     else:  # after SIGINT the context is gone: rclpy would complain that /rosout cannot be published
         print(f"[INFO] [{logger.name}]: {text}", file=sys.stderr, flush=True)
@@ -378,25 +380,101 @@ class Diagnostics:
         self.publisher.publish(msg)
 
 
+_STOP = {"signal": 0, "count": 0}
+
+
+def running() -> bool:
+    """True until SIGINT / SIGTERM (see :func:`run_node`) or an rclpy shutdown."""
+    import rclpy
+
+    return not _STOP["signal"] and rclpy.ok()
+
+
+def stop_signal() -> str | None:
+    """Name of the signal that stopped the node (``SIGINT``...), or None."""
+    import signal
+
+    return signal.Signals(_STOP["signal"]).name if _STOP["signal"] else None
+
+
+def print_report(report: dict) -> None:
+    """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
+
+    Plain ``print`` (not the ROS logger), so it works in any state of the context;
+    the launcher collects one per node (:attr:`~quad_gpebo_control.ros.launcher.LaunchResult.reports`).
+    """
+    import json
+
+    if _STOP["signal"]:
+        report = dict(report, stopped_by=stop_signal())
+    print(REPORT_PREFIX + json.dumps(report, allow_nan=True), flush=True)
+
+
+def count_publications(node) -> dict[str, int]:
+    """Count every message ``node``'s publishers send, per resolved topic name (for the end-of-run report).
+
+    The launcher compares these with what the recorder wrote: the difference is
+    what the recorder missed. Costs ~0.2 us per message.
+    """
+    counts: dict[str, int] = {}
+    for pub in node.publishers:
+        name = pub.topic_name
+        counts.setdefault(name, 0)
+
+        def publish(msg, _raw=pub.publish, _name=name):
+            _raw(msg)
+            counts[_name] += 1
+
+        pub.publish = publish
+    return counts
+
+
+def _on_signal(signum, _frame) -> None:
+    # never raise here: the handler may run in the middle of a callback (a half-published step)
+    import signal
+
+    _STOP["signal"] = _STOP["signal"] or signum
+    _STOP["count"] += 1
+    if _STOP["count"] >= 2:  # a second signal: the node is stuck somewhere; let the default action end it
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
     """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
 
     ``factory()`` creates the node, ``node.configure(args)`` declares its
     parameters and builds the core objects (ConfigError -> one ``error:``
-    line, exit 2); ``node.run()`` spins it and returns the exit code. SIGINT / SIGTERM
-    end the run with 0 (Jazzy may return, raise ExternalShutdownException or
-    RCLError: all are handled).
+    line, exit 2); ``node.run()`` spins it and returns the exit code.
+
+    Signals: rclpy's own SIGINT handler is not installed
+    (``SignalHandlerOptions.NO``). It shut the context down at once, so a
+    callback running at that moment (at 1 kHz one nearly always is) failed
+    inside ``publish()`` and the EventsExecutor logged ``[FATAL] Exception in
+    'subscriptions' callback`` with a traceback. Instead SIGINT and SIGTERM set
+    a flag (:func:`running` turns False); the node's loop spins in slices of at
+    most :data:`STOP_POLL` s, sees it between callbacks, prints its partial
+    report (:func:`print_report`), and the context is shut down here, after
+    the executor has stopped. Exit code 0. A second signal gets the default
+    action (KeyboardInterrupt / termination) in case a node is stuck.
     """
     dds.apply_dds_defaults()
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     try:
         from rclpy._rclpy_pybind11 import RCLError
     except ImportError:  # pragma: no cover - layout of other rclpy versions
         RCLError = RuntimeError  # noqa: N806
 
-    rclpy.init(args=args)
+    import threading
+
+    previous = ({s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+                if threading.current_thread() is threading.main_thread() else {})
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
@@ -426,7 +504,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except RCLError:
-        if rclpy.ok():
+        if rclpy.ok() and not _STOP["signal"]:
             raise
         code = 0
     finally:
@@ -436,4 +514,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
             except Exception:  # noqa: BLE001 - the context may already be gone
                 pass
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            if _STOP["count"] < 2:
+                signal.signal(sig, handler)
     return code

@@ -48,7 +48,7 @@ from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
 from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    log_cpu, make_executor, publisher_qos, run_node, spin_for
+    STOP_POLL, count_publications, log_cpu, make_executor, print_report, publisher_qos, run_node, running, spin_for
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
@@ -206,14 +206,13 @@ def _make_node_class():
 
         # ------------------------------------------------------------ run
         def run(self) -> int:
-            import rclpy
-
             executor = make_executor(self.cfg.extra("executor"))
             executor.add_node(self)
+            self.published = count_publications(self)
             diag = self.diag
             try:
-                while rclpy.ok():
-                    spin_for(executor, 1.0)
+                while running():  # ends on SIGINT / SIGTERM (node_params.run_node), between callbacks
+                    spin_for(executor, STOP_POLL)
                     if diag.next <= _now():
                         diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in
                                                              self.rejected_by_reason.items()})
@@ -222,7 +221,15 @@ def _make_node_class():
                         diag.publish()
             finally:
                 log_cpu(self.get_logger(), self.counts["estimates"], "estimates", self.cpu0)
+                print_report(self.report())
             return 0
+
+        def report(self) -> dict:
+            """Counts so far (the node runs until stopped, so every report is a partial one)."""
+            return dict(node=NODE_NAME, kind=self.cfg.params.kind, timing=self.cfg.extra("timing"),
+                        last_step=self.last_k, counts=dict(self.counts),
+                        rejected_by_reason=dict(self.rejected_by_reason),
+                        published=dict(getattr(self, "published", {})))
 
     return ObserverNode
 
