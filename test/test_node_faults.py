@@ -44,7 +44,7 @@ import yaml
 
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import load_scenario
-from quad_gpebo_control.ros import cdr
+from quad_gpebo_control.ros import cdr, shm
 from quad_gpebo_control.ros import conversions as conv
 from quad_gpebo_control.ros.launcher import NODE_MODULES, REPORT_PREFIX, launch
 from quad_gpebo_control.ros.topics import ROTOR_NAMES
@@ -135,8 +135,11 @@ class _Node:
             self.out.write(line)
 
     def kill(self) -> None:
+        """SIGKILL, then remove the shared-memory segments it owned (a killed process cannot)."""
+        owned = shm.owned_segments(self.proc.pid)
         self.proc.send_signal(signal.SIGKILL)
         self.proc.wait(10)
+        shm.remove_orphaned(owned)
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, then SIGKILL if it does not exit within ``timeout``; returns the exit code."""

@@ -59,7 +59,7 @@ import yaml
 
 from quad_gpebo_control.errors import ConfigError
 
-from . import dds
+from . import dds, shm
 from .topics import DEFAULT_NAMESPACE
 
 __all__ = ["LaunchResult", "launch", "run_via_nodes", "bench_nodes", "add_launch_arguments", "run_launch",
@@ -309,6 +309,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             return out
 
         start = time.monotonic()
+        segments: dict[str, set[str]] = {}  # shared memory each child owns (see the finally below)
         try:
             if recorder_argv is not None:
                 children.append(_Child("recorder", recorder_argv, env, sink))
@@ -316,6 +317,8 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
                 children.append(_Child(node, argv(node), env, sink))
             plant = children[-1]
             while True:
+                if ready.is_set() and not segments:
+                    segments = {c.name: shm.owned_segments(c.proc.pid) for c in children}
                 if plant.proc.poll() is not None:
                     rc = plant.proc.returncode
                     if rc != 0:
@@ -341,6 +344,11 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             # stop the loop nodes first, the recorder last (it drains and closes its bag)
             _stop([c for c in children if c.name != "recorder"])
             _stop([c for c in children if c.name == "recorder"])
+            # a child killed by a signal (SIGKILL from outside, or our last resort) left its Fast DDS
+            # segments in /dev/shm: remove those it owned, and only if no live participant took them over
+            for c in children:
+                if (c.proc.returncode or 0) < 0:
+                    shm.remove_orphaned(segments.get(c.name, ()))
     if failed in NODE_MODULES or failed == "recorder":
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
     missed = _missed(reports)
