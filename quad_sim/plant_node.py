@@ -93,6 +93,7 @@ from quad_gpebo_control.ros.conversions import (
 )
 from quad_gpebo_control.ros.node_params import (
     EXECUTORS,
+    PUBLISHER_DEPTH,
     Diagnostics,
     SchemaParameters,
     Throttle,
@@ -169,14 +170,15 @@ def _make_node_class():
 
             self.pose_data = b""
             self.clock_every = max(1, int(round(self.rate / self.cfg.extra("clock_rate"))))
-            qos = loop_qos()
             self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, publisher_qos())
             self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
             self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, publisher_qos())
             self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name,
                                                      publisher_qos())
+            # every command is counted (late, duplicate, rejected...): a deep queue, so that a stalled plant
+            # processes a backlog rather than dropping it unseen (the newest command still wins in realtime)
             self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
-                                                      qos, raw=True)
+                                                      loop_qos(PUBLISHER_DEPTH), raw=True)
             # lockstep + recorder: the recorder's acknowledgements gate the steps (module docstring)
             self.gate_recorder = self.lockstep and self.cfg.extra("wait_for_recorder")
             self.acked = -1  # newest step the recorder confirmed

@@ -355,18 +355,35 @@ def test_flush_puts_data_on_disk(tmp_path, storage):
     assert bag_info(path).topics["/clock"].count == 520
 
 
-def test_flush_interval_triggers_flush(tmp_path):
-    with BagWriter(tmp_path / "bag", flush_interval=0.05) as bag:
+def test_flush_interval_triggers_flush(tmp_path, monkeypatch):
+    """The writer's clock is replaced by one the test advances: no race with how long open() takes.
+
+    (With the real clock the test failed when run alone: open() plus loading the typestore, 84 ms,
+    outlasted the 0.05 s interval, so the first write already flushed.)
+    """
+    import types
+
+    from quad_gpebo_control.bag import writer as writer_module
+
+    now = [1000.0]
+    monkeypatch.setattr(writer_module, "time", types.SimpleNamespace(monotonic=lambda: now[0]))
+    payload = [_clock_cdr(i) for i in range(4)]
+    with BagWriter(tmp_path / "bag", flush_interval=0.5) as bag:  # binary-exact times: 0.25 + 0.25 == 0.5
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock")
-        bag.write("/clock", 0, _clock_cdr(0))
-        assert bag.flushes == 0
-        time.sleep(0.06)
-        bag.write("/clock", 1, _clock_cdr(1))
+        bag.write("/clock", 0, payload[0])
+        now[0] += 0.25  # under the interval: no flush, by write() or the timer hook
+        bag.write("/clock", 1, payload[1])
+        assert bag.flushes == 0 and not bag.maybe_flush()
+        now[0] += 0.25  # the interval has elapsed: the next write flushes
+        bag.write("/clock", 2, payload[2])
         assert bag.flushes == 1
-        time.sleep(0.06)
+        assert not bag.maybe_flush()  # the flush restarted the interval
+        now[0] += 0.5
         assert bag.maybe_flush() and bag.flushes == 2
         assert not bag.maybe_flush()
-    assert bag_info(tmp_path / "bag").message_count == 2
+        bag.write("/clock", 3, payload[3])
+        assert bag.flushes == 2
+    assert bag_info(tmp_path / "bag").message_count == 4
 
 
 # --------------------------------------------------------------------------- signals (child)

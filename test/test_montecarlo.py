@@ -60,7 +60,7 @@ def test_run_i_is_its_seed_alone_and_ranges_do_not_reshuffle_each_other():
     for i, v in enumerate(variants):
         assert v == sample_variant(spec, run_seed(spec.seed, i), i)
     wider = spec_of(uncertainty={"mass": 0.3})
-    for a, b in zip(variants, sample_variants(wider)):
+    for a, b in zip(variants, sample_variants(wider), strict=True):
         assert a.position_noise == b.position_noise and a.offset == b.offset and a.latency == b.latency
         assert (b.mass - 2.0) == pytest.approx(3.0 * (a.mass - 2.0))
         assert b.inertia == (1.25, 1.25, 2.5)  # inertia no longer perturbed in `wider`
@@ -86,7 +86,8 @@ def test_batched_runs_equal_one_at_a_time_runs(scheme):
     (job,) = plan_jobs(spec, variants, [scheme])
     assert len(job.variants) == len(variants)
     batched = run_batch(job)
-    for v, r in zip(job.variants, batched):
+    assert len(batched) == len(job.variants)  # one result per run (zip alone would hide a short list)
+    for v, r in zip(job.variants, batched, strict=True):
         assert r["seed"] == v.seed and r["scheme"] == scheme
         assert_same(r, run_variant(spec, v, scheme))
     # and the perturbations do something
@@ -105,7 +106,7 @@ def test_diverged_runs_are_frozen_counted_and_do_not_poison_the_batch():
     assert [r["diverged"] for r in batched] == [False, True, True, True]
     assert batched[2]["t_diverged"] == pytest.approx(0.001)
     assert all(math.isnan(r["ISE"]["x"]) for r in batched[1:])
-    for v, r in zip(variants, batched):
+    for v, r in zip(variants, batched, strict=True):
         assert_same(r, run_variant(spec, v, "gpebo"))
     summary = summarise(batched)["gpebo"]
     assert summary["diverged"] == 3 and summary["reasons"]["attitude limit"] == 1
@@ -218,8 +219,10 @@ def test_process_pool_gives_the_serial_results_and_reports_progress():
     seen = []
     parallel = execute(jobs, executor="process", workers=2, progress=seen.append)
     assert sum(seen) == sum(j.run_steps for j in jobs)
-    for a, b in zip(parallel, execute(jobs, executor="serial")):
-        for ra, rb in zip(a, b):
+    serial = execute(jobs, executor="serial")
+    assert [len(a) for a in parallel] == [len(b) for b in serial] == [len(j.variants) for j in jobs]
+    for a, b in zip(parallel, serial, strict=True):
+        for ra, rb in zip(a, b, strict=True):
             assert compare_runs(ra, rb) == 0.0
 
 
@@ -229,7 +232,8 @@ def test_dask_cluster_on_loopback_gives_the_serial_results():
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         remote = execute(jobs, executor="dask", scheduler=cluster.scheduler_address)
-    for ra, rb in zip(remote[0], run_batch(jobs[0])):
+    assert len(remote) == 1 and len(remote[0]) == len(jobs[0].variants)
+    for ra, rb in zip(remote[0], run_batch(jobs[0]), strict=True):
         assert compare_runs(ra, rb) == 0.0
 
 

@@ -58,16 +58,38 @@ def test_bad_pieces_are_refused(text):
         parse_piece(text)
 
 
+STEP_TIME = 2.0  # inside the sampled [0, 4] s, so the step trajectory's jump is exercised
+
+
 @pytest.mark.parametrize("kind", ["helix", "hover", "step", "figure_eight"])
 def test_trajectory_derivatives_are_consistent(kind):
-    traj = make_trajectory(TrajectoryParams(kind=kind, step_time=5.0))
+    traj = make_trajectory(TrajectoryParams(kind=kind, step_time=STEP_TIME))
     t = np.linspace(0.0, 4.0, 4001)
     r = traj(t)
-    assert np.allclose(np.gradient(r.position, t, axis=0)[5:-5], r.velocity[5:-5], atol=1e-5)
-    assert np.allclose(np.gradient(r.velocity, t, axis=0)[5:-5], r.acceleration[5:-5], atol=1e-5)
-    assert np.allclose(np.gradient(r.yaw, t)[5:-5], r.yaw_rate[5:-5], atol=1e-5)
+    # np.gradient is a central difference: away from a jump (the step's, at STEP_TIME) it must agree
+    smooth = np.ones_like(t, dtype=bool)
+    smooth[:5] = smooth[-5:] = False
+    if kind == "step":
+        smooth &= np.abs(t - STEP_TIME) > 5e-3
+    assert np.allclose(np.gradient(r.position, t, axis=0)[smooth], r.velocity[smooth], atol=1e-5)
+    assert np.allclose(np.gradient(r.velocity, t, axis=0)[smooth], r.acceleration[smooth], atol=1e-5)
+    assert np.allclose(np.gradient(r.yaw, t)[smooth], r.yaw_rate[smooth], atol=1e-5)
     one = traj(1.5)
     assert np.allclose(one.position, traj(np.array([1.5])).position[0])
+
+
+def test_step_trajectory_jumps_by_step_at_step_time():
+    p = TrajectoryParams(kind="step", step_time=STEP_TIME, step=(1.0, -2.0, 0.5))
+    traj = make_trajectory(p)
+    center = np.asarray(p.center)
+    t = np.array([0.0, STEP_TIME - 1e-3, STEP_TIME, STEP_TIME + 1e-3, 4.0])
+    r = traj(t)
+    expected = center + np.outer([0, 0, 1, 1, 1], [1.0, -2.0, 0.5])
+    assert np.array_equal(r.position, expected)
+    assert not r.velocity.any() and not r.acceleration.any() and not r.yaw.any() and not r.yaw_rate.any()
+    for ti, pi in zip(t, expected, strict=True):  # the float path (the controller's) agrees
+        one = traj(float(ti))
+        assert one.position == tuple(pi) and one.velocity == (0.0,) * 3 and one.yaw == 0.0
 
 
 def test_paper_helix():
