@@ -192,6 +192,7 @@ def _make_node_class():
             self.done = Future()  # completed by the last step (lockstep)
             self.k = 0
             self.finished = False
+            self.diverged: DivergedError | None = None  # lockstep: raised by the run loop, not in a callback
             self.t_pub = 0.0
             self.last_pub_wall = time.monotonic()
             self.latency: list[float] = []
@@ -283,12 +284,22 @@ def _make_node_class():
             self.cmd, self.cmd_k, self.cmd_wall = omega, j, time.monotonic()
 
         def _advance(self, omega) -> None:
-            """Lockstep: integrate step k with its command, publish step k+1."""
+            """Lockstep: integrate step k with its command, publish step k+1.
+
+            Runs in a subscription callback: a diverged vehicle is kept for the run loop to raise
+            (raised here, the executor would log it as a FATAL callback exception with a traceback).
+            """
             if self.trace_path:
                 self.trace_omega.append(omega)
-            self.plant.step(omega)
-            self.k += 1
-            self._publish_step()
+            try:
+                self.plant.step(omega)
+                self.k += 1
+                self._publish_step()
+            except DivergedError as err:
+                self.diverged = err
+                self.finished = True
+                self.done.set_result(False)
+                return
             if self.k >= self.steps:
                 self.finished = True
                 self.done.set_result(True)
@@ -400,6 +411,8 @@ def _make_node_class():
                     self.pose_pub.publish(self.pose_data)
                     self.last_pub_wall = time.monotonic()
                 self._update_diagnostics()
+            if self.diverged is not None:
+                raise self.diverged
 
         def _run_realtime(self, executor) -> None:
             # arming: step 0 is a lockstep handshake, so every connection has carried one message (the

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import types
 
 import pytest
 
@@ -40,8 +41,25 @@ def test_the_rule_picks_the_least_ise_within_one_bound_for_every_observer():
     tight = select(ROWS, bound=45.0)
     assert tight["chosen"]["eso"] is None and tight["chosen"]["gpebo"]["value"] == 0.5
     text = format_tune(ROWS, choice)
-    assert "does not survive" in text or "survives" in text
     assert "CNFTSM+ESO: w_o = 100 rad/s" in text
+    # chosen: NFTSM ISE 30 > ESO 6 > ARGPEBO 5 on every axis (10 > 2 > 1.67 each): the ranking survives
+    for metric in ("ISE", "IAE"):
+        assert (f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) survives: "
+                "x holds, y holds, z holds;") in text, text
+    # loose bound: ESO 200 (ISE 1) beats ARGPEBO 2 (ISE 2) on every axis: the ranking does not survive
+    loose_text = format_tune(ROWS, loose)
+    for metric in ("ISE", "IAE"):
+        assert (f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) does not survive: "
+                "x fails, y fails, z fails;") in loose_text, loose_text
+    # ARGPEBO better than ESO on x only: the ranking partly survives
+    partly = [dict(r) for r in ROWS]
+    for r in partly:
+        if r["scheme"] == "gpebo" and r["value"] == 1.0:
+            worse = {"x": 1.0, "y": 3.0, "z": 3.0}  # ESO 100 has 2.0 per axis
+            r["noisy"] = r["clean"] = {m: dict(worse) for m in ("ISE", "IAE", "RMSE", "peak")}
+    partly_text = format_tune(partly, select(partly))
+    assert ("paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO (ISE) partly survives: "
+            "x holds, y fails, z fails;") in partly_text, partly_text
 
 
 def test_the_default_bound_needs_the_papers_gpebo():
@@ -81,6 +99,26 @@ def test_a_tiny_tune_runs_end_to_end():
     assert "The paper's table under the rule" in format_tune(rows, select(rows))
 
 
-def test_batch_bench_measures_both_paths():
+def test_batch_bench_measures_both_paths(monkeypatch):
+    """The bench times exactly one float run and one batch of B: a clock advanced only by them says so."""
+    from quad_gpebo_control.montecarlo import bench
+
+    now = [0.0]
+    calls = []
+
+    def timed(fn, cost):
+        def run(*args, **kwargs):
+            out = fn(*args, **kwargs)
+            calls.append((fn.__name__, out))
+            now[0] += cost  # the time this call "took"
+            return out
+        return run
+
+    monkeypatch.setattr(bench, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
+    monkeypatch.setattr(bench, "run_variant", timed(bench.run_variant, 0.5))
+    monkeypatch.setattr(bench, "run_batch", timed(bench.run_batch, 2.0))
     r = batch_bench(load_scenario(default_config_path()), batches=(16,), seconds=0.05)
-    assert r["single"] > 0 and r["batched"][16] > 0 and r["steps"] == 50
+    assert r["steps"] == 50
+    assert [name for name, _ in calls] == ["run_variant", "run_batch"]
+    assert len(calls[1][1]) == 16  # the batch stepped 16 runs
+    assert r["single"] == 50 / 0.5 and r["batched"][16] == 50 * 16 / 2.0
