@@ -49,7 +49,13 @@ def test_downward_thrust_demands_are_floored(uz):
         norm, phi, theta = desired_attitude(ux, uy, uz, psi, G, FLOOR)
         assert norm >= FLOOR and math.isfinite(norm)
         assert abs(theta) < math.pi / 2 and abs(phi) <= math.pi / 2
-        assert theta == pytest.approx(math.atan((ux * math.cos(psi) + uy * math.sin(psi)) / FLOOR))
+        # what the floor means physically: the commanded thrust, norm * R(phi, theta, psi) e3 (Z-Y-X),
+        # is the demand with its vertical part raised to the floor, (u_x, u_y, thrust_floor)
+        body_z = (math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
+                  math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
+                  math.cos(phi) * math.cos(theta))
+        scale = max(abs(ux), abs(uy), FLOOR)
+        assert [norm * c for c in body_z] == pytest.approx([ux, uy, FLOOR], rel=1e-12, abs=1e-12 * scale)
 
 
 def test_the_controller_never_commands_downward_thrust():
@@ -137,10 +143,11 @@ def test_limited_mode_clips_negative_squares_to_zero(u):
     assert [b[0] for b in wb] == pytest.approx(w)
 
 
-@pytest.mark.parametrize("v", [-4.0, -1e-300, 0.0, 1e-300, 2.25, 1e300, -1e300])
-def test_signed_sqrt_is_sign_times_sqrt_abs(v):
+@pytest.mark.parametrize("v, expected", [(-4.0, -2.0), (-1e-300, -1e-150), (0.0, 0.0), (1e-300, 1e-150),
+                                         (2.25, 1.5), (1e300, 1e150), (-1e300, -1e150)])
+def test_signed_sqrt_is_sign_times_sqrt_abs(v, expected):
     w = signed_sqrt(v)
-    assert w == math.copysign(math.sqrt(abs(v)), v)
+    assert w == pytest.approx(expected, rel=1e-15)
     assert w * abs(w) == pytest.approx(v, rel=1e-15)  # thrust C_T w|w| = C_T v
     assert signed_sqrt(np.array([v]))[0] == pytest.approx(w, rel=1e-15)
 

@@ -8,11 +8,13 @@ import pytest
 from quad_gpebo_control.numerics import RealPower, even_power, foh_discretise, odd_power, sat, scalar_foh_weights
 
 
-@pytest.mark.parametrize("v", [-8.0, -0.5, 0.0, 0.5, 8.0])
-def test_odd_power_is_the_real_odd_root(v):
+@pytest.mark.parametrize("v, root", [(-8.0, -2.0), (-27.0, -3.0), (-0.125, -0.5), (0.0, 0.0), (0.125, 0.5),
+                                     (8.0, 2.0)])
+def test_odd_power_is_the_real_odd_root(v, root):
     # (-8)^(1/3) = -2 over the reals; numpy's ** would give nan
-    assert odd_power(v, 1 / 3) == pytest.approx(math.copysign(abs(v) ** (1 / 3), v))
-    assert odd_power(np.array([v]), 1 / 3)[0] == pytest.approx(odd_power(v, 1 / 3))
+    assert odd_power(v, 1 / 3) == pytest.approx(root, rel=1e-14, abs=0.0)
+    assert odd_power(np.array([v]), 1 / 3)[0] == pytest.approx(root, rel=1e-14, abs=0.0)
+    assert odd_power(v, 3 / 5) == pytest.approx(math.copysign(abs(root) ** 1.8, v), rel=1e-14)  # (v^(1/5))^3
 
 
 def test_even_power_is_never_negative():
