@@ -51,6 +51,30 @@ def test_reestimating_with_the_same_observer_reproduces_the_estimates(run_and_ba
 
 
 def test_reestimating_with_another_observer_scores_it(run_and_bag):
-    _, bag = run_and_bag
-    _, errors = reestimate(bag, SCENARIO.with_observer("eso"))
+    """The ESO over the recorded inputs: its estimates, not the recorded (GPEBO) ones, and its scores."""
+    from quad_gpebo_control.observers import make_observer
+    from quad_gpebo_control.simulation import ObserverStage
+    from quad_sim.dynamics import RigidBody
+
+    log, bag = run_and_bag
+    eso = SCENARIO.with_observer("eso")
+    again, errors = reestimate(bag, eso)
+    n = len(again.t)
+    # the ESO stepped here directly over the run's measured poses and held rotor speeds
+    nominal = RigidBody.from_params(eso.observer.model)
+    stage = ObserverStage(make_observer(eso.observer, nominal.drag), nominal)
+    expected, omega_prev = [], None
+    for k in range(n):
+        est = stage.step(list(log.state[k, 0, :6]), omega_prev)
+        expected.append(list(est.velocity))
+        omega_prev = list(log.omega[k, 0])
+    assert np.allclose(again.velocity_hat[:, 0], expected, rtol=1e-6, atol=1e-6)
+    # and they are not the recorded GPEBO estimates (the requested observer was used)
+    assert np.abs(again.velocity_hat[:n, 0] - log.velocity_hat[:n, 0]).max() > 1e-4  # measured: 8e-4
+    # the scores are the RMS errors of these estimates against the recorded truth (after 5 s)
     assert all(np.isfinite(v) for v in errors["velocity_rms"].values())
+    from quad_gpebo_control.bag.evaluate import observer_errors
+
+    assert errors == observer_errors(again)  # scored on these estimates
+    _, gpebo_errors = reestimate(bag, SCENARIO)
+    assert errors["velocity_rms"] != gpebo_errors["velocity_rms"]
