@@ -258,8 +258,73 @@ def test_truncated_or_big_endian_bytes_are_malformed():
 
 # ----------------------------------------------------------------------------- raw CDR path
 
+_PRIMITIVE_SIZE = {"bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2, "int32": 4,
+                   "uint32": 4, "float32": 4, "int64": 8, "uint64": 8, "float64": 8}
+
+
+def _padding(data: bytes, msgtype: str) -> set[int]:
+    """Byte offsets of the alignment padding in a little-endian XCDR1 message of ``msgtype``.
+
+    Walks the type's fields (rosbags' Jazzy typestore: an independent description of the layout)
+    with CDR alignment relative to the end of the 4-byte encapsulation header, reading sequence and
+    string lengths from ``data``. rmw leaves padding bytes uninitialised, so they differ run to run.
+    """
+    import struct
+
+    from rosbags.interfaces import Nodetype
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    pad: set[int] = set()
+    pos = [0]  # offset after the encapsulation header
+
+    def align(n: int) -> None:
+        gap = -pos[0] % n
+        pad.update(range(4 + pos[0], 4 + pos[0] + gap))
+        pos[0] += gap
+
+    def u32() -> int:
+        align(4)
+        (v,) = struct.unpack_from("<I", data, 4 + pos[0])
+        pos[0] += 4
+        return v
+
+    def walk(node) -> None:
+        kind, desc = node
+        if kind == Nodetype.NAME:
+            for _name, sub in ts.fielddefs[desc][1]:
+                walk(sub)
+        elif kind == Nodetype.BASE:
+            typename = desc[0]
+            if typename == "string":
+                length = u32()  # includes the terminating NUL
+                pos[0] += length
+            else:
+                align(_PRIMITIVE_SIZE[typename])
+                pos[0] += _PRIMITIVE_SIZE[typename]
+        elif kind == Nodetype.ARRAY:
+            for _ in range(desc[1]):
+                walk(desc[0])
+        elif kind == Nodetype.SEQUENCE:
+            for _ in range(u32()):
+                walk(desc[0])
+        else:  # pragma: no cover
+            raise AssertionError(kind)
+
+    walk((Nodetype.NAME, msgtype))
+    # the walk covered the message, but for a few trailing bytes rmw may add (seen: 4 after JointState)
+    assert 0 <= len(data) - (4 + pos[0]) < 8, (msgtype, 4 + pos[0], len(data))
+    pad.update(range(4 + pos[0], len(data)))
+    return pad
+
+
+def _masked(data: bytes, pad: set[int]) -> bytes:
+    return bytes(0 if i in pad else b for i, b in enumerate(data))
+
+
 def test_raw_bytes_equal_what_rclpy_serialises():
-    """Our encoder's bytes deserialise to the fill_* message; rmw's bytes decode like read_*."""
+    """Our encoder's bytes equal rclpy's byte for byte, alignment padding masked (rmw leaves it
+    uninitialised; ours is zero); they deserialise to the fill_* message; rmw's bytes decode like read_*."""
     pose, vel, eta, omega = random_pose(), random_vector(6), random_vector(6), random_vector(4, 800.0)
     ref, rate = random_pose(), random_vector(6)
     k = 123_456
@@ -280,6 +345,11 @@ def test_raw_bytes_equal_what_rclpy_serialises():
         ours = encode(k, PERIOD, *args)
         theirs = serialize_message(msg)
         assert len(ours) == len(theirs), cls.__name__
+        msgtype = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+        pad = _padding(theirs, msgtype)
+        assert _padding(ours, msgtype) == pad, cls.__name__
+        assert _masked(ours, pad) == _masked(theirs, pad), cls.__name__
+        assert not any(ours[i] for i in pad), cls.__name__  # our padding is zero
         assert deserialize_message(ours, cls) == msg, cls.__name__
         expected = read(msg)
         expected = expected if isinstance(expected, tuple) else (expected,)
