@@ -84,8 +84,16 @@ def test_defaults_send_no_dds_packet_off_loopback(ros_env):
     child_environment().
     """
     _require_packet_capture()
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("dds_traffic_probe", PROBE)
+    probe_module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe_module)
+    if not probe_module.interfaces():  # as test_traffic_nodes does: zero packets there would prove nothing
+        pytest.skip("no interface other than lo: nothing to capture")
     base = _without_our_variables(ros_env.env)
     result = _probe(base, "--pub-apply", "--sub-env", "child")
+    assert result["interfaces"], result  # the capture watched at least one real interface
 
     assert result["returncodes"] == [0, 0], result
     assert result["received"] > 0, f"the subscriber got nothing over loopback: {result}"
