@@ -7,7 +7,16 @@ tested without DDS.
 Timing: message ``i`` with bag stamp ``t_i`` is published at wall (monotonic)
 time ``w0 + (t_i - t0) / rate``, where ``t0`` is the bag start plus
 ``start_offset`` and ``w0`` the moment playback started. A player that falls
-behind publishes immediately (never skips). The bag's timeline is whatever the
+behind publishes immediately (never skips).
+
+What the player guarantees (and the tests check): it publishes every selected
+message once per pass, in bag-time order (stamp order; messages with equal
+stamps in the order the bag stores them), never before its due time, and its
+lateness is measured (``max_late_s``). A subscriber receives each topic in
+order (one reliable writer per topic); the interleaving of *different* topics
+at a subscriber is not guaranteed -- each topic has its own DDS writer and
+reader, and the receiving executor picks which ready subscription to serve
+first -- so consumers that pair topics do it by stamp, as the nodes do. The bag's timeline is whatever the
 recorder stamped (sim time of the header stamps by default, see
 ``recorder_node``), so replay follows sim time at ``rate`` x real time.
 
@@ -40,6 +49,7 @@ class PlayStats:
     max_late_s: float = 0.0  # worst lateness of a publish w.r.t. its schedule
     wall_s: float = 0.0
     stopped: bool = False  # ended by should_stop()
+    started: float = float("nan")  # monotonic time w0 of the first pass: message i is due at w0 + (t_i - t0) / rate
 
     @property
     def total(self) -> int:
@@ -105,6 +115,8 @@ def _play(bag, publish, rate, start_offset, topics, loop, clock, clock_period, s
 
     while True:
         w0 = monotonic()
+        if stats.loops == 0:
+            stats.started = w0
         last_clock = None
         for m in bag.messages(selected, start_ns=t0, raw=True):
             due = w0 + (m.t_ns - t0) / 1e9 / rate

@@ -129,7 +129,7 @@ def main(args=None) -> int:
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=2))
         log.info(f"played {stats.total} messages in {stats.wall_s:.3f} s ({stats.loops} passes, "
-                 f"max lateness {stats.max_late_s * 1e3:.1f} ms)"
+                 f"max lateness {stats.max_late_s * 1e3:.1f} ms, started at monotonic {stats.started:.6f} s)"
                  + (" - stopped" if stats.stopped else ""))
     except QuadGpeboError as exc:
         print(f"error: {exc}", file=sys.stderr)
