@@ -40,11 +40,22 @@ def _writer_child(path: str, storage: str, flush_interval: float) -> int:
         i = 0
         while True:
             bag.write("/clock", i * 1_000_000, _clock_cdr(i))
-            os.write(1, f"{i}\n".encode())  # unbuffered: the parent sees exactly what was written
+            # unbuffered: the parent sees exactly what was written, and after which message each flush
+            # (inside write(), after the message) put everything so far on disk
+            os.write(1, f"{i} {bag.flushes}\n".encode())
             i += 1
             delay = t0 + i * 0.001 - time.monotonic()  # ~1 kHz
             if delay > 0:
                 time.sleep(delay)
+
+
+def _first_with(lines, flushes: int) -> int:
+    """The first message after which the writer had made ``flushes`` flushes (inf if none yet)."""
+    for line in lines:
+        i, f = map(int, line.split())
+        if f >= flushes:
+            return i
+    return 10**12
 
 
 @pytest.mark.parametrize("storage", STORAGES)
@@ -53,17 +64,25 @@ def test_sigkill_loses_at_most_flush_interval(tmp_path, storage):
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen([sys.executable, __file__, str(path), storage, "0.5"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    lines = []
     try:
         first = proc.stdout.readline()
-        assert first.strip() == b"0", proc.stderr.read()
-        time.sleep(2.0)
+        assert first.split()[0] == b"0", proc.stderr.read()
+        lines.append(first)
+        # kill 200 messages (0.2 s) after the third flush: conditions on the child's progress, not sleeps
+        while int(lines[-1].split()[1]) < 3 or int(lines[-1].split()[0]) < _first_with(lines, 3) + 200:
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+            lines.append(line)
         proc.send_signal(signal.SIGKILL)
         out, _ = proc.communicate(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    written = int((first + out).split()[-1]) + 1
+    records = [tuple(map(int, line.split())) for line in b"".join(lines + [out]).splitlines() if line.strip()]
+    written = records[-1][0] + 1
+    flushed_through = min(i for i, flushes in records if flushes == records[-1][1])  # messages 0..this on disk
     assert not (path / "metadata.yaml").exists()
 
     report = repair_bag(path)
@@ -73,8 +92,10 @@ def test_sigkill_loses_at_most_flush_interval(tmp_path, storage):
     assert values == list(range(len(values)))  # a prefix, in order, nothing invented
     assert report.topics == {"/clock": len(values)}
     lost = written - len(values)
-    print(f"{storage}: written {written}, recovered {len(values)}, lost {lost}")
-    assert 0 <= lost <= 700  # 0.5 s at 1 kHz + scheduling slack
+    print(f"{storage}: written {written}, last flush with message {flushed_through}, recovered {len(values)}, "
+          f"lost {lost} (written since that flush: {written - flushed_through - 1})")
+    # the guarantee: everything up to the last flush survives a SIGKILL; what came after may be lost
+    assert flushed_through + 1 <= len(values) <= written, (flushed_through, len(values), written)
     assert bag_info(path).message_count == len(values)
 
 
