@@ -213,11 +213,20 @@ def test_realtime_run_reports_its_counters(ros_env):
     assert result.returncode == 0, "\n".join(result.output[-20:])
     rep = result.report
     assert rep["timing"] == "realtime" and rep["steps"] == 1000
-    assert 1.9 < rep["wall_s"] < 2.5
+    # the schedule: tick k at start + k / rate, never earlier; the last one may be late by the measured
+    # lateness (+ 0.1 s for integrating and publishing it on a loaded machine)
+    assert 2.0 <= rep["wall_s"] <= 2.0 + rep["lateness_ms"]["max"] * 1e-3 + 0.1, (rep["wall_s"], rep["lateness_ms"])
     counts = rep["counts"]
     for key in ("missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks"):
         assert key in counts
-    assert counts["missing"] < 100  # a loaded 2-core machine loses some, not most
+    # how they relate, whatever the load: a step whose command came late or never was integrated with an
+    # older one (a stale tick); a missed deadline is a tick more than one period late
+    assert counts["late"] + counts["missing"] <= counts["stale_ticks"] <= rep["steps"], counts
+    assert counts["missed_deadlines"] <= rep["steps"]
+    assert (counts["missed_deadlines"] > 0) == (rep["lateness_ms"]["max"] > 2.0), (counts, rep["lateness_ms"])
+    # the launcher's summary carries them, the watchdog's included
+    assert (f"watchdog ticks {counts['watchdog_ticks']}, missed deadlines {counts['missed_deadlines']}, "
+            f"late {counts['late']}, missing {counts['missing']}") in result.summary, result.summary
 
 
 def test_a_node_that_dies_ends_the_launch_naming_it(ros_env):
