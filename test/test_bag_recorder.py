@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 NS = "/quad"
 TOPICS = {"pose": "geometry_msgs/msg/PoseStamped", "rotor_speeds": "sensor_msgs/msg/JointState"}
 RATE = 500.0
+SIGNAL_AFTER = 1500  # messages per topic published before the recorder gets its signal (3 s at RATE)
 
 
 # ----------------------------------------------------------------------------- child process
@@ -74,6 +75,8 @@ def _publisher(out: str, rate: float, duration: float, wait: float) -> int:
             pose_pub.publish(p)
             rotor_pub.publish(j)
             sent.append((i, t_before))
+            if i % 250 == 0:
+                print(f"sent {i}", flush=True)  # progress: the test signals the recorder on a count, not a clock
             delay = t_start + i * period - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -169,9 +172,9 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
     pub = None
     try:
         _wait_line(rec, "recording to", 10)
-        pub = _start_publisher(ros_env.env, sent_file, duration=5.0)
+        pub = _start_publisher(ros_env.env, sent_file, duration=60.0)  # stopped by SIGTERM below
         _wait_line(pub, "publishing", 10)
-        time.sleep(3.0)
+        _wait_line(pub, f"sent {SIGNAL_AFTER}", 60)  # however slowly the publisher runs on a loaded machine
         t_signal = time.time_ns()
         rec.send_signal(getattr(signal, sig))
         rec_out, _ = rec.communicate(timeout=10)
@@ -184,7 +187,7 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
 
     sent = json.loads(sent_file.read_text())
     before = {i for i, t in sent if t < t_signal}
-    assert len(before) > 2.5 * RATE * 0.8, f"publisher too slow: {len(before)} messages in 3 s"
+    assert len(before) >= SIGNAL_AFTER
 
     if sig == "SIGKILL":
         assert rec.returncode == -signal.SIGKILL
