@@ -479,6 +479,8 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
                 raise RuntimeError(f"scheme {scheme}: run failed ({result.failed}, code {result.returncode})\n{tail}")
             out["schemes"][scheme] = _metrics_from_trace(trace)
             out["runs"][scheme] = result.report
+            out.setdefault("summaries", {})[scheme] = result.summary
+            out.setdefault("missed", {})[scheme] = result.missed
     return out
 
 
