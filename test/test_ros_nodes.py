@@ -277,3 +277,65 @@ def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expect
         proc.communicate(timeout=15)
     assert subscribed == expected
     assert not any("ground_truth" in name for name in subscribed)
+
+
+@pytest.mark.parametrize("timing", ["lockstep", "realtime"])
+def test_ctrl_c_stops_a_launch_cleanly_with_partial_reports(ros_env, tmp_path, timing):
+    """SIGINT to ``quad-gpebo launch`` mid-run (recording): every node stops without a FATAL line or a
+    traceback and prints its partial report; the summary says where the run stopped; nothing survives."""
+    import json
+    import os
+    import signal
+
+    from quad_gpebo_control.bag import open_bag
+
+    argv = [sys.executable, "-m", "quad_gpebo_control.cli", "launch", str(CONFIG), "--timing", timing,
+            "--duration", "30", "--domain-id", str(ros_env.domain_id), "--output-dir", str(tmp_path / "bags"),
+            "--set", "all:control_rate=500"]
+    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    lines: list[str] = []
+    children: list[int] = []
+    try:
+        for line in proc.stdout:  # until the run is under way (a condition, not a sleep)
+            lines.append(line.rstrip("\n"))
+            if "all topics matched" in line:
+                break
+        children = [int(p) for p in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                                   text=True).stdout.split()]
+        assert len(children) == 4, (children, lines[-20:])  # recorder, observer, controller, plant
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+        lines += rest.splitlines()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    text = "\n".join(lines)
+    assert proc.returncode == 130, text[-3000:]
+    assert "FATAL" not in text and "Traceback" not in text and "Error occurred at" not in text, text[-3000:]
+    reports = {}
+    for line in lines:
+        if "QUAD_GPEBO_REPORT " in line:
+            name = line.split("]", 1)[0].lstrip("[")
+            reports[name] = json.loads(line.split("QUAD_GPEBO_REPORT ", 1)[1])
+    assert set(reports) == {"plant", "observer", "controller", "recorder"}, text[-3000:]
+    plant = reports["plant"]
+    assert plant["stopped_by"] == "SIGINT" and 0 < plant["steps"] < 15000, plant
+    assert f"interrupted at step {plant['steps']} of 15000" in text
+    assert reports["observer"]["stopped_by"] == reports["controller"]["stopped_by"] == "SIGINT"
+    summary = next(line for line in lines if "summary:" in line)
+    assert f"plant {plant['steps']} steps" in summary and "stopped by SIGINT" in summary, summary
+    assert f"watchdog ticks {plant['counts']['watchdog_ticks']}" in summary, summary
+    assert "[interrupted]" in summary, summary
+    # nothing outlives the launch
+    for pid in children:
+        assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z", pid
+    # the bag is complete; in lockstep the recorder gated the plant: it missed nothing
+    (bag,) = (tmp_path / "bags").iterdir()
+    with open_bag(bag) as b:
+        assert b.topics["/quad/pose"].count >= plant["steps"]
+    if timing == "lockstep":
+        import re
+
+        assert re.search(r"recorder \d+ messages, missed 0 ", summary), summary
