@@ -555,7 +555,7 @@ def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_en
     SIGKILL), so a fixed duration could end before it.
     """
     period = conv.period_ns(RT_RATE)
-    overrides = _realtime_overrides(tmp_path, 30.0)
+    overrides = _realtime_overrides(tmp_path, 120.0)  # stopped by the test once the law is back
     probe = _Probe(ros_env.domain_id, gate_pose=3)  # the plant waits for it, the observer and the controller
     observer = _Node("observer", ros_env, overrides, "timing:=realtime")
     controller = _Node("controller", ros_env, overrides, "timing:=realtime")
@@ -571,11 +571,11 @@ def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_en
 
     try:
         plant.out.wait_for("all topics matched", 60)
-        time.sleep(1.0)
+        probe.wait_for_step(int(RT_RATE), 30)  # 1 s into the run
         k_kill = probe.k
         observer.kill()
-        controller.out.wait_for("estimates stale at step", 5)
-        time.sleep(0.5)
+        stale_line = controller.out.wait_for("estimates stale at step", 5)
+        probe.wait_for_step(int(stale_line.split("step ")[1].split()[0]) + int(0.5 * RT_RATE), 30)  # 0.5 s out
         restarted = _Node("observer", ros_env, overrides, "timing:=realtime")
         nodes.append(restarted)
         back = controller.out.wait_for("control resumed", 20)
@@ -584,7 +584,11 @@ def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_en
         while not (law_commands_since(k_back) >= RT_RATE and law_at_the_end()) and time.monotonic() < deadline:
             time.sleep(0.1)
         commands = probe.controller_commands()
-        time.sleep(1.2)  # one more diagnostics period: the counters cover these commands
+        hovered = sum(1 for _, _, v in commands if all(w == HOVER for w in v))
+        deadline = time.monotonic() + 5  # the controller's next diagnostics cover these commands
+        while (probe.counter("controller", "stale_steps") + probe.counter("controller", "fallback_steps") < hovered
+               and time.monotonic() < deadline):
+            time.sleep(0.05)
         stale_steps = probe.counter("controller", "stale_steps")
         fallback_steps = probe.counter("controller", "fallback_steps")
         assert plant.proc.poll() is None, "the plant kept running throughout\n" + plant.out.text()[-3000:]
