@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import types
 
 import pytest
 
@@ -40,8 +41,25 @@ def test_the_rule_picks_the_least_ise_within_one_bound_for_every_observer():
     tight = select(ROWS, bound=45.0)
     assert tight["chosen"]["eso"] is None and tight["chosen"]["gpebo"]["value"] == 0.5
     text = format_tune(ROWS, choice)
-    assert "does not survive" in text or "survives" in text
     assert "CNFTSM+ESO: w_o = 100 rad/s" in text
+    # chosen: NFTSM ISE 30 > ESO 6 > ARGPEBO 5 on every axis (10 > 2 > 1.67 each): the ranking survives
+    for metric in ("ISE", "IAE"):
+        assert (f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) survives: "
+                "x holds, y holds, z holds;") in text, text
+    # loose bound: ESO 200 (ISE 1) beats ARGPEBO 2 (ISE 2) on every axis: the ranking does not survive
+    loose_text = format_tune(ROWS, loose)
+    for metric in ("ISE", "IAE"):
+        assert (f"paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO ({metric}) does not survive: "
+                "x fails, y fails, z fails;") in loose_text, loose_text
+    # ARGPEBO better than ESO on x only: the ranking partly survives
+    partly = [dict(r) for r in ROWS]
+    for r in partly:
+        if r["scheme"] == "gpebo" and r["value"] == 1.0:
+            worse = {"x": 1.0, "y": 3.0, "z": 3.0}  # ESO 100 has 2.0 per axis
+            r["noisy"] = r["clean"] = {m: dict(worse) for m in ("ISE", "IAE", "RMSE", "peak")}
+    partly_text = format_tune(partly, select(partly))
+    assert ("paper's ranking NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO (ISE) partly survives: "
+            "x holds, y fails, z fails;") in partly_text, partly_text
 
 
 def test_the_default_bound_needs_the_papers_gpebo():
@@ -81,6 +99,31 @@ def test_a_tiny_tune_runs_end_to_end():
     assert "The paper's table under the rule" in format_tune(rows, select(rows))
 
 
-def test_batch_bench_measures_every_path():
+def test_batch_bench_measures_one_run_and_both_batch_paths(monkeypatch):
+    """The bench times one run alone and one batch of B serially and over threads: a clock advanced only by them."""
+    from quad_gpebo_control.montecarlo import bench
+
+    now = [0.0]
+    calls = []
+
+    def timed(fn, name, cost):
+        def run(*args, **kwargs):
+            out = fn(*args, **kwargs)
+            job = args[0] if name == "simulate_job" else None
+            calls.append((name, len(job.variants) if job is not None else 1, kwargs.get("parallel", False)))
+            now[0] += cost(calls[-1])  # the time this call "took"
+            return out
+        return run
+
+    clock = types.SimpleNamespace(perf_counter=lambda: now[0], process_time=lambda: now[0])
+    monkeypatch.setattr(bench, "time", clock)
+    monkeypatch.setattr(bench, "run_variant", timed(bench.run_variant, "run_variant", lambda c: 0.5))
+    monkeypatch.setattr(bench, "simulate_job", timed(bench.simulate_job, "simulate_job",
+                                                     lambda c: 2.0 if not c[2] else 1.0))
     r = batch_bench(load_scenario(default_config_path()), batch=16, seconds=0.05)
-    assert r["single"] > 0 and r["serial"] > 0 and r["threads"] > 0 and r["steps"] == 50 and r["batch"] == 16
+    assert r["steps"] == 50 and r["batch"] == 16
+    timed_calls = [c for c in calls if c[0] == "run_variant" or c[1] == 16]
+    assert timed_calls == [("run_variant", 1, False), ("run_variant", 1, False), ("simulate_job", 16, False),
+                           ("simulate_job", 16, True)]
+    assert r["single"] == 50 / 0.5 and r["serial"] == 50 * 16 / 2.0 and r["threads"] == 50 * 16 / 1.0
+    assert r["serial_cpu_us"] == 2.0 / (50 * 16) * 1e6

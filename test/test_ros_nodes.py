@@ -40,7 +40,9 @@ def test_lockstep_through_the_nodes_equals_the_offline_loop(ros_env, scheme):
     log = simulation.simulate(load_scenario(CONFIG).with_observer(kind), duration=duration)
     offline = tracking_metrics(log.t, log.position_error[:, 0])
     got = nodes["schemes"][scheme]
-    for metric in ("ISE", "IAE"):  # the nodes call the offline kernels, with the offline loop's conversions
+    # The nodes call the offline kernels and the offline loop makes the nodes' conversions (pose quaternion
+    # round trip, odometry twist, yaw unwrap): the same arithmetic, so the same numbers (rotor speeds bit for bit).
+    for metric in ("ISE", "IAE"):
         for axis in "xyz":
             assert got[metric][axis] == pytest.approx(offline[metric][axis], rel=1e-12), (metric, axis)
     run = nodes["runs"][scheme]
@@ -213,11 +215,20 @@ def test_realtime_run_reports_its_counters(ros_env):
     assert result.returncode == 0, "\n".join(result.output[-20:])
     rep = result.report
     assert rep["timing"] == "realtime" and rep["steps"] == 1000
-    assert 1.9 < rep["wall_s"] < 2.5
+    # the schedule: tick k at start + k / rate, never earlier; the last one may be late by the measured
+    # lateness (+ 0.1 s for integrating and publishing it on a loaded machine)
+    assert 2.0 <= rep["wall_s"] <= 2.0 + rep["lateness_ms"]["max"] * 1e-3 + 0.1, (rep["wall_s"], rep["lateness_ms"])
     counts = rep["counts"]
     for key in ("missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks"):
         assert key in counts
-    assert counts["missing"] < 100  # a loaded 2-core machine loses some, not most
+    # how they relate, whatever the load: a step whose command came late or never was integrated with an
+    # older one (a stale tick); a missed deadline is a tick more than one period late
+    assert counts["late"] + counts["missing"] <= counts["stale_ticks"] <= rep["steps"], counts
+    assert counts["missed_deadlines"] <= rep["steps"]
+    assert (counts["missed_deadlines"] > 0) == (rep["lateness_ms"]["max"] > 2.0), (counts, rep["lateness_ms"])
+    # the launcher's summary carries them, the watchdog's included
+    assert (f"watchdog ticks {counts['watchdog_ticks']}, missed deadlines {counts['missed_deadlines']}, "
+            f"late {counts['late']}, missing {counts['missing']}") in result.summary, result.summary
 
 
 def test_a_node_that_dies_ends_the_launch_naming_it(ros_env):
@@ -268,3 +279,65 @@ def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expect
         proc.communicate(timeout=15)
     assert subscribed == expected
     assert not any("ground_truth" in name for name in subscribed)
+
+
+@pytest.mark.parametrize("timing", ["lockstep", "realtime"])
+def test_ctrl_c_stops_a_launch_cleanly_with_partial_reports(ros_env, tmp_path, timing):
+    """SIGINT to ``quad-gpebo launch`` mid-run (recording): every node stops without a FATAL line or a
+    traceback and prints its partial report; the summary says where the run stopped; nothing survives."""
+    import json
+    import os
+    import signal
+
+    from quad_gpebo_control.bag import open_bag
+
+    argv = [sys.executable, "-m", "quad_gpebo_control.cli", "launch", str(CONFIG), "--timing", timing,
+            "--duration", "30", "--domain-id", str(ros_env.domain_id), "--output-dir", str(tmp_path / "bags"),
+            "--set", "all:control_rate=500"]
+    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    lines: list[str] = []
+    children: list[int] = []
+    try:
+        for line in proc.stdout:  # until the run is under way (a condition, not a sleep)
+            lines.append(line.rstrip("\n"))
+            if "all topics matched" in line:
+                break
+        children = [int(p) for p in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                                   text=True).stdout.split()]
+        assert len(children) == 4, (children, lines[-20:])  # recorder, observer, controller, plant
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+        lines += rest.splitlines()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    text = "\n".join(lines)
+    assert proc.returncode == 130, text[-3000:]
+    assert "FATAL" not in text and "Traceback" not in text and "Error occurred at" not in text, text[-3000:]
+    reports = {}
+    for line in lines:
+        if "QUAD_GPEBO_REPORT " in line:
+            name = line.split("]", 1)[0].lstrip("[")
+            reports[name] = json.loads(line.split("QUAD_GPEBO_REPORT ", 1)[1])
+    assert set(reports) == {"plant", "observer", "controller", "recorder"}, text[-3000:]
+    plant = reports["plant"]
+    assert plant["stopped_by"] == "SIGINT" and 0 < plant["steps"] < 15000, plant
+    assert f"interrupted at step {plant['steps']} of 15000" in text
+    assert reports["observer"]["stopped_by"] == reports["controller"]["stopped_by"] == "SIGINT"
+    summary = next(line for line in lines if "summary:" in line)
+    assert f"plant {plant['steps']} steps" in summary and "stopped by SIGINT" in summary, summary
+    assert f"watchdog ticks {plant['counts']['watchdog_ticks']}" in summary, summary
+    assert "[interrupted]" in summary, summary
+    # nothing outlives the launch
+    for pid in children:
+        assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z", pid
+    # the bag is complete; in lockstep the recorder gated the plant: it missed nothing
+    (bag,) = (tmp_path / "bags").iterdir()
+    with open_bag(bag) as b:
+        assert b.topics["/quad/pose"].count >= plant["steps"]
+    if timing == "lockstep":
+        import re
+
+        assert re.search(r"recorder \d+ messages, missed 0 ", summary), summary
