@@ -75,7 +75,8 @@ ST_HAS_PSI = 37
 ST_CPSI_PREV = 38  # last yaw the controller acted on (its own unwrap)
 ST_HAS_CPSI = 39
 ST_CPREV = 40  # 2: the commands phi_c, theta_c of the previous call (command filter)
-ST_OBS = 44  # observer state (below)
+ST_TRIG = 44  # 6: sin, cos of phi, theta, psi of the observer's last pose (reused by the next step's b0)
+ST_OBS = 52  # observer state (below)
 # restarting wrapper, at ST_OBS
 R_K, R_SERVING, R_FRESH, R_READY, R_NEXT, R_RESTARTS, R_WEIGHT = range(7)
 R_SLOTS = 8
@@ -368,10 +369,19 @@ def lumped_disturbance(body, x, ext, out):
 
 
 @njit(cache=True, error_model="numpy")
-def channel_inputs(body, u, phi, theta, psi, out):
-    """Known input ``b_i`` of each channel: ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ..."""
-    sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    spsi, cpsi = math.sin(psi), math.cos(psi)
+def attitude_trig(phi, theta, psi, tr):
+    """``tr = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)``."""
+    tr[0], tr[1], tr[2], tr[3] = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    tr[4], tr[5] = math.sin(psi), math.cos(psi)
+
+
+@njit(cache=True, error_model="numpy")
+def channel_inputs(body, u, tr, out):
+    """Known input ``b_i`` of each channel: ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ...
+
+    ``tr``: :func:`attitude_trig` of the attitude.
+    """
+    sphi, cphi, stheta, ctheta, spsi, cpsi = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
     cs = cphi * stheta
     tx, ty, tz = cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
     a = u[0] / body[B_MASS]
@@ -410,11 +420,10 @@ def quaternion_round_trip(phi, theta, psi, out):
 
 
 @njit(cache=True, error_model="numpy")
-def body_twist(pose, velocity, out):
-    """``(R^T v, p, q, r)`` from the core's velocity at ``pose`` (the observer node's odometry twist)."""
-    phi, theta, psi = pose[3], pose[4], pose[5]
-    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), \
-        math.cos(psi)
+def body_twist(tr, velocity, out):
+    """``(R^T v, p, q, r)`` from the core's velocity (the observer node's odometry twist); ``tr``: the pose's
+    :func:`attitude_trig`."""
+    sf, cf, st, ct, sp, cp = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
     vx, vy, vz = velocity[0], velocity[1], velocity[2]
     dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
     a, b = cp * st, sp * st
@@ -774,6 +783,8 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
     attitude with the rotor speeds ``st[ST_OMEGA:]`` held in between.
     """
     kind = oc[O_KIND]
+    tr = ws[7, 6:12]
+    attitude_trig(y[3], y[4], y[5], tr)
     if st[ST_STARTED] == 0.0:
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
@@ -788,8 +799,8 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
     else:
         u, b0, b1 = ws[5, :4], ws[6, :6], ws[7, :6]
         mixer(st[ST_OMEGA:ST_OMEGA + 4], obs_body, u)
-        channel_inputs(obs_body, u, st[ST_YPREV + 3], st[ST_YPREV + 4], st[ST_YPREV + 5], b0)
-        channel_inputs(obs_body, u, y[3], y[4], y[5], b1)
+        channel_inputs(obs_body, u, st[ST_TRIG:ST_TRIG + 6], b0)  # the previous pose's attitude
+        channel_inputs(obs_body, u, tr, b1)
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
                 restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws)
@@ -801,6 +812,7 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
             fd_update(oc, st, y, est)
     for i in range(6):
         st[ST_YPREV + i] = y[i]
+        st[ST_TRIG + i] = tr[i]
 
 
 # ---------------------------------------------------------------- controller
@@ -991,7 +1003,7 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
             for i in range(3):
                 yc[i] = y[i]
                 yc[3 + i] = rt[i]
-            body_twist(y, est, twist)
+            body_twist(st[ST_TRIG:ST_TRIG + 6], est, twist)  # the trig of y, from the observer stage
             core_velocity(yc, twist, est_c)
             for i in range(6, 12):
                 est_c[i] = est[i]
