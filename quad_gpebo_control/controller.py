@@ -49,9 +49,9 @@ Numerical guards
   so the thrust never points down, ``theta_d`` stays in (-pi/2, pi/2) and the
   norm under ``phi_d``'s division is at least ``thrust_floor``.
 * ``arcsin``: its argument is clipped to [-1, 1] (it can exceed 1 by rounding).
-* Finite in, finite out: the tracking errors, ``x2_hat`` and ``eta_hat`` enter
-  the law clipped to ``+-SIGNAL_LIMIT = 1e6`` (SI units: m, m/s, m/s^2, rad,
-  ...), far beyond any flight but small enough that every power and product
+* Finite in, finite out: the tracking errors, ``x2_hat``, ``eta_hat`` and the
+  reference acceleration enter the law clipped to ``+-SIGNAL_LIMIT = 1e6`` (SI
+  units: m, m/s, m/s^2, rad, ...), far beyond any flight but small enough that every power and product
   of the law stays finite. So for finite poses and estimates (any size) and
   a model with the validated, physically sized coefficients, the rotor speeds
   are finite.
@@ -138,9 +138,10 @@ class SlidingModeLoop:
             eta_hat: Value) -> tuple[Value, Value]:
         """Required channel input ``b`` of channel i (see the module docstring) and its surface S.
 
-        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` are clipped to ``+-SIGNAL_LIMIT`` first.
+        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` and ``ref_acc`` are clipped to ``+-SIGNAL_LIMIT`` first.
         """
         e, edot, x2_hat, eta_hat = _limit(e), _limit(edot), _limit(x2_hat), _limit(eta_hat)
+        ref_acc = _limit(ref_acc)  # the command filter's w_n^2 (c - v) is huge for a filter started at a huge attitude
         s = self.surface(i, e, edot)
         shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
             1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))

@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from quad_gpebo_control.allocation import allocate, signed_sqrt, squared_speeds
@@ -86,6 +86,9 @@ finite = st.floats(-1e300, 1e300, allow_nan=False) | st.floats(-10.0, 10.0)
 @given(y=st.lists(finite, min_size=6, max_size=6), velocity=st.lists(finite, min_size=6, max_size=6),
        disturbance=st.lists(finite, min_size=6, max_size=6), t=st.floats(0.0, 1e6),
        mode=st.sampled_from(["signed", "limited"]))
+# found by hypothesis: a filter started at a huge measured attitude feeds w_n^2 (c - v) ~ 5e302 forward
+@example(y=[0.0, 0.0, 0.0, 0.0, 5.562062559264004e298, 0.0], velocity=[0.0] * 6, disturbance=[0.0] * 6, t=0.0,
+         mode="signed")
 def test_finite_inputs_give_finite_rotor_speeds(y, velocity, disturbance, t, mode):
     ctrl = controller(mode)
     for k in range(3):  # a few steps: the command filter carries state
