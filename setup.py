@@ -19,8 +19,9 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         (
             f"share/{package_name}/config",
-            sorted(glob("config/*.yaml") + glob("config/*.xml")),
+            sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.rviz")),
         ),
+        (f"share/{package_name}/launch", sorted(glob("launch/*.launch.*"))),
     ],
     zip_safe=False,
     python_requires=">=3.10",

@@ -240,8 +240,8 @@ def print_node_bench(report: dict) -> None:
 # ---------------------------------------------------------------- params
 
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--node", choices=("plant", "observer", "controller"), default=None,
-                        help="only this node (default: all three)")
+    parser.add_argument("--node", choices=("plant", "observer", "controller", "recorder", "player"), default=None,
+                        help="only this node (default: all)")
 
 
 def _cell(text: str) -> str:
@@ -250,16 +250,17 @@ def _cell(text: str) -> str:
 
 
 def parameter_table(node: str | None = None) -> str:
-    """The Markdown parameter tables of the README (generated from the schemas)."""
-    from .params import NODE_SCHEMAS, parameter_specs
+    """The Markdown parameter tables of the README (generated from the schemas and ``NODE_LOCAL``)."""
+    from .params import NODE_LOCAL, NODE_SCHEMAS, parameter_specs
 
     out = []
-    for name, schema in NODE_SCHEMAS.items():
+    for name in (*NODE_SCHEMAS, *(n for n in NODE_LOCAL if n not in NODE_SCHEMAS)):
         if node and name != node:
             continue
         out += [f"#### `{name}`", "", "| parameter | default | unit | allowed | run-time | meaning |",
                 "|---|---|---|---|---|---|"]
-        for spec in parameter_specs(schema):
+        schema_specs = parameter_specs(NODE_SCHEMAS[name]) if name in NODE_SCHEMAS else []
+        for spec in [*schema_specs, *NODE_LOCAL.get(name, ())]:
             default = spec.default
             if isinstance(default, tuple) and len(set(default)) == 1 and len(default) > 1:
                 default = f"{default[0]!r} x{len(default)}"

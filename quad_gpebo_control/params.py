@@ -335,6 +335,118 @@ class ControllerParams:
 NODE_SCHEMAS: dict[str, type] = {"plant": PlantParams, "observer": ObserverParams, "controller": ControllerParams}
 
 
+# --------------------------------------------------------------------------
+# Node-local parameters
+# --------------------------------------------------------------------------
+# How a node runs, not what it simulates: not part of a Scenario, but
+# validated by the same check_value and accepted wherever a node's schema
+# parameters are (params files -- what launch_ros writes for ``parameters=[{...}]``
+# --, ``-p``, ``ros2 param set``). The recorder and player have only these.
+
+EXECUTORS = ("events", "single")
+TIMINGS = ("lockstep", "realtime")
+STORAGES = ("mcap", "sqlite3")  # == bag.writer.STORAGES (tested)
+TIME_SOURCES = ("header", "receive")  # == bag.recorder_node.TIME_SOURCES (tested)
+
+
+def local_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
+                low: float | None = None, low_open: bool = False, read_only: bool = True,
+                unit: str = "") -> "ParamSpec":
+    """A node-local parameter (see :data:`NODE_LOCAL`); ``low`` bounds it (inclusive unless ``low_open``)."""
+    return ParamSpec(name=name, default=default, kind=_leaf_kind(default), doc=doc, unit=unit, low=low, high=None,
+                     low_open=low_open, high_open=False, choices=choices, read_only=read_only, length=None)
+
+
+def _viz_params() -> tuple["ParamSpec", ...]:
+    return (
+        local_param("viz", False, "publish live views for RViz / Foxglove (nav_msgs/Path, visualization_msgs/"
+                    "MarkerArray, frame 'world'; see ros/viz.py)"),
+        local_param("viz_rate", 20.0, "rate of the live views (decimated from the control rate)", low=0.0,
+                    low_open=True, unit="Hz"),
+        local_param("viz_path_length", 1000, "poses kept in each live path (oldest dropped)", low=2),
+    )
+
+
+def _executor(doc: str = "rclpy executor") -> "ParamSpec":
+    return local_param("executor", "events", doc, choices=EXECUTORS)
+
+
+def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
+    return {
+        "plant": (
+            local_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
+            local_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the "
+                        "observer, plus the controller in realtime (it subscribes to pose only then)", low=0),
+            _executor(),
+            local_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
+                        "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
+            *_viz_params(),
+        ),
+        "observer": (
+            local_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
+                        choices=TIMINGS),
+            _executor(),
+        ),
+        "controller": (
+            local_param("timing", "lockstep", "as the plant's 'timing': realtime enables the stale-estimate "
+                        "fallback", choices=TIMINGS),
+            _executor(),
+            *_viz_params(),
+        ),
+        "recorder": (
+            local_param("output_dir", "bags", "the bag goes to <output_dir>/<scheme>-<UTC time>/"),
+            local_param("scheme", "run", "name of the run, in the bag's directory name and metadata"),
+            local_param("bag_path", "", "explicit bag directory (must not exist); overrides output_dir and scheme"),
+            local_param("storage", "mcap", "bag storage plug-in", choices=STORAGES),
+            local_param("time_source", "header", "'header': the message stamps (sim time); 'receive': the "
+                        "node clock at reception", choices=TIME_SOURCES),
+            local_param("flush_interval", 0.5, "data reach the file at least this often", low=0.0,
+                        low_open=True, unit="s"),
+            local_param("depth", 1000, "subscription queue depth", low=1),
+            local_param("topics", ("",), "topics to record (default: the whole topic contract)"),
+            local_param("drain_timeout", 0.5, "longest drain of delivered messages after a signal", low=0.0,
+                        unit="s"),
+            _executor(),
+            local_param("gate_topic", "", "subscribe to this topic only once every other one is matched "
+                        "(empty: off)"),
+            local_param("gate_timeout", 10.0, "open the gate after this long anyway", low=0.0, unit="s"),
+            local_param("compress", False, "zstd chunk compression"),
+        ),
+        "player": (
+            local_param("bag_path", "", "the bag to play (required)"),
+            local_param("rate", 1.0, "playback speed factor", low=0.0, low_open=True),
+            local_param("start_offset", 0.0, "bag time skipped at the start", low=0.0, unit="s"),
+            local_param("topics", ("",), "topics to play (default: all; absolute names as in the bag)"),
+            local_param("loop", False, "play again from the start at the end"),
+            local_param("publish_clock", False, "publish /clock from the bag's timeline instead of the "
+                        "recorded /clock"),
+            local_param("clock_period", 0.01, "bag time between /clock ticks in gaps", low=0.0, low_open=True,
+                        unit="s"),
+            local_param("wait_for_subscribers", False, "wait until every replay publisher has a subscriber"),
+            local_param("wait_timeout", 10.0, "longest wait for subscribers", low=0.0, unit="s"),
+            local_param("delay", 0.0, "wait this long before playing", low=0.0, unit="s"),
+        ),
+    }
+
+
+def node_local_specs(node: str) -> tuple["ParamSpec", ...]:
+    """The node-local parameters of ``node`` (``plant``, ..., ``recorder``, ``player``)."""
+    return NODE_LOCAL[node]
+
+
+def node_parameter_names(node: str) -> set[str]:
+    """Every parameter name ``node`` accepts: its schema's, its node-local ones and ROS's own."""
+    names = set(ROS_BUILTIN_PARAMETERS) | {s.name for s in NODE_LOCAL.get(node, ())}
+    if node in NODE_SCHEMAS:
+        names |= {s.name for s in parameter_specs(NODE_SCHEMAS[node])}
+    return names
+
+
+def all_parameter_names() -> set[str]:
+    """Every name some node accepts (what a shared ``/**`` section may hold)."""
+    return set().union(*(node_parameter_names(n) for n in (*NODE_SCHEMAS, *NODE_LOCAL)))
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything one run needs: the three nodes' parameters, from one file."""
@@ -444,6 +556,9 @@ def _spec(f: dataclasses.Field, name: str, default: Any) -> ParamSpec:
                      low=m.get("low"), high=m.get("high"), low_open=m.get("low_open", False),
                      high_open=m.get("high_open", False), choices=m.get("choices"),
                      read_only=m.get("read_only", False), length=len(default) if fixed else None)
+
+
+NODE_LOCAL: dict[str, tuple[ParamSpec, ...]] = _node_local()
 
 
 # --------------------------------------------------------------------------
@@ -640,11 +755,12 @@ def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: s
     """The values a node ``namespace/node`` gets from a params file, in file order.
 
     With ``strict``, unknown names raise ConfigError (see the module docstring).
+    The result holds the node's schema parameters and its node-local ones
+    (:data:`NODE_LOCAL`; :func:`split_local` separates them).
     """
     fqn = namespace.rstrip("/") + "/" + node
-    schema = NODE_SCHEMAS[node]
-    own = {s.name for s in parameter_specs(schema)} | ROS_BUILTIN_PARAMETERS
-    everyone = own.union(*({s.name for s in parameter_specs(c)} for c in NODE_SCHEMAS.values()))
+    own = node_parameter_names(node)
+    everyone = all_parameter_names()
     values: dict[str, Any] = {}
     for name, flat in sections.items():
         if not _section_regex(name).match(fqn):
@@ -658,10 +774,21 @@ def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: s
     return values
 
 
+def split_local(node: str, values: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``values`` -> (schema values, node-local values checked with :func:`check_value`)."""
+    specs = {s.name: s for s in NODE_LOCAL.get(node, ())}
+    schema_values = {k: v for k, v in values.items() if k not in specs}
+    local = {k: check_value(specs[k], v) for k, v in values.items() if k in specs}
+    return schema_values, local
+
+
 def load_scenario(path: str | Path, namespace: str = "/quad") -> Scenario:
-    """Load and validate the plant, observer and controller parameters of one file."""
+    """Load and validate the plant, observer and controller parameters of one file.
+
+    Node-local parameters in the file are validated too, then left out (they are not part of a scenario).
+    """
     sections = read_params_file(path)
-    parts = {node: build(NODE_SCHEMAS[node], node_parameters(sections, node, namespace))
+    parts = {node: build(NODE_SCHEMAS[node], split_local(node, node_parameters(sections, node, namespace))[0])
              for node in NODE_NAMES}
     return Scenario(**parts, source=str(path))
 

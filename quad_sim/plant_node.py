@@ -63,7 +63,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from quad_gpebo_control.errors import DivergedError, MessageError
-from quad_gpebo_control.params import PlantParams
+from quad_gpebo_control.params import PlantParams, node_local_specs
 from quad_gpebo_control.ros import topics
 from quad_gpebo_control.ros.conversions import (
     accel_bytes,
@@ -75,12 +75,10 @@ from quad_gpebo_control.ros.conversions import (
     rotor_speeds_from_bytes,
 )
 from quad_gpebo_control.ros.node_params import (
-    EXECUTORS,
     Diagnostics,
     SchemaParameters,
     Throttle,
     clock_qos,
-    extra_param,
     loop_qos,
     make_executor,
     publisher_qos,
@@ -96,14 +94,7 @@ REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
 GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
 
-EXTRAS = (
-    extra_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
-    extra_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the observer, "
-                "plus the controller in realtime (it subscribes to pose only then)", low=0),
-    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
-    extra_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
-                "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
-)
+EXTRAS = node_local_specs(NODE_NAME)  # quad_gpebo_control.params.NODE_LOCAL
 
 
 def _percentiles(values) -> dict:

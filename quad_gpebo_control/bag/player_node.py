@@ -43,6 +43,7 @@ def main(args=None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from quad_gpebo_control.errors import ConfigError, QuadGpeboError
+    from quad_gpebo_control.ros.node_params import check_local_parameters
 
     from .player import CLOCK_TOPIC, play
     from .qos import choose_playback_qos, qos_to_rclpy
@@ -60,6 +61,7 @@ def main(args=None) -> int:
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node(NODE_NAME)
+        check_local_parameters(node, NODE_NAME)  # params.NODE_LOCAL['player']: typed, one-line errors
         p = node.declare_parameter
         bag_path = p("bag_path", "").value
         rate = float(p("rate", 1.0).value)

@@ -109,12 +109,14 @@ def _make_node_class():
 
     from quad_gpebo_control.errors import ConfigError
     from quad_gpebo_control.ros import topics as contract
+    from quad_gpebo_control.ros.node_params import check_local_parameters
 
     class RecorderNode(Node):
         """Subscribes raw to the contract topics and writes them to a bag."""
 
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
+            check_local_parameters(self, NODE_NAME)  # params.NODE_LOCAL['recorder']: typed, one-line errors
             p = self.declare_parameter
             output_dir = p("output_dir", "bags").value
             scheme = p("scheme", "run").value

@@ -45,24 +45,20 @@ import time
 from quad_gpebo_control.controller import Cnftsm
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.observers import Estimate
-from quad_gpebo_control.params import ControllerParams
+from quad_gpebo_control.params import ControllerParams, node_local_specs
 from quad_gpebo_control.trajectories import make_trajectory
 from quad_sim.dynamics import RigidBody
 
 from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
     rotor_speeds_bytes, step_from_bytes, unwrap
-from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
+from .node_params import Diagnostics, SchemaParameters, Throttle, loop_qos, \
     log_cpu, make_executor, publisher_qos, run_node, spin_for
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
 
-EXTRAS = (
-    extra_param("timing", "lockstep", "as the plant's 'timing': realtime enables the stale-estimate fallback",
-                choices=TIMINGS),
-    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
-)
+EXTRAS = node_local_specs(NODE_NAME)  # quad_gpebo_control.params.NODE_LOCAL
 
 
 def _make_node_class():

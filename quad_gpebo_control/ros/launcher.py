@@ -5,7 +5,8 @@
 :func:`launch` runs each node with ``sys.executable -m <module> --ros-args
 --params-file CONFIG --params-file OVERRIDES -r __ns:=/quad [-p ...]`` in
 :func:`~quad_gpebo_control.ros.dds.child_environment` (loopback DDS, one ROS
-domain: given, or random in 10..99), streams their output line by line with a
+domain: given, else the environment's ``ROS_DOMAIN_ID``, 0 when unset -- the ROS
+convention -- printed at the start), streams their output line by line with a
 ``[plant]`` / ``[observer]`` / ``[controller]`` prefix, and waits:
 
 * the plant gates the start (it waits until every loop topic is matched) and
@@ -36,7 +37,6 @@ import argparse
 import importlib.util
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -55,7 +55,7 @@ from . import dds
 from .topics import DEFAULT_NAMESPACE
 
 __all__ = ["LaunchResult", "launch", "run_via_nodes", "bench_nodes", "add_launch_arguments", "run_launch",
-           "main_launch", "NODE_MODULES", "REPORT_PREFIX", "SCHEME_KINDS"]
+           "main_launch", "environment_domain", "NODE_MODULES", "REPORT_PREFIX", "SCHEME_KINDS"]
 
 NODE_MODULES = {
     "plant": "quad_sim.plant_node",
@@ -108,8 +108,16 @@ def _param_arg(name: str, value: Any) -> str:
     return f"{name}:={text}"
 
 
-def _free_domain() -> int:
-    return random.randint(10, 99)
+def environment_domain(environ=os.environ) -> int:
+    """The ROS convention: ``ROS_DOMAIN_ID`` from the environment, 0 when unset or empty."""
+    text = environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError("ROS_DOMAIN_ID", f"got {text!r} from the environment; allowed: an integer in 0..232 "
+                          "(or pass --domain-id)") from None
 
 
 def _child_pythonpath(env: dict[str, str]) -> None:
@@ -213,7 +221,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     ----------
     config_path : the scenario params file (e.g. ``config/paper.yaml``).
     scheme : observer kind, ``gpebo`` | ``eso`` | ``none`` (``nftsm`` is accepted for ``none``).
-    domain_id : ROS domain (default: random in 10..99).
+    domain_id : ROS domain (default: the environment's ``ROS_DOMAIN_ID``, 0 when unset).
     timing : ``lockstep`` | ``realtime``.
     record : None/False (no bag); True or a dict (``output_dir``, ``storage``, any recorder parameter) to
         start ``quad_gpebo_control.bag.recorder_node`` (if that module exists), or a callable
@@ -237,8 +245,12 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     config_path = Path(config_path)
     if not config_path.is_file():
         raise ConfigError("params_file", f"cannot read {config_path}")
-    domain_id = _free_domain() if domain_id is None else domain_id
+    source = "--domain-id" if domain_id is not None else (
+        "ROS_DOMAIN_ID" if os.environ.get("ROS_DOMAIN_ID", "").strip() else "default, ROS_DOMAIN_ID unset")
+    domain_id = environment_domain() if domain_id is None else domain_id
     env = dds.child_environment(domain_id)
+    if not quiet:
+        print(f"launch: ROS domain {domain_id} ({source})", file=stream or sys.stderr, flush=True)
     _child_pythonpath(env)
 
     sections = _split_extra(extra_params)
@@ -447,7 +459,8 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
                         help="observer kind (nftsm = none)")
     parser.add_argument("--timing", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the config's)")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 10..99)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID (default: the environment's, 0 when unset)")
     parser.add_argument("--no-record", dest="record", action="store_false",
                         help="do not record (by default every run is recorded to OUTPUT_DIR/<scheme>-<UTC time>)")
     parser.add_argument("--output-dir", default="bags", help="bag directory (default: bags)")

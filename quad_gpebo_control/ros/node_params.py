@@ -66,37 +66,35 @@ from typing import Any, Callable, Iterable, Sequence
 
 from quad_gpebo_control.errors import ConfigError, DivergedError
 from quad_gpebo_control.params import (
-    NODE_SCHEMAS,
-    ROS_BUILTIN_PARAMETERS,
+    EXECUTORS,
+    TIMINGS,
     ParamSpec,
+    all_parameter_names,
     build,
     check_value,
+    local_param,
+    node_local_specs,
     node_parameters,
     parameter_specs,
     read_params_file,
+    split_local,
 )
 
 from . import dds
 
-__all__ = ["SchemaParameters", "extra_param", "loop_qos", "publisher_qos", "clock_qos", "params_files_in", "run_node",
+__all__ = ["SchemaParameters", "extra_param", "check_local_parameters",
+           "loop_qos", "publisher_qos", "clock_qos", "params_files_in", "run_node",
            "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS", "TIMINGS", "Throttle", "log_cpu"]
 
-EXECUTORS = ("events", "single")
-TIMINGS = ("lockstep", "realtime")
 _FLOAT_MAX = sys.float_info.max
 _INT_MAX = 2**63 - 1
 
 
 def extra_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
                 low: float | None = None, read_only: bool = True, unit: str = "") -> ParamSpec:
-    """A node-local parameter that is not part of the shared schema (e.g. ``trace_path``).
-
-    These are meant for the command line (``-p``); a params file is checked
-    against the schema only, so it may not contain them.
-    """
-    kind = {bool: "bool", int: "int", float: "float", str: "str"}[type(default)]
-    return ParamSpec(name=name, default=default, kind=kind, doc=doc, unit=unit, low=low, high=None,
-                     low_open=False, high_open=False, choices=choices, read_only=read_only, length=None)
+    """A node-local parameter (:func:`quad_gpebo_control.params.local_param`); the nodes' own are in
+    :data:`quad_gpebo_control.params.NODE_LOCAL`, accepted from params files as from ``-p``."""
+    return local_param(name, default, doc, choices=choices, low=low, read_only=read_only, unit=unit)
 
 
 PUBLISHER_DEPTH = 1000
@@ -197,18 +195,8 @@ class SchemaParameters:
         self._declare_error: ConfigError | None = None
         node.add_on_set_parameters_callback(self._on_set)  # before declaring: see module docstring
 
-        namespace = node.get_namespace()
-        from_files: dict[str, Any] = {}
-        for path in params_files_in(args):  # later files win, as in rcl
-            from_files.update(node_parameters(read_params_file(path), node_name, namespace, strict=True))
-        build(schema, from_files)
-        # -p overrides of names no node has are typos (shared /** sections may hold other nodes' names)
-        overrides = getattr(node, "_parameter_overrides", {}) or {}
-        known = set(self.specs) | set(self.extra_specs) | ROS_BUILTIN_PARAMETERS
-        known.update(s.name for cls in NODE_SCHEMAS.values() for s in parameter_specs(cls))
-        for name in overrides:
-            if name not in known and not name.startswith("qos_overrides."):
-                raise ConfigError(name, f"unknown parameter for node '{node_name}'")
+        overrides = _check_files_and_overrides(node, node_name, args, set(self.specs) | set(self.extra_specs),
+                                               lambda values: build(schema, values))
 
         values: dict[str, Any] = {}
         extra_values: dict[str, Any] = {}
@@ -264,6 +252,48 @@ class SchemaParameters:
         if not self._declaring:
             self.values, self.extra_values, self.params = candidate, extras, new
         return SetParametersResult(successful=True)
+
+
+def _check_files_and_overrides(node, node_name: str, args, own: set, build_schema=None) -> dict:
+    """Strict check of the params files in ``args`` and of the node's overrides; returns the overrides.
+
+    A params file's section for this node may hold only its own parameters (schema or node-local: that is
+    what launch_ros writes for ``parameters=[{...}]``); a shared section any node's. Node-local values are
+    checked with check_value, schema values by ``build_schema`` (the schema's cross-field checks too).
+    ``-p`` overrides of names no node has are typos (a ``/**`` section may hold other nodes' names).
+    """
+    namespace = node.get_namespace()
+    from_files: dict[str, Any] = {}
+    for path in params_files_in(args):  # later files win, as in rcl
+        from_files.update(node_parameters(read_params_file(path), node_name, namespace, strict=True))
+    schema_values, _ = split_local(node_name, from_files)
+    if build_schema is not None:
+        build_schema(schema_values)
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    known = own | all_parameter_names()
+    for name in overrides:
+        if name not in known and not name.startswith("qos_overrides."):
+            raise ConfigError(name, f"unknown parameter for node '{node_name}'")
+    return overrides
+
+
+def check_local_parameters(node, node_name: str, args: Sequence[str] | None = None) -> None:
+    """For nodes without a schema (recorder, player): validate their parameters before they declare them.
+
+    Params files (strictly, as :class:`SchemaParameters` does) and every override of one of the node's
+    :data:`~quad_gpebo_control.params.NODE_LOCAL` parameters go through check_value; an integer given
+    for a float parameter (``rate: 2`` in a launch file) is turned into a float, so that declaring it
+    with a float default works. Raises ConfigError.
+    """
+    from rclpy.parameter import Parameter
+
+    specs = {s.name: s for s in node_local_specs(node_name)}
+    overrides = _check_files_and_overrides(node, node_name, args, set(specs))
+    for name, spec in specs.items():
+        if name in overrides:
+            value = check_value(spec, overrides[name].value)
+            if spec.kind == "float" and not isinstance(overrides[name].value, float):
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, value)
 
 
 def make_executor(kind: str):

@@ -40,25 +40,21 @@ from collections import deque
 
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.observers import gains_of, make_observer
-from quad_gpebo_control.params import ObserverParams
+from quad_gpebo_control.params import ObserverParams, node_local_specs
 from quad_gpebo_control.simulation import ObserverStage
 from quad_sim.dynamics import RigidBody
 
 from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
-from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
+from .node_params import Diagnostics, SchemaParameters, Throttle, loop_qos, \
     log_cpu, make_executor, publisher_qos, run_node, spin_for
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
 MAX_PENDING = 32  # lockstep: poses waiting for their command before the oldest is taken as lost
 
-EXTRAS = (
-    extra_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
-                choices=TIMINGS),
-    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
-)
+EXTRAS = node_local_specs(NODE_NAME)  # quad_gpebo_control.params.NODE_LOCAL
 
 
 def _make_node_class():

@@ -1,0 +1,117 @@
+"""The simulated experiment: plant, observer, controller (and the recorder) as in ``quad-gpebo launch``.
+
+    ros2 launch quad_gpebo_control sim.launch.py scheme:=eso [timing:=realtime] [record:=false] ...
+
+Arguments (``ros2 launch ... --show-args``):
+
+``scheme`` gpebo | eso | none (nftsm = none): the observer's kind, the paper's three schemes;
+``timing`` lockstep (deterministic, the plant waits for every command) | realtime;
+``namespace`` (quad); ``params_file`` (the package's config/paper.yaml);
+``record`` (true: the recorder writes ``<bag_dir>/<scheme>-<UTC time>/``); ``bag_dir`` (bags);
+``duration`` [s] and ``control_rate`` [Hz] (empty: the params file's);
+``use_sim_time`` for observer and controller (empty: true in lockstep, false in realtime);
+``viz`` (true: the plant and controller publish the live views for RViz, see config/quad.rviz).
+
+When the plant has flown ``duration`` it exits and the launch shuts down (the others get SIGINT; the
+recorder closes its bag). Every value below goes to the nodes as ``parameters=[{...}]``, which
+launch_ros writes to a params file keyed by the node's name: the nodes validate it against their
+schemas (a bad value stops the node with one ``error: parameter 'NAME': ...; allowed: ...`` line).
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch_ros.actions import Node
+
+PKG = 'quad_gpebo_control'
+SCHEMES = {'gpebo': 'gpebo', 'eso': 'eso', 'none': 'none', 'nftsm': 'none'}
+TIMINGS = ('lockstep', 'realtime')
+
+
+def _bool(name, text):
+    value = text.strip().lower()
+    if value not in ('true', 'false'):
+        raise RuntimeError(f"launch argument '{name}': got {text!r}; allowed: true, false")
+    return value == 'true'
+
+
+def _float(name, text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise RuntimeError(f"launch argument '{name}': got {text!r}; allowed: a number > 0, or empty") from None
+    if not value > 0:
+        raise RuntimeError(f"launch argument '{name}': got {text!r}; allowed: a number > 0, or empty")
+    return value
+
+
+def _nodes(context):
+    arg = {name: context.launch_configurations[name] for name in (
+        'scheme', 'timing', 'namespace', 'params_file', 'record', 'bag_dir', 'duration', 'control_rate',
+        'use_sim_time', 'viz')}
+    if arg['scheme'] not in SCHEMES:
+        raise RuntimeError(f"launch argument 'scheme': got {arg['scheme']!r}; allowed: {', '.join(SCHEMES)}")
+    if arg['timing'] not in TIMINGS:
+        raise RuntimeError(f"launch argument 'timing': got {arg['timing']!r}; allowed: {', '.join(TIMINGS)}")
+    kind = SCHEMES[arg['scheme']]
+    timing = arg['timing']
+    record = _bool('record', arg['record'])
+    viz = _bool('viz', arg['viz'])
+    sim_time = timing == 'lockstep' if not arg['use_sim_time'] else _bool('use_sim_time', arg['use_sim_time'])
+    shared = {}
+    if arg['control_rate']:
+        shared['control_rate'] = _float('control_rate', arg['control_rate'])
+    plant = {**shared, 'timing': timing, 'viz': viz}
+    if arg['duration']:
+        plant['duration'] = _float('duration', arg['duration'])
+    if record:  # the observer (+ the controller in realtime) and the recorder, as quad-gpebo launch does
+        plant['wait_for_subscribers'] = 2 if timing == 'lockstep' else 3
+    loop = {'timing': timing, 'use_sim_time': sim_time}
+    params_file = arg['params_file']
+    ns = arg['namespace']
+
+    def node(executable, name, values):
+        return Node(package=PKG, executable=executable, name=name, namespace=ns, output='screen',
+                    parameters=[params_file, values])
+
+    plant_node = node('plant_node', 'plant', plant)
+    actions = [
+        node('observer_node', 'observer', {**shared, **loop, 'kind': kind}),
+        node('controller_node', 'controller', {**shared, **loop, 'viz': viz}),
+        plant_node,
+        # the run ends when the plant has flown its duration (or fails): shut everything down
+        RegisterEventHandler(OnProcessExit(target_action=plant_node, on_exit=[
+            EmitEvent(event=Shutdown(reason='the plant finished'))])),
+    ]
+    if record:
+        # gate the recorder's pose subscription: the lockstep plant then starts only once it is matched;
+        # a deep queue and a long drain, since on a busy machine the recorder may fall behind
+        actions.insert(0, Node(package=PKG, executable='recorder_node', name='recorder', namespace=ns,
+                               output='screen', parameters=[{
+                                   'scheme': arg['scheme'], 'output_dir': arg['bag_dir'], 'gate_topic': 'pose',
+                                   'depth': 20000, 'drain_timeout': 30.0}]))
+    return actions
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory(PKG), 'config', 'paper.yaml')
+    return LaunchDescription([
+        DeclareLaunchArgument('scheme', default_value='gpebo', choices=list(SCHEMES),
+                              description='observer: gpebo (CNFTSM+ARGPEBO), eso (CNFTSM+ESO), none (NFTSM)'),
+        DeclareLaunchArgument('timing', default_value='lockstep', choices=list(TIMINGS),
+                              description='lockstep (deterministic) or realtime (wall-clock plant)'),
+        DeclareLaunchArgument('namespace', default_value='quad', description='namespace of every node'),
+        DeclareLaunchArgument('params_file', default_value=config, description='scenario params file'),
+        DeclareLaunchArgument('record', default_value='true', description='record a bag'),
+        DeclareLaunchArgument('bag_dir', default_value='bags', description='where bags go'),
+        DeclareLaunchArgument('duration', default_value='', description='run length [s] (empty: the file\'s)'),
+        DeclareLaunchArgument('control_rate', default_value='',
+                              description='control rate [Hz] (empty: the file\'s)'),
+        DeclareLaunchArgument('use_sim_time', default_value='',
+                              description='observer/controller use /clock (empty: true in lockstep)'),
+        DeclareLaunchArgument('viz', default_value='true', description='publish live views for RViz'),
+        OpaqueFunction(function=_nodes),
+    ])
