@@ -86,6 +86,7 @@ from quad_gpebo_control.ros.node_params import (
     spin_for,
     spin_until,
 )
+from quad_gpebo_control.ros.viz import plant_views
 
 from .disturbances import external_disturbance
 
@@ -132,6 +133,7 @@ def _make_node_class():
             self.plant = _build_plant(p)
             self.hover = [float(self.plant.body.hover_speed())] * 4
             self.trace_path = self.cfg.extra("trace_path")
+            self.viz = plant_views(self, self.cfg, self.plant)  # live views (ros/viz.py); None when off
 
             self.pose_data = b""
             self.clock_every = max(1, int(round(self.rate / self.cfg.extra("clock_rate"))))
@@ -195,6 +197,8 @@ def _make_node_class():
             self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
             eta = self.plant.lumped_disturbance()
             self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
+            if self.viz is not None and self.viz.due(k):
+                self.viz.publish(k, st)
             if k and self.trace_path:
                 self.trace_states.append(st)
                 self.trace_dist.append(eta)

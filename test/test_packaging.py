@@ -76,8 +76,13 @@ def test_colcon_installs_the_ros_layout(colcon_build):
     assert (prefix / "share" / PKG / "package.xml").is_file()
     config = prefix / "share" / PKG / "config"
     assert config.is_dir()
-    expected = {p.name for p in (REPO_ROOT / "config").glob("*") if p.suffix in (".yaml", ".xml")}
+    expected = {p.name for p in (REPO_ROOT / "config").glob("*") if p.suffix in (".yaml", ".xml", ".rviz")}
     assert {p.name for p in config.iterdir()} == expected
+    assert "quad.rviz" in expected
+    # ros2 launch PKG NAME looks in share/PKG (data_files)
+    launch = {p.name for p in (prefix / "share" / PKG / "launch").iterdir()}
+    assert launch == {p.name for p in (REPO_ROOT / "launch").glob("*.launch.*")}
+    assert {"sim.launch.py", "sim.launch.xml", "estimator_controller.launch.py"} <= launch
 
 
 @pytest.mark.parametrize("name", EXECUTABLES)

@@ -54,6 +54,7 @@ from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_
     rotor_speeds_bytes, step_from_bytes, unwrap
 from .node_params import Diagnostics, SchemaParameters, Throttle, loop_qos, \
     log_cpu, make_executor, publisher_qos, run_node, spin_for
+from .viz import controller_view
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
@@ -90,6 +91,7 @@ def _make_node_class():
             qos = loop_qos()
             self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
             self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
+            self.viz = controller_view(self, self.cfg)  # live reference path (ros/viz.py); None when off
             self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
             self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
                                      raw=True)
@@ -231,6 +233,8 @@ def _make_node_class():
             if out is not None:
                 self.ref_data = reference_bytes(k, self.pns, out.reference, out.reference_rate)
                 self.ref_pub.publish(self.ref_data)
+                if self.viz is not None and self.viz.due(k):
+                    self.viz.add(k, out.reference[0:3], out.reference[3:6])
             else:
                 self.ref_data = b""
 

@@ -1,0 +1,68 @@
+"""Only the observer and the controller, for your own plant or simulator.
+
+    ros2 launch quad_gpebo_control estimator_controller.launch.py namespace:=uav1 \\
+        pose_topic:=/mavros/pose rotor_speeds_topic:=/uav1/motor_speeds timing:=realtime
+
+Your plant publishes ``geometry_msgs/PoseStamped`` (frame ``world``, ENU, one message per control
+period) on ``pose_topic`` and takes ``sensor_msgs/JointState`` rotor speeds (``rotor_1..rotor_4``,
+signed rad/s) from ``rotor_speeds_topic``; the estimates go to ``odometry_topic`` and
+``disturbance_topic``, the tracked reference to ``reference_topic`` (relative names resolve in
+``namespace``). ``scheme`` is the observer (gpebo | eso | none), ``params_file`` the vehicle and gains
+(the package's config/paper.yaml by default). In ``timing:=lockstep`` your plant must also publish
+``/clock`` and wait for each command (``use_sim_time`` is then true unless given).
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch_ros.actions import Node
+
+PKG = 'quad_gpebo_control'
+KINDS = {'gpebo': 'gpebo', 'eso': 'eso', 'none': 'none', 'nftsm': 'none'}
+TOPICS = {  # launch argument -> the nodes' own (relative) topic name
+    'pose_topic': 'pose',
+    'rotor_speeds_topic': 'rotor_speeds',
+    'odometry_topic': 'estimate/odometry',
+    'disturbance_topic': 'estimate/disturbance',
+    'reference_topic': 'reference',
+    'clock_topic': '/clock',
+}
+
+
+def _nodes(context):
+    arg = context.launch_configurations
+    if arg['scheme'] not in KINDS:
+        raise RuntimeError(f"launch argument 'scheme': got {arg['scheme']!r}; allowed: {', '.join(KINDS)}")
+    timing = arg['timing']
+    text = arg['use_sim_time'].strip().lower()
+    if text not in ('', 'true', 'false'):
+        raise RuntimeError(f"launch argument 'use_sim_time': got {text!r}; allowed: true, false, or empty")
+    sim_time = timing == 'lockstep' if not text else text == 'true'
+    remaps = [(ours, arg[name]) for name, ours in TOPICS.items() if arg[name] != ours]
+    common = {'timing': timing, 'use_sim_time': sim_time}
+    if arg['control_rate']:
+        common['control_rate'] = float(arg['control_rate'])
+
+    def node(executable, name, values):
+        return Node(package=PKG, executable=executable, name=name, namespace=arg['namespace'], output='screen',
+                    parameters=[arg['params_file'], {**common, **values}], remappings=remaps)
+
+    return [node('observer_node', 'observer', {'kind': KINDS[arg['scheme']]}),
+            node('controller_node', 'controller', {})]
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory(PKG), 'config', 'paper.yaml')
+    return LaunchDescription([
+        DeclareLaunchArgument('scheme', default_value='gpebo', choices=list(KINDS), description='observer'),
+        DeclareLaunchArgument('timing', default_value='realtime', choices=['lockstep', 'realtime'],
+                              description='realtime for a real vehicle; lockstep for a plant that waits'),
+        DeclareLaunchArgument('namespace', default_value='quad'),
+        DeclareLaunchArgument('params_file', default_value=config, description='vehicle model and gains'),
+        DeclareLaunchArgument('control_rate', default_value='', description="[Hz] (empty: the file's)"),
+        DeclareLaunchArgument('use_sim_time', default_value='', description='empty: true in lockstep'),
+        *(DeclareLaunchArgument(name, default_value=ours, description=f"remap of '{ours}'")
+          for name, ours in TOPICS.items()),
+        OpaqueFunction(function=_nodes),
+    ])
