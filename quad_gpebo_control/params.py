@@ -27,6 +27,11 @@ A standard ROS 2 params file; sections are node names with wildcards::
 Keys in a node's own section must be parameters of that node; keys in a
 shared section must be parameters of at least one node. Anything else is
 refused with a :class:`~quad_gpebo_control.errors.ConfigError` naming it.
+A node's parameters are its schema's and its node-local ones
+(:data:`NODE_LOCAL`: ``timing``, ``executor``, ``trace_path``, ..., and all of
+the recorder's and player's), so a params file written by launch_ros for
+``Node(parameters=[{...}])`` -- one section named after the node -- may hold any
+of them.
 """
 
 from __future__ import annotations
