@@ -69,6 +69,7 @@ def _nodes(context):
         plant['duration'] = _float('duration', arg['duration'])
     if record:  # the observer (+ the controller in realtime) and the recorder, as quad-gpebo launch does
         plant['wait_for_subscribers'] = 2 if timing == 'lockstep' else 3
+        plant['wait_for_recorder'] = timing == 'lockstep'  # and its recorder/ack in lockstep
     loop = {'timing': timing, 'use_sim_time': sim_time}
     params_file = arg['params_file']
     ns = arg['namespace']
@@ -92,7 +93,7 @@ def _nodes(context):
         actions.insert(0, Node(package=PKG, executable='recorder_node', name='recorder', namespace=ns,
                                output='screen', parameters=[{
                                    'scheme': arg['scheme'], 'output_dir': arg['bag_dir'], 'gate_topic': 'pose',
-                                   'depth': 20000, 'drain_timeout': 30.0}]))
+                                   'depth': 20000, 'drain_timeout': 30.0, 'ack': timing == 'lockstep'}]))
     return actions
 
 

@@ -24,6 +24,7 @@
   <arg name="viz" default="true" description="live views for RViz (config/quad.rviz)"/>
   <!-- with the recorder the lockstep plant waits for two pose subscribers (observer, recorder) -->
   <let name="pose_readers" value="$(eval '(2 if \'$(var timing)\' == \'lockstep\' else 3) if \'$(var record)\' == \'true\' else 0')"/>
+  <let name="lockstep_recording" value="$(eval '\'$(var timing)\' == \'lockstep\' and \'$(var record)\' == \'true\'')"/>
 
   <node pkg="quad_gpebo_control" exec="recorder_node" name="recorder" namespace="$(var namespace)"
         output="screen" if="$(var record)">
@@ -32,6 +33,7 @@
     <param name="gate_topic" value="pose"/>
     <param name="depth" value="20000"/>
     <param name="drain_timeout" value="30.0"/>
+    <param name="ack" value="$(var lockstep_recording)"/>
   </node>
   <node pkg="quad_gpebo_control" exec="observer_node" name="observer" namespace="$(var namespace)" output="screen">
     <param from="$(var params_file)"/>
@@ -55,6 +57,7 @@
     <param name="duration" value="$(var duration)"/>
     <param name="control_rate" value="$(var control_rate)"/>
     <param name="wait_for_subscribers" value="$(var pose_readers)"/>
+    <param name="wait_for_recorder" value="$(var lockstep_recording)"/>
     <param name="viz" value="$(var viz)"/>
   </node>
 </launch>

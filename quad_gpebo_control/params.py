@@ -385,6 +385,8 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             _executor(),
             local_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
                         "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
+            local_param("wait_for_recorder", False, "lockstep: wait for the recorder's recorder/ack of step k "
+                        "before integrating past k"),
             *_viz_params(),
         ),
         "observer": (
@@ -416,6 +418,8 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
                         "(empty: off)"),
             local_param("gate_timeout", 10.0, "open the gate after this long anyway", low=0.0, unit="s"),
             local_param("compress", False, "zstd chunk compression"),
+            local_param("ack", False, "publish recorder/ack (the step recorded), for a plant with "
+                        "wait_for_recorder"),
         ),
         "player": (
             local_param("bag_path", "", "the bag to play (required)"),
