@@ -79,7 +79,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from quad_gpebo_control.errors import DivergedError, MessageError
-from quad_gpebo_control.params import PlantParams
+from quad_gpebo_control.params import PlantParams, node_local_specs
 from quad_gpebo_control.ros import topics
 from quad_gpebo_control.ros.conversions import (
     accel_bytes,
@@ -92,14 +92,12 @@ from quad_gpebo_control.ros.conversions import (
     step_from_bytes,
 )
 from quad_gpebo_control.ros.node_params import (
-    EXECUTORS,
     PUBLISHER_DEPTH,
     Diagnostics,
     SchemaParameters,
     Throttle,
     clock_qos,
     count_publications,
-    extra_param,
     loop_qos,
     make_executor,
     print_report,
@@ -110,6 +108,7 @@ from quad_gpebo_control.ros.node_params import (
     spin_until,
     stop_signal,
 )
+from quad_gpebo_control.ros.viz import plant_views
 
 from .disturbances import external_disturbance
 
@@ -120,16 +119,7 @@ RECORDER_FINAL_WAIT = 30.0  # s of wall time the plant waits for the recorder's 
 RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
 GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
 
-EXTRAS = (
-    extra_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
-    extra_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the observer, "
-                "plus the controller in realtime (it subscribes to pose only then)", low=0),
-    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
-    extra_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
-                "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
-    extra_param("wait_for_recorder", False, "lockstep: integrate past step k only once the recorder has "
-                "confirmed step k on recorder/ack (lossless recording)"),
-)
+EXTRAS = node_local_specs(NODE_NAME)  # quad_gpebo_control.params.NODE_LOCAL
 
 
 def _percentiles(values) -> dict:
@@ -167,6 +157,7 @@ def _make_node_class():
             self.plant = _build_plant(p)
             self.hover = [float(self.plant.body.hover_speed())] * 4
             self.trace_path = self.cfg.extra("trace_path")
+            self.viz = plant_views(self, self.cfg, self.plant)  # live views (ros/viz.py); None when off
 
             self.pose_data = b""
             self.clock_every = max(1, int(round(self.rate / self.cfg.extra("clock_rate"))))
@@ -238,6 +229,8 @@ def _make_node_class():
             self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
             eta = self.plant.lumped_disturbance()
             self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
+            if self.viz is not None and self.viz.due(k):
+                self.viz.publish(k, st)
             if k and self.trace_path:
                 self.trace_states.append(st)
                 self.trace_dist.append(eta)

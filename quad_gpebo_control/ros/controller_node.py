@@ -45,24 +45,21 @@ import time
 from quad_gpebo_control.controller import Cnftsm
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.observers import Estimate
-from quad_gpebo_control.params import ControllerParams
+from quad_gpebo_control.params import ControllerParams, node_local_specs
 from quad_gpebo_control.trajectories import make_trajectory
 from quad_sim.dynamics import RigidBody
 
 from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
     rotor_speeds_bytes, step_from_bytes, unwrap
-from .node_params import EXECUTORS, TIMINGS, Diagnostics, SchemaParameters, Throttle, extra_param, loop_qos, \
-    STOP_POLL, count_publications, log_cpu, make_executor, print_report, publisher_qos, run_node, running, spin_for
+from .node_params import STOP_POLL, Diagnostics, SchemaParameters, Throttle, count_publications, log_cpu, \
+    loop_qos, make_executor, print_report, publisher_qos, run_node, running, spin_for
+from .viz import controller_view
 
 NODE_NAME = "controller"
 _GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
 
-EXTRAS = (
-    extra_param("timing", "lockstep", "as the plant's 'timing': realtime enables the stale-estimate fallback",
-                choices=TIMINGS),
-    extra_param("executor", "events", "rclpy executor", choices=EXECUTORS),
-)
+EXTRAS = node_local_specs(NODE_NAME)  # quad_gpebo_control.params.NODE_LOCAL
 
 
 def _make_node_class():
@@ -94,6 +91,7 @@ def _make_node_class():
             qos = loop_qos()
             self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
             self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
+            self.viz = controller_view(self, self.cfg)  # live reference path (ros/viz.py); None when off
             self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
             self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
                                      raw=True)
@@ -235,6 +233,8 @@ def _make_node_class():
             if out is not None:
                 self.ref_data = reference_bytes(k, self.pns, out.reference, out.reference_rate)
                 self.ref_pub.publish(self.ref_data)
+                if self.viz is not None and self.viz.due(k):
+                    self.viz.add(k, out.reference[0:3], out.reference[3:6])
             else:
                 self.ref_data = b""
 
