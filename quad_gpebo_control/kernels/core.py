@@ -31,7 +31,7 @@ Numerical guards kept (documented where they are derived):
 
 * allocation: ``sign(w^2) sqrt(|w^2|)`` (signed), ``w^2`` clipped to
   ``[0, w_max^2]`` before the square root (limited);
-* CNFTSM: errors and estimates clipped to ``+-SIGNAL_LIMIT``; ``u_z + g``
+* CNFTSM: errors, estimates and the reference acceleration clipped to ``+-SIGNAL_LIMIT``; ``u_z + g``
   floored at ``thrust_floor``; the arcsin argument clipped to [-1, 1];
   non-finite estimates refused per channel (backward difference, no
   compensation);
@@ -823,8 +823,9 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
 
     ``S = e + e^{m/n}/alpha + e'^{p/q}/beta``,
     ``b = x1_d'' - A x2_hat - eta_hat - beta q/p e'^{2-p/q}(1 + m/(alpha n) e^{m/n-1}) - k1 S - k2 sat(S, d)``,
-    with ``e``, ``e'``, ``x2_hat``, ``eta_hat`` clipped to ``+-SIGNAL_LIMIT`` first.
+    with ``e``, ``e'``, ``x2_hat``, ``eta_hat`` and ``x1_d''`` clipped to ``+-SIGNAL_LIMIT`` first.
     """
+    ref_acc = clip(ref_acc, -SIGNAL_LIMIT, SIGNAL_LIMIT)  # huge for a command filter started at a huge attitude
     e = clip(e, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     edot = clip(edot, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     x2_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
