@@ -119,3 +119,20 @@ def test_the_plant_nodes_compiled_step_equals_the_float_code():
         omega = list(400.0 + 50.0 * rng.standard_normal(4))
         assert compiled.step(omega) == floats.step(omega)
         assert compiled.lumped_disturbance() == floats.lumped_disturbance()
+
+
+def test_compiled_controller_keeps_the_guards_of_the_python_law():
+    """Huge measured attitude (filter started there): finite speeds, and the Python law's numbers."""
+    from quad_gpebo_control.controller import Cnftsm
+    from quad_gpebo_control.kernels.stages import CompiledController
+    from quad_gpebo_control.observers import Estimate
+    from quad_sim.dynamics import RigidBody
+
+    body = RigidBody.from_params(SCENARIO.controller.model)
+    assert SCENARIO.controller.command_filter.start == "attitude"
+    for y in ([0.0, 0.0, 0.0, 0.0, 5.562062559264004e+298, 0.0], [1e300, -1e300, 3.0, 1e200, -2.0, 1e250]):
+        est = Estimate([0.0] * 6, [0.0] * 6)
+        mine = CompiledController(SCENARIO.controller, body).update(0.0, y, est)
+        ref = Cnftsm(SCENARIO.controller, body).update(0.0, y, est)
+        assert all(np.isfinite(mine.omega))
+        assert mine.omega == ref.omega and mine.u == ref.u and mine.surface == ref.surface
