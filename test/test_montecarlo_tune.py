@@ -99,26 +99,31 @@ def test_a_tiny_tune_runs_end_to_end():
     assert "The paper's table under the rule" in format_tune(rows, select(rows))
 
 
-def test_batch_bench_measures_both_paths(monkeypatch):
-    """The bench times exactly one float run and one batch of B: a clock advanced only by them says so."""
+def test_batch_bench_measures_one_run_and_both_batch_paths(monkeypatch):
+    """The bench times one run alone and one batch of B serially and over threads: a clock advanced only by them."""
     from quad_gpebo_control.montecarlo import bench
 
     now = [0.0]
     calls = []
 
-    def timed(fn, cost):
+    def timed(fn, name, cost):
         def run(*args, **kwargs):
             out = fn(*args, **kwargs)
-            calls.append((fn.__name__, out))
-            now[0] += cost  # the time this call "took"
+            job = args[0] if name == "simulate_job" else None
+            calls.append((name, len(job.variants) if job is not None else 1, kwargs.get("parallel", False)))
+            now[0] += cost(calls[-1])  # the time this call "took"
             return out
         return run
 
-    monkeypatch.setattr(bench, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
-    monkeypatch.setattr(bench, "run_variant", timed(bench.run_variant, 0.5))
-    monkeypatch.setattr(bench, "run_batch", timed(bench.run_batch, 2.0))
-    r = batch_bench(load_scenario(default_config_path()), batches=(16,), seconds=0.05)
-    assert r["steps"] == 50
-    assert [name for name, _ in calls] == ["run_variant", "run_batch"]
-    assert len(calls[1][1]) == 16  # the batch stepped 16 runs
-    assert r["single"] == 50 / 0.5 and r["batched"][16] == 50 * 16 / 2.0
+    clock = types.SimpleNamespace(perf_counter=lambda: now[0], process_time=lambda: now[0])
+    monkeypatch.setattr(bench, "time", clock)
+    monkeypatch.setattr(bench, "run_variant", timed(bench.run_variant, "run_variant", lambda c: 0.5))
+    monkeypatch.setattr(bench, "simulate_job", timed(bench.simulate_job, "simulate_job",
+                                                     lambda c: 2.0 if not c[2] else 1.0))
+    r = batch_bench(load_scenario(default_config_path()), batch=16, seconds=0.05)
+    assert r["steps"] == 50 and r["batch"] == 16
+    timed_calls = [c for c in calls if c[0] == "run_variant" or c[1] == 16]
+    assert timed_calls == [("run_variant", 1, False), ("run_variant", 1, False), ("simulate_job", 16, False),
+                           ("simulate_job", 16, True)]
+    assert r["single"] == 50 / 0.5 and r["serial"] == 50 * 16 / 2.0 and r["threads"] == 50 * 16 / 1.0
+    assert r["serial_cpu_us"] == 2.0 / (50 * 16) * 1e6
