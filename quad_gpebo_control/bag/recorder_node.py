@@ -279,14 +279,14 @@ def _make_node_class():
                     t = clock.now().nanoseconds
                 t0 = perf()
                 writer.write(name, t, data)
-                if ack_tracked and t > newest[name]:
-                    newest[name] = t
-                    self._maybe_ack()
                 dt = perf() - t0
                 self.write_s += dt
                 self.max_write_s = max(self.max_write_s, dt)
                 self.received += 1
                 self.bytes += len(data)
+                if ack_tracked and t > newest[name]:  # written: maybe a step is complete (lockstep ack)
+                    newest[name] = t
+                    self._maybe_ack()
 
             return on_message
 
