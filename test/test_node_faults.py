@@ -216,6 +216,7 @@ class _Probe:
         self.sent: dict[str, int] = {}
         self.inject = inject
         self.injecting = False
+        self.handshake_sent = False  # see _inject
         self.pose_sub = None
         self.gate_pose = gate_pose
         if inject:
@@ -326,8 +327,24 @@ class _Probe:
         if not self.injecting:  # injected messages must reach every reader: a late match would lose them
             # rotor_speeds: the plant, the observer and the probe; pose: the observer, the probe,
             # (the controller in real time)
-            if not (self._matched(self.rotor_pub, "rotor_speeds", 3)
-                    and self._matched(self.pose_pub, "pose", self.gate_pose)):
+            if not self.handshake_sent:
+                if not (self._matched(self.rotor_pub, "rotor_speeds", 3)
+                        and self._matched(self.pose_pub, "pose", self.gate_pose)):
+                    return
+                # our writers see the readers, but a reader that has not matched our writer yet drops what
+                # it gets (seen: the observer counted 23 of 24 NaN messages). A reader acknowledges a
+                # reliable sample only once it has matched the writer: send one harmless, counted message
+                # per topic (a command and a pose of step 0, long past) and inject once all are acknowledged
+                self.rotor_pub.publish(self._joint_state(0, ROTOR_NAMES, [HOVER] * 4))
+                pose = self.PoseStamped()
+                pose.header.frame_id = "world"
+                pose.pose.orientation.w = 1.0
+                self.pose_pub.publish(pose)
+                self.handshake_sent = True
+            from rclpy.duration import Duration
+
+            if not (self.rotor_pub.wait_for_all_acked(Duration(seconds=0))
+                    and self.pose_pub.wait_for_all_acked(Duration(seconds=0))):
                 return
             self.injecting = True
         kind = self.schedule[0]
@@ -457,8 +474,8 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     counts = rep["counts"]
     old = counts["duplicate_commands"] + counts["out_of_order"]
     assert old >= 2 * PER_KIND, counts  # the echoes (or the originals they overtook) and the stale ones
-    if not realtime:
-        assert counts["duplicate_commands"] == 2 * PER_KIND, counts
+    if not realtime:  # + the probe's handshake command of step 0 (see _Probe._inject)
+        assert counts["duplicate_commands"] == 2 * PER_KIND + 1, counts
         assert counts["republished"] == 0, (counts, log)
     # the observer too (NaN poses count as non_finite): its end-of-run report, printed when the launcher
     # stops it. (Its 1 Hz diagnostics were read here before: the last ones published before the stop could
