@@ -549,9 +549,12 @@ def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
         out.wait_for("all topics matched", 60)  # the run is under way: kill now (nothing here needs a later kill)
         pids = _children(NODE_MODULES["controller"])
         assert len(pids) == 1, pids
+        owned = shm.owned_segments(pids[0])
         os.kill(pids[0], signal.SIGKILL)
     finally:
         run.join(60)
+    # the launcher removed the shared memory the killed controller owned (nothing was left to remove)
+    assert shm.remove_orphaned(owned) == [], owned
     res = result["res"]
     tail = "\n".join(res.output[-40:])
     assert res.failed == "controller" and res.returncode == -signal.SIGKILL, (res.failed, res.returncode, tail)

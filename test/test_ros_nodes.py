@@ -321,7 +321,7 @@ def test_ctrl_c_stops_a_launch_cleanly_with_partial_reports(ros_env, tmp_path, t
             reports[name] = json.loads(line.split("QUAD_GPEBO_REPORT ", 1)[1])
     assert set(reports) == {"plant", "observer", "controller", "recorder"}, text[-3000:]
     plant = reports["plant"]
-    assert plant["stopped_by"] == "SIGINT" and 0 < plant["steps"] < 15000, plant
+    assert plant["stopped_by"] == "SIGINT" and 0 <= plant["steps"] < 15000, plant  # (real time: maybe still arming)
     assert f"interrupted at step {plant['steps']} of 15000" in text
     assert reports["observer"]["stopped_by"] == reports["controller"]["stopped_by"] == "SIGINT"
     summary = next(line for line in lines if "summary:" in line)

@@ -282,6 +282,9 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             except json.JSONDecodeError:
                 pass
         if name == "plant" and "all topics matched" in line:
+            # the shared memory each child owns (see the finally below), before anyone can see the line
+            # and act on it (a test that kills a node at once)
+            segments.update({c.name: shm.owned_segments(c.proc.pid) for c in children})
             ready.set()
         text = f"[{name}] {line}" if log_prefix else line
         with lock:
@@ -290,6 +293,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
                 print(text, file=stream or (sys.stderr if is_err else sys.stdout), flush=True)
 
     children: list[_Child] = []
+    segments: dict[str, set[str]] = {}  # Fast DDS shared memory each child owns, taken when the run starts
     failed: str | None = None
     code = 0
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_launch_") as tmp:
@@ -309,7 +313,6 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             return out
 
         start = time.monotonic()
-        segments: dict[str, set[str]] = {}  # shared memory each child owns (see the finally below)
         try:
             if recorder_argv is not None:
                 children.append(_Child("recorder", recorder_argv, env, sink))
@@ -317,8 +320,6 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
                 children.append(_Child(node, argv(node), env, sink))
             plant = children[-1]
             while True:
-                if ready.is_set() and not segments:
-                    segments = {c.name: shm.owned_segments(c.proc.pid) for c in children}
                 if plant.proc.poll() is not None:
                     rc = plant.proc.returncode
                     if rc != 0:
