@@ -496,19 +496,23 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     duration = 4.0
     overrides = _realtime_overrides(tmp_path, duration)
     trace = tmp_path / "trace.npz"
-    probe = _Probe(ros_env.domain_id)  # sees the controller's commands: when the run is 1 s in
+    probe = None
     nodes = [_Node("observer", ros_env, overrides, "timing:=realtime"),
              _Node("controller", ros_env, overrides, "timing:=realtime")]
     plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}")
     nodes.append(plant)
     try:
         plant.out.wait_for("all topics matched", 60)
+        # sees the controller's commands: when the run is 1 s in. Started only now: the plant's start
+        # condition counts rotor_speeds subscribers, and the probe's must not stand in for the observer's
+        probe = _Probe(ros_env.domain_id)
         probe.wait_for_step(int(RT_RATE), 30)
         nodes[1].kill()
         plant.proc.wait(30)
     finally:
         _stop_all(nodes)
-        probe.close()
+        if probe is not None:
+            probe.close()
     assert plant.proc.returncode == 0, plant.out.text()[-3000:]
     rep = plant.report()
     n = int(round(duration * RT_RATE))
@@ -654,20 +658,22 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
     bag = tmp_path / "bag"
     out = _Lines()
     result: dict = {}
-    probe = _Probe(ros_env.domain_id)  # the kill comes when the loop has run 1000 steps (1 s simulated)
+    probe = None
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=30.0, stream=out, timeout=90,
         record={"bag_path": str(bag), "storage": storage})))
     run.start()
     try:
         out.wait_for("all topics matched", 60)
+        probe = _Probe(ros_env.domain_id)  # (started now: see the watchdog test) the kill comes at step 1000
         probe.wait_for_step(1000, 60)
         pids = _children(NODE_MODULES[victim])
         assert len(pids) == 1, pids
         os.kill(pids[0], signal.SIGKILL)
     finally:
         run.join(90)
-        probe.close()
+        if probe is not None:
+            probe.close()
     res = result["res"]
     assert res.failed == victim and res.returncode == -signal.SIGKILL, (res.failed, res.returncode)
     assert res.returncodes["recorder"] == 0, "\n".join(res.output[-30:])
