@@ -49,9 +49,9 @@ Numerical guards
   so the thrust never points down, ``theta_d`` stays in (-pi/2, pi/2) and the
   norm under ``phi_d``'s division is at least ``thrust_floor``.
 * ``arcsin``: its argument is clipped to [-1, 1] (it can exceed 1 by rounding).
-* Finite in, finite out: the tracking errors, ``x2_hat`` and ``eta_hat`` enter
-  the law clipped to ``+-SIGNAL_LIMIT = 1e6`` (SI units: m, m/s, m/s^2, rad,
-  ...), far beyond any flight but small enough that every power and product
+* Finite in, finite out: the tracking errors, ``x2_hat``, ``eta_hat`` and the
+  reference acceleration enter the law clipped to ``+-SIGNAL_LIMIT = 1e6`` (SI
+  units: m, m/s, m/s^2, rad, ...), far beyond any flight but small enough that every power and product
   of the law stays finite. So for finite poses and estimates (any size) and
   a model with the validated, physically sized coefficients, the rotor speeds
   are finite.
@@ -138,9 +138,10 @@ class SlidingModeLoop:
             eta_hat: Value) -> tuple[Value, Value]:
         """Required channel input ``b`` of channel i (see the module docstring) and its surface S.
 
-        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` are clipped to ``+-SIGNAL_LIMIT`` first.
+        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` and ``ref_acc`` are clipped to ``+-SIGNAL_LIMIT`` first.
         """
         e, edot, x2_hat, eta_hat = _limit(e), _limit(edot), _limit(x2_hat), _limit(eta_hat)
+        ref_acc = _limit(ref_acc)  # the command filter's w_n^2 (c - v) is huge for a filter started at a huge attitude
         s = self.surface(i, e, edot)
         shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
             1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))
@@ -177,8 +178,8 @@ class Cnftsm:
         self.trajectory = make_trajectory(params.trajectory)
         self.drag = body.drag
         self.inertia = (body.ix, body.iy, body.iz)
-        self.filter = CommandFilter(params.command_filter.natural_frequency, params.command_filter.damping,
-                                    self.period)
+        cf = params.command_filter
+        self.filter = CommandFilter(cf.natural_frequency, cf.damping, self.period, cf.start, cf.scheme)
         self.set_gains(params)
         self._last_pose = None  # (t, y) of the previous call: the fallback's backward difference
 
@@ -211,7 +212,7 @@ class Cnftsm:
         # desired thrust and attitude (guarded, see module docstring)
         norm, phi_c, theta_c = desired_attitude(u_pos[0], u_pos[1], u_pos[2], y[5], self.body.gravity,
                                                 self.thrust_floor)
-        att, att_rate, att_acc = self.filter.update((phi_c, theta_c))
+        att, att_rate, att_acc = self.filter.update((phi_c, theta_c), (y[3], y[4]))
         att.append(ref.yaw)
         att_rate.append(ref.yaw_rate)
         att_acc.append(ref.yaw_acceleration)
