@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from quad_gpebo_control.ros import shm
+
 REPO = Path(__file__).resolve().parents[1]
 NS = "/quad"
 TOPICS = {"pose": "geometry_msgs/msg/PoseStamped", "rotor_speeds": "sensor_msgs/msg/JointState"}
@@ -176,8 +178,10 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
         _wait_line(pub, "publishing", 10)
         _wait_line(pub, f"sent {SIGNAL_AFTER}", 60)  # however slowly the publisher runs on a loaded machine
         t_signal = time.time_ns()
+        owned = shm.owned_segments(rec.pid) if sig == "SIGKILL" else set()
         rec.send_signal(getattr(signal, sig))
         rec_out, _ = rec.communicate(timeout=10)
+        shm.remove_orphaned(owned)  # a killed process cannot remove its shared memory: do it for it
         pub.send_signal(signal.SIGTERM)  # stops publishing, writes what it sent
         pub.communicate(timeout=15)
     finally:
