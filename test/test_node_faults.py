@@ -216,6 +216,7 @@ class _Probe:
         self.sent: dict[str, int] = {}
         self.inject = inject
         self.injecting = False
+        self.handshake_sent = False  # see _inject
         self.pose_sub = None
         self.gate_pose = gate_pose
         if inject:
@@ -326,8 +327,24 @@ class _Probe:
         if not self.injecting:  # injected messages must reach every reader: a late match would lose them
             # rotor_speeds: the plant, the observer and the probe; pose: the observer, the probe,
             # (the controller in real time)
-            if not (self._matched(self.rotor_pub, "rotor_speeds", 3)
-                    and self._matched(self.pose_pub, "pose", self.gate_pose)):
+            if not self.handshake_sent:
+                if not (self._matched(self.rotor_pub, "rotor_speeds", 3)
+                        and self._matched(self.pose_pub, "pose", self.gate_pose)):
+                    return
+                # our writers see the readers, but a reader that has not matched our writer yet drops what
+                # it gets (seen: the observer counted 23 of 24 NaN messages). A reader acknowledges a
+                # reliable sample only once it has matched the writer: send one harmless, counted message
+                # per topic (a command and a pose of step 0, long past) and inject once all are acknowledged
+                self.rotor_pub.publish(self._joint_state(0, ROTOR_NAMES, [HOVER] * 4))
+                pose = self.PoseStamped()
+                pose.header.frame_id = "world"
+                pose.pose.orientation.w = 1.0
+                self.pose_pub.publish(pose)
+                self.handshake_sent = True
+            from rclpy.duration import Duration
+
+            if not (self.rotor_pub.wait_for_all_acked(Duration(seconds=0))
+                    and self.pose_pub.wait_for_all_acked(Duration(seconds=0))):
                 return
             self.injecting = True
         kind = self.schedule[0]
@@ -457,8 +474,8 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     counts = rep["counts"]
     old = counts["duplicate_commands"] + counts["out_of_order"]
     assert old >= 2 * PER_KIND, counts  # the echoes (or the originals they overtook) and the stale ones
-    if not realtime:
-        assert counts["duplicate_commands"] == 2 * PER_KIND, counts
+    if not realtime:  # + the probe's handshake command of step 0 (see _Probe._inject)
+        assert counts["duplicate_commands"] == 2 * PER_KIND + 1, counts
         assert counts["republished"] == 0, (counts, log)
     # the observer too (NaN poses count as non_finite): its end-of-run report, printed when the launcher
     # stops it. (Its 1 Hz diagnostics were read here before: the last ones published before the stop could
@@ -479,19 +496,23 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     duration = 4.0
     overrides = _realtime_overrides(tmp_path, duration)
     trace = tmp_path / "trace.npz"
-    probe = _Probe(ros_env.domain_id)  # sees the controller's commands: when the run is 1 s in
+    probe = None
     nodes = [_Node("observer", ros_env, overrides, "timing:=realtime"),
              _Node("controller", ros_env, overrides, "timing:=realtime")]
     plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}")
     nodes.append(plant)
     try:
         plant.out.wait_for("all topics matched", 60)
+        # sees the controller's commands: when the run is 1 s in. Started only now: the plant's start
+        # condition counts rotor_speeds subscribers, and the probe's must not stand in for the observer's
+        probe = _Probe(ros_env.domain_id)
         probe.wait_for_step(int(RT_RATE), 30)
         nodes[1].kill()
         plant.proc.wait(30)
     finally:
         _stop_all(nodes)
-        probe.close()
+        if probe is not None:
+            probe.close()
     assert plant.proc.returncode == 0, plant.out.text()[-3000:]
     rep = plant.report()
     n = int(round(duration * RT_RATE))
@@ -532,9 +553,12 @@ def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
         out.wait_for("all topics matched", 60)  # the run is under way: kill now (nothing here needs a later kill)
         pids = _children(NODE_MODULES["controller"])
         assert len(pids) == 1, pids
+        owned = shm.owned_segments(pids[0])
         os.kill(pids[0], signal.SIGKILL)
     finally:
         run.join(60)
+    # the launcher removed the shared memory the killed controller owned (nothing was left to remove)
+    assert shm.remove_orphaned(owned) == [], owned
     res = result["res"]
     tail = "\n".join(res.output[-40:])
     assert res.failed == "controller" and res.returncode == -signal.SIGKILL, (res.failed, res.returncode, tail)
@@ -634,20 +658,22 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
     bag = tmp_path / "bag"
     out = _Lines()
     result: dict = {}
-    probe = _Probe(ros_env.domain_id)  # the kill comes when the loop has run 1000 steps (1 s simulated)
+    probe = None
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=30.0, stream=out, timeout=90,
         record={"bag_path": str(bag), "storage": storage})))
     run.start()
     try:
         out.wait_for("all topics matched", 60)
+        probe = _Probe(ros_env.domain_id)  # (started now: see the watchdog test) the kill comes at step 1000
         probe.wait_for_step(1000, 60)
         pids = _children(NODE_MODULES[victim])
         assert len(pids) == 1, pids
         os.kill(pids[0], signal.SIGKILL)
     finally:
         run.join(90)
-        probe.close()
+        if probe is not None:
+            probe.close()
     res = result["res"]
     assert res.failed == victim and res.returncode == -signal.SIGKILL, (res.failed, res.returncode)
     assert res.returncodes["recorder"] == 0, "\n".join(res.output[-30:])
