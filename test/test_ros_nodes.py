@@ -71,18 +71,26 @@ class _Listener:
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("other_stack", namespace="/quad", context=self.context)
         self.got = {t: [] for t in self.TOPICS}
-        types = dict(zip(self.TOPICS, (PoseStamped, Odometry, AccelStamped, MultiDOFJointTrajectory,
-                                       JointState)))
-        for topic, cls in types.items():
-            self.node.create_subscription(cls, topic, lambda m, t=topic: self.got[t].append(m), 1000)
+        self.types = dict(zip(self.TOPICS, (PoseStamped, Odometry, AccelStamped, MultiDOFJointTrajectory,
+                                            JointState)))
+        # pose last, as the recorder gates its own (recorder_node gate_topic): the plant starts once the pose
+        # subscription is matched, and by then every other subscription has matched its publisher, so no
+        # message of the first steps can be dropped by a reader that has not matched its writer yet
+        self.others = [self._subscribe(topic) for topic in self.TOPICS if topic != "pose"]
+        self.pose = None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
+    def _subscribe(self, topic):
+        return self.node.create_subscription(self.types[topic], topic, lambda m: self.got[topic].append(m), 1000)
+
     def _spin(self):
         while not self.stop.is_set() and self.context.ok():
+            if self.pose is None and all(sub.get_publisher_count() > 0 for sub in self.others):
+                self.pose = self._subscribe("pose")
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self, settle: float = 1.0):
