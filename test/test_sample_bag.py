@@ -103,7 +103,7 @@ def test_replaying_the_sample_into_the_observer_node_reproduces_its_estimates(ro
     assert len(common) > 0.95 * len(recorded.t)
     replayed = np.array([received[s] for s in common])
     original = recorded.velocity_hat[[index[s] for s in common], 0]
-    same = np.isclose(replayed, original, rtol=1e-9, atol=1e-9).all(axis=1)
+    same = np.isclose(replayed, original, rtol=1e-12, atol=1e-12).all(axis=1)
     print(f"replay: {same.mean():.4f} of {len(same)} estimates equal; first differing steps "
           f"{[common[i] // 1000000 for i in np.nonzero(~same)[0][:10]]}")
-    assert np.allclose(replayed, original, rtol=1e-9, atol=1e-9)
+    assert np.allclose(replayed, original, rtol=1e-12, atol=1e-12)

@@ -3,7 +3,7 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data:
     quad_gpebo_control.namespace: /quad
-    quad_gpebo_control.recorded_at: 20261213T142607Z
+    quad_gpebo_control.recorded_at: 20261215T041043Z
     quad_gpebo_control.scheme: gpebo
     quad_gpebo_control.time_source: header
   duration:
@@ -11,11 +11,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 12000000000
-    message_count: 85255
+    message_count: 85248
     path: sample-gpebo.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 85255
+  message_count: 85248
   relative_file_paths:
   - sample-gpebo.mcap
   ros_distro: rosbags
@@ -23,25 +23,10 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 47
+  - message_count: 40
     topic_metadata:
       name: /quad/diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
