@@ -272,8 +272,10 @@ def _make_node_class():
                 if name in self._pending:
                     self._add_topic(name)
                 if self.time_source == "header":
-                    t = stamp_of(data) if stamp_of is not None else 0
-                    if t > 0:
+                    # a stamp of 0 is step 0 of sim time, not a missing stamp: only unstamped types (and
+                    # negative stamps, which a bag cannot hold) take the latest stamp seen
+                    t = stamp_of(data) if stamp_of is not None else -1
+                    if t >= 0:
                         self._last_stamp = t
                     else:
                         t = self._last_stamp
