@@ -220,8 +220,11 @@ class _Probe:
         self.pose_sub = None
         self.gate_pose = gate_pose
         if inject:
-            self.rotor_pub = self.node.create_publisher(JointState, "rotor_speeds", loop_qos())
-            self.pose_pub = self.node.create_publisher(PoseStamped, "pose", loop_qos())
+            # as deep as the nodes' own publishers: a keep-last writer drops its oldest unacknowledged sample
+            # when full, so a reader stalled for longer than depth x 5 ms (the injection period) under load
+            # would lose injections (seen with depth 10: the observer counted 7-8 of 12 per kind)
+            self.rotor_pub = self.node.create_publisher(JointState, "rotor_speeds", loop_qos(1000))
+            self.pose_pub = self.node.create_publisher(PoseStamped, "pose", loop_qos(1000))
             self.node.create_timer(0.005, self._inject)
         if gate_pose:
             self.gate_timer = self.node.create_timer(0.02, self._gate)
@@ -496,16 +499,17 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     duration = 4.0
     overrides = _realtime_overrides(tmp_path, duration)
     trace = tmp_path / "trace.npz"
-    probe = None
+    # sees the controller's commands: when the run is 1 s in. Matched before the run starts (a probe that
+    # joins once the run is under way can take seconds to discover the nodes under load: seen at step 1907
+    # of 2000): it opens a pose subscription once it hears the controller (gate_pose), and the plant waits
+    # for three pose subscribers, so the probe cannot stand in for the observer or the controller
+    probe = _Probe(ros_env.domain_id, gate_pose=3)
     nodes = [_Node("observer", ros_env, overrides, "timing:=realtime"),
              _Node("controller", ros_env, overrides, "timing:=realtime")]
-    plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}")
+    plant = _Node("plant", ros_env, overrides, f"trace_path:={trace}", "wait_for_subscribers:=3")
     nodes.append(plant)
     try:
         plant.out.wait_for("all topics matched", 60)
-        # sees the controller's commands: when the run is 1 s in. Started only now: the plant's start
-        # condition counts rotor_speeds subscribers, and the probe's must not stand in for the observer's
-        probe = _Probe(ros_env.domain_id)
         probe.wait_for_step(int(RT_RATE), 30)
         nodes[1].kill()
         plant.proc.wait(30)
