@@ -77,6 +77,7 @@ from numba import njit
 from quad_sim.disturbances import external_disturbance
 from quad_sim.dynamics import RigidBody
 
+from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
 from .controller import SIGNAL_LIMIT, SlidingModeLoop
 from .simulation import RunLog
 from .trajectories import make_trajectory

@@ -2,18 +2,11 @@
 
 ``python -m quad_gpebo_control.kernels --warm`` compiles every kernel into
 numba's on-disk cache (``make setup`` runs it), so later processes only load
-the machine code.
+the machine code; the cache is keyed by the sources' content and shared by
+every copy of the package, a colcon install included
+(:mod:`quad_gpebo_control.numba_cache`).
 """
 
 from __future__ import annotations
 
-import os
-
-# numba caches next to the sources (__pycache__) and falls back to a user-wide
-# directory when that is read-only (e.g. a colcon install); NUMBA_CACHE_DIR
-# set by the user wins.
-if "NUMBA_CACHE_DIR" not in os.environ:
-    _here = os.path.dirname(os.path.abspath(__file__))
-    if not os.access(_here, os.W_OK):
-        os.environ["NUMBA_CACHE_DIR"] = os.path.join(os.path.expanduser("~"), ".cache", "quad_gpebo_control",
-                                                     "numba")
+from .. import numba_cache  # noqa: F401  (before any kernel is defined: one cache for every copy of the package)

@@ -318,6 +318,10 @@ def warm(verbose: bool = True) -> dict:
     from ..simulation import build_plant
 
     build_plant(base).step([400.0] * 4)  # the plant node's one-step call
+    from ..continuous import simulate_continuous  # experiment --loop continuous
+
+    for scheme in ("gpebo", "eso", "nftsm"):
+        simulate_continuous(scenario_for(base, scheme), 0.01)
     out["kernels_s"] = time.perf_counter() - start
     if verbose:
         print(f"numba kernels ready in {out['kernels_s']:.1f} s")
