@@ -162,10 +162,12 @@ class _Node:
         return None
 
 
-def _realtime_overrides(tmp_path: Path, duration: float) -> Path:
+def _realtime_overrides(tmp_path: Path, duration: float, estimate_timeout: float | None = None) -> Path:
     """Per-node sections after the config (as the launcher writes them): real time at RT_RATE."""
     doc = {f"/quad/{node}": {"ros__parameters": {"control_rate": RT_RATE}} for node in NODE_MODULES}
     doc["/quad/plant"]["ros__parameters"].update(timing="realtime", duration=float(duration))
+    if estimate_timeout is not None:
+        doc["/quad/controller"]["ros__parameters"]["estimate_timeout"] = float(estimate_timeout)
     path = tmp_path / "overrides.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -497,7 +499,10 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     wd = SCENARIO.plant.watchdog
     assert wd.action == "hover"
     duration = 4.0
-    overrides = _realtime_overrides(tmp_path, duration)
+    # the controller's own stale-estimate fallback also commands exact hover speeds: on a loaded machine
+    # (seen with two CPU hogs: 53 hover periods before the kill) they would mix with the watchdog's. This
+    # test is about the plant's watchdog, so the controller waits 1 s for estimates before it falls back
+    overrides = _realtime_overrides(tmp_path, duration, estimate_timeout=1.0)
     trace = tmp_path / "trace.npz"
     # sees the controller's commands: when the run is 1 s in. Matched before the run starts (a probe that
     # joins once the run is under way can take seconds to discover the nodes under load: seen at step 1907
