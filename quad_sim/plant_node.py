@@ -93,6 +93,7 @@ from quad_gpebo_control.ros.conversions import (
 )
 from quad_gpebo_control.ros.node_params import (
     PUBLISHER_DEPTH,
+    REPORT_PREFIX,
     Diagnostics,
     SchemaParameters,
     Throttle,
@@ -113,7 +114,6 @@ from quad_gpebo_control.ros.viz import plant_views
 from .disturbances import external_disturbance
 
 NODE_NAME = "plant"
-REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 RECORDER_ACK = "recorder/ack"  # rosgraph_msgs/Clock: newest step the recorder has written (recorder_node)
 RECORDER_FINAL_WAIT = 30.0  # s of wall time the plant waits for the recorder's ack of the final step
 RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again

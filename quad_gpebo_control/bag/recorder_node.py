@@ -93,14 +93,15 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from quad_gpebo_control.params import EXECUTORS
+from quad_gpebo_control.ros.node_params import REPORT_PREFIX
+
 from .qos import default_offered_qos, qos_from_rclpy
 from .writer import STORAGES, BagWriter, leading_stamp_reader
 
 NODE_NAME = "recorder"
 ACK_TOPIC = "recorder/ack"
-REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 TIME_SOURCES = ("header", "receive")
-EXECUTORS = ("events", "single")
 DRAIN_QUIET = 0.1  # s without a message that ends the drain after a signal
 GATE_SETTLE = 0.5  # s between "every subscription matched" and opening the gate topic
 

@@ -60,6 +60,7 @@ import yaml
 from quad_gpebo_control.errors import ConfigError
 
 from . import dds, shm
+from .node_params import REPORT_PREFIX
 from .topics import DEFAULT_NAMESPACE
 
 __all__ = ["LaunchResult", "launch", "run_via_nodes", "bench_nodes", "add_launch_arguments", "run_launch",
@@ -71,7 +72,6 @@ NODE_MODULES = {
     "controller": "quad_gpebo_control.ros.controller_node",
 }
 RECORDER_MODULE = "quad_gpebo_control.bag.recorder_node"
-REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 SIGINT_WAIT = 5.0
 SIGTERM_WAIT = 2.0
 
