@@ -32,9 +32,10 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+from quad_gpebo_control.frames import thrust_direction
 from quad_gpebo_control.numerics import Value, cos, sin
 
-__all__ = ["RigidBody", "mixer", "thrust_direction", "SQRT2_2"]
+__all__ = ["RigidBody", "mixer", "SQRT2_2"]
 
 SQRT2_2 = math.sqrt(2.0) / 2.0
 
@@ -103,7 +104,8 @@ class RigidBody:
 
         The same as ``A x2 + channel_inputs(U, angles) + lumped_disturbance``,
         written out in one function: it is the innermost loop of the simulator
-        (four calls per RK4 step).
+        (four calls per RK4 step), with
+        :func:`~quad_gpebo_control.frames.thrust_direction` written inline.
         """
         _, _, _, phi, theta, psi, vx, vy, vz, p, q, r = state
         sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
@@ -122,17 +124,6 @@ class RigidBody:
     def hover_speed(self) -> Value:
         """Rotor speed that holds the vehicle still: ``4 C_T w^2 = m g``."""
         return (self.mass * self.gravity / (4.0 * self.c_t)) ** 0.5
-
-
-def thrust_direction(angles) -> tuple[Value, Value, Value]:
-    """Body z axis in the world (third column of the rotation matrix).
-
-    ``[c_phi s_theta c_psi + s_psi s_phi, c_phi s_theta s_psi - c_psi s_phi, c_phi c_theta]``
-    """
-    phi, theta, psi = angles
-    sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
-    cs = cphi * stheta
-    return cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
 
 
 def mixer(omega, body: RigidBody) -> list[Value]:

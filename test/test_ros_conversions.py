@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.frames import thrust_direction
 from quad_gpebo_control.ros import cdr
 from quad_gpebo_control.ros import conversions as conv
 from quad_gpebo_control.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
-from quad_sim.dynamics import thrust_direction
 
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
 from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist  # noqa: E402
