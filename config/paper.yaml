@@ -23,7 +23,7 @@
     # slowest that keeps the GPEBO's 0.5 ms filter (b_2 = 2000) resolvable.
     control_rate: 1000.0        # [Hz]
     actuator:
-      # The paper's torques need negative squared speeds (see allocation.py):
+      # The paper's torques need negative squared speeds (see control/allocation.py):
       # 'signed' (reversible rotors) reproduces it; 'limited' is what real rotors do.
       mode: signed
       rotor_speed_max: 1000.0   # [rad/s], used in 'limited' mode (thrust/weight 2.25)

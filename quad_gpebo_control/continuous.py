@@ -8,7 +8,7 @@ paper scenario), so nothing is sampled or held except where stated:
 
 State of the ODE (one run)
 --------------------------
-* plant (12): ``x' = f(x, U(w), d(t))`` of :mod:`quad_sim.dynamics`, the true
+* plant (12): ``x' = f(x, U(w), d(t))`` of :mod:`quad_gpebo_control.model`, the true
   model, the external disturbance evaluated at the stage times;
 * command filter (4): ``phi_d'' = w_n^2 (phi_c - phi_d) - 2 zeta w_n phi_d'``
   (likewise ``theta_d``), ``phi_c`` the *current* output of the position law;
@@ -75,12 +75,12 @@ import numpy as np
 from numba import njit
 
 from quad_sim.disturbances import external_disturbance
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.model import RigidBody
 
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
-from .controller import SIGNAL_LIMIT, SlidingModeLoop
+from .control.cnftsm import SIGNAL_LIMIT, SlidingModeLoop
 from .simulation import RunLog
-from .trajectories import make_trajectory
+from .control.trajectories import make_trajectory
 
 __all__ = ["simulate_continuous", "OBSERVER_CODES"]
 
@@ -129,7 +129,7 @@ def _drag(body):
 
 @njit(cache=True)
 def _mixer(w, body):
-    """Rotor speeds -> U1..U4 (thrust C_T w|w|), :func:`quad_sim.dynamics.mixer`."""
+    """Rotor speeds -> U1..U4 (thrust C_T w|w|), :func:`quad_gpebo_control.model.mixer`."""
     s1, s2, s3, s4 = w[0] * abs(w[0]), w[1] * abs(w[1]), w[2] * abs(w[2]), w[3] * abs(w[3])
     ct, cm = body[8], body[9]
     lct = _SQRT2_2 * body[5] * ct
@@ -139,7 +139,7 @@ def _mixer(w, body):
 
 @njit(cache=True)
 def _channel_inputs(u, phi, theta, psi, body):
-    """Known inputs b_i (6): :meth:`quad_sim.dynamics.RigidBody.channel_inputs`."""
+    """Known inputs b_i (6): :meth:`quad_gpebo_control.model.RigidBody.channel_inputs`."""
     sphi, cphi, sth, cth, spsi, cpsi = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), \
         math.sin(psi), math.cos(psi)
     cs = cphi * sth
@@ -150,7 +150,7 @@ def _channel_inputs(u, phi, theta, psi, body):
 
 @njit(cache=True)
 def _plant_derivative(x, u, ext, body, out):
-    """``dx/dt`` of the 12 plant states: :meth:`quad_sim.dynamics.RigidBody.derivative`."""
+    """``dx/dt`` of the 12 plant states: :meth:`quad_gpebo_control.model.RigidBody.derivative`."""
     a = _drag(body)
     ix, iy, iz = body[2], body[3], body[4]
     sphi, cphi, sth, cth, spsi, cpsi = math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]), \

@@ -210,7 +210,7 @@ def discretisation_study(scenario: Scenario, scheme: str = "gpebo", duration: fl
     of updates), ``hold`` vs ``hold+X`` the command filter's discretisation,
     ``continuous`` vs ``hold`` sampling the law and holding the rotor speeds.
     """
-    from .command_filter import filter_map
+    from .control.command_filter import filter_map
     from .continuous import simulate_continuous
 
     base = scenario_for(scenario, scheme)

@@ -267,7 +267,7 @@ class ObserverParams:
 
 @dataclass(frozen=True)
 class SmcGains:
-    """CNFTSM gains of one loop (three channels): see :mod:`quad_gpebo_control.controller`."""
+    """CNFTSM gains of one loop (three channels): see :mod:`quad_gpebo_control.control.cnftsm`."""
 
     alpha: tuple[float, float, float] = _positive("alpha_i", (1.0, 1.0, 1.0))
     beta: tuple[float, float, float] = _positive("beta_i", (1.0, 1.0, 1.0))
@@ -301,7 +301,7 @@ def _attitude_gains() -> SmcGains:
 
 @dataclass(frozen=True)
 class TrajectoryParams:
-    """Reference trajectory: see :mod:`quad_gpebo_control.trajectories`."""
+    """Reference trajectory: see :mod:`quad_gpebo_control.control.trajectories`."""
 
     kind: str = param("helix", "'helix' (paper), 'hover', 'step' or 'figure_eight'",
                       choices=("helix", "hover", "step", "figure_eight"), read_only=True)

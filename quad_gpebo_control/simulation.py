@@ -4,7 +4,7 @@ One control period ``h = 1/control_rate``, at ``t_k = k h``:
 
 1. the plant's pose ``y_k`` is measured (no velocity);
 2. the observer updates with ``y_k`` and the rotor speeds held over
-   ``[t_{k-1}, t_k]`` (:class:`ObserverStage` in the observer node);
+   ``[t_{k-1}, t_k]`` (:class:`~quad_gpebo_control.observers.stage.ObserverStage`, as in the observer node);
 3. the controller computes rotor speeds from ``y_k`` and the estimate;
 4. the plant holds them over ``[t_k, t_{k+1}]``.
 
@@ -22,18 +22,13 @@ from typing import Callable
 import numpy as np
 
 from quad_sim.disturbances import external_disturbance
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.model import RigidBody
 from quad_sim.plant import Plant
 
 from .errors import DivergedError
-from .kernels.stages import CompiledObserverStage
 from .params import Scenario
 
-__all__ = ["ObserverStage", "RunLog", "simulate", "build_plant"]
-
-
-ObserverStage = CompiledObserverStage
-"""An observer fed with pose and rotor speeds, one compiled step per call, as the observer node feeds it."""
+__all__ = ["RunLog", "simulate", "build_plant"]
 
 
 @dataclass

@@ -13,10 +13,10 @@ import math
 import numpy as np
 
 from quad_gpebo_control.errors import DivergedError
+from quad_gpebo_control.model import RigidBody, mixer
 from quad_gpebo_control.numerics import Value, clip
 
 from .disturbances import ExternalDisturbance
-from .dynamics import RigidBody, mixer
 
 __all__ = ["Plant"]
 

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quad_gpebo_control.controller import SlidingModeLoop
+from quad_gpebo_control.control.cnftsm import SlidingModeLoop
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.numerics import even_power, odd_power, sat
 from quad_gpebo_control.params import ControllerParams, load_scenario, default_config_path

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from quad_gpebo_control.allocation import allocate, squared_speeds
+from quad_gpebo_control.control.allocation import allocate, squared_speeds
 from quad_gpebo_control.params import ModelParams
 from quad_sim.disturbances import Constant, Piecewise
-from quad_sim.dynamics import RigidBody, mixer
+from quad_gpebo_control.model import RigidBody, mixer
 from quad_sim.plant import Plant
 
 BODY = RigidBody.from_params(ModelParams())

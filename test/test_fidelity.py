@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from quad_gpebo_control.command_filter import CommandFilter, filter_map
+from quad_gpebo_control.control.command_filter import CommandFilter, filter_map
 from quad_gpebo_control.continuous import simulate_continuous
-from quad_gpebo_control.controller import Cnftsm
+from quad_gpebo_control.control.cnftsm import Cnftsm
 from quad_gpebo_control.experiment import metrics_of, scenario_for, simulate_loop, with_loop
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import default_config_path, load_scenario
 from quad_gpebo_control.simulation import simulate
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.model import RigidBody
 
 SCENARIO = load_scenario(default_config_path())
 

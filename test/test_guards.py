@@ -19,12 +19,12 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from quad_gpebo_control.allocation import allocate, signed_sqrt, squared_speeds
-from quad_gpebo_control.controller import Cnftsm, desired_attitude
+from quad_gpebo_control.control.allocation import allocate, signed_sqrt, squared_speeds
+from quad_gpebo_control.control.cnftsm import Cnftsm, desired_attitude
 from quad_gpebo_control.observers import Estimate, Gpebo, RestartingGpebo
 from quad_gpebo_control.observers.gpebo import adaptation_step
 from quad_gpebo_control.params import GpeboParams, default_config_path, load_scenario
-from quad_sim.dynamics import RigidBody, mixer
+from quad_gpebo_control.model import RigidBody, mixer
 
 SCENARIO = load_scenario(default_config_path())
 BODY = RigidBody.from_params(SCENARIO.controller.model)

@@ -123,10 +123,10 @@ def test_the_plant_nodes_compiled_step_equals_the_float_code():
 
 def test_compiled_controller_keeps_the_guards_of_the_python_law():
     """Huge measured attitude (filter started there): finite speeds, and the Python law's numbers."""
-    from quad_gpebo_control.controller import Cnftsm
+    from quad_gpebo_control.control.cnftsm import Cnftsm
     from quad_gpebo_control.kernels.stages import CompiledController
     from quad_gpebo_control.observers import Estimate
-    from quad_sim.dynamics import RigidBody
+    from quad_gpebo_control.model import RigidBody
 
     body = RigidBody.from_params(SCENARIO.controller.model)
     assert SCENARIO.controller.command_filter.start == "attitude"

@@ -48,7 +48,7 @@ from quad_gpebo_control.ros import cdr, shm
 from quad_gpebo_control.ros import conversions as conv
 from quad_gpebo_control.ros.launcher import NODE_MODULES, REPORT_PREFIX, launch
 from quad_gpebo_control.ros.topics import ROTOR_NAMES
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.model import RigidBody
 
 pytestmark = pytest.mark.integration
 

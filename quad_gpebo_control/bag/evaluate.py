@@ -22,9 +22,10 @@ import numpy as np
 
 from ..errors import BagError, MessageError
 from ..metrics import convergence_time, tracking_metrics
+from ..observers.stage import ObserverStage
 from ..ros import conversions as conv
 from ..ros import topics
-from ..simulation import ObserverStage, RunLog
+from ..simulation import RunLog
 from .reader import open_bag
 
 __all__ = ["load_run", "observer_errors", "evaluate_bags", "reestimate"]
@@ -135,7 +136,7 @@ def evaluate_bags(paths, namespace: str = "/quad") -> dict:
 
 def reestimate(path, scenario, namespace: str = "/quad") -> tuple[RunLog, dict]:
     """Run ``scenario.observer`` over a bag's pose and rotor speeds; score it against the bag's truth."""
-    from quad_sim.dynamics import RigidBody
+    from quad_gpebo_control.model import RigidBody
 
     from ..observers import make_observer
 

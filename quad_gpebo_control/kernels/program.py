@@ -18,10 +18,10 @@ from typing import Sequence
 import numpy as np
 
 from quad_sim.disturbances import Constant, Ramp, Sine, Step, parse_piece
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.model import RigidBody
 
-from ..command_filter import CommandFilter
-from ..controller import SlidingModeLoop
+from ..control.command_filter import CommandFilter
+from ..control.cnftsm import SlidingModeLoop
 from ..observers import Eso, FiniteDifference, Gpebo, RestartingGpebo, make_observer
 from . import core
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..controller import ControlOutput
+from ..control.cnftsm import ControlOutput
 from ..observers.base import Estimate
 from . import core
 from .program import arrays_of_observer, body_of, controller_arrays
@@ -78,7 +78,7 @@ class CompiledController:
     """
 
     def __init__(self, params, body, period: float | None = None):
-        from ..trajectories import make_trajectory
+        from ..control.trajectories import make_trajectory
 
         if period is not None and period != 1.0 / params.control_rate:
             raise ValueError("the compiled controller runs at 1/control_rate")

@@ -5,7 +5,7 @@ Every observer sees, once per sample ``k`` (time ``t_k = k h``):
 * ``y``: the measured pose ``[x, y, z, phi, theta, psi]`` at ``t_k`` (6 values:
   floats, or (B,) arrays for a batch; see :data:`~quad_gpebo_control.numerics.Value`);
 * ``b0``, ``b1``: the known channel inputs ``b_i`` (see
-  :meth:`quad_sim.dynamics.RigidBody.channel_inputs`) at ``t_{k-1}`` and
+  :meth:`quad_gpebo_control.model.RigidBody.channel_inputs`) at ``t_{k-1}`` and
   ``t_k`` for the command that was held over ``[t_{k-1}, t_k]``;
 
 and returns an :class:`Estimate` of the unmeasured velocities ``x_2`` and the

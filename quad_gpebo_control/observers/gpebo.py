@@ -2,7 +2,7 @@
 
 Implements the paper's "Design of Adaptive Reduced-Order GPEBO" for every
 channel ``i`` of the form ``x1' = C x2``, ``x2' = A x2 + b + B eta_2``
-(``B = C = 1``; ``A`` is the channel's drag, :attr:`quad_sim.dynamics.RigidBody.drag`).
+(``B = C = 1``; ``A`` is the channel's drag, :attr:`quad_gpebo_control.model.RigidBody.drag`).
 
 Dynamic extension and LRE
 -------------------------

@@ -46,8 +46,8 @@ from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # th
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import ControllerParams, node_local_specs
-from quad_gpebo_control.trajectories import make_trajectory
-from quad_sim.dynamics import RigidBody
+from quad_gpebo_control.control.trajectories import make_trajectory
+from quad_gpebo_control.model import RigidBody
 
 from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \

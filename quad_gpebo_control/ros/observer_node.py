@@ -39,10 +39,10 @@ import time
 from collections import deque
 
 from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
+from quad_gpebo_control.observers.stage import ObserverStage
 from quad_gpebo_control.params import ObserverParams, node_local_specs
-from quad_gpebo_control.simulation import ObserverStage
-from quad_sim.dynamics import RigidBody
 
 from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \

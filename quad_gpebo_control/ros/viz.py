@@ -24,7 +24,7 @@ rclpy. QoS: reliable, keep-last 1, volatile (RViz's default subscription
 matches it).
 
 Rotor positions are the X layout implied by the paper's mixer
-(:func:`quad_sim.dynamics.mixer`: ``U2`` ~ ``-s1 + s2 + s3 - s4`` is the
+(:func:`quad_gpebo_control.model.mixer`: ``U2`` ~ ``-s1 + s2 + s3 - s4`` is the
 moment ``y_i T_i``, ``U3`` ~ ``s1 - s2 + s3 - s4`` is ``-x_i T_i``): body
 ``(x, y) = l / sqrt2 * (-1, -1), (1, 1), (-1, 1), (1, -1)`` for rotors 1..4.
 Colour: red for positive speed, blue for negative, the stronger the faster

@@ -2,7 +2,7 @@
 
 This is the loop :func:`quad_gpebo_control.simulation.simulate` ran before it
 was compiled: :class:`~quad_sim.plant.Plant`, the observer stage (below)
-with the observer classes and :class:`~quad_gpebo_control.controller.Cnftsm`, with
+with the observer classes and :class:`~quad_gpebo_control.control.cnftsm.Cnftsm`, with
 float arithmetic. It returns the same (N, 56) series as the kernel records.
 """
 
@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_gpebo_control.controller import Cnftsm
+from quad_gpebo_control.control.cnftsm import Cnftsm
 from quad_gpebo_control.observers import Estimate, make_observer
 from quad_gpebo_control.ros import conversions
 from quad_sim.disturbances import external_disturbance
 from quad_sim.plant import Plant
-from quad_sim.dynamics import RigidBody, mixer
+from quad_gpebo_control.model import RigidBody, mixer
 
 
 class PythonObserverStage:

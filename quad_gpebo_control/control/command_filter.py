@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .numerics import foh_discretise
+from ..numerics import foh_discretise
 
 __all__ = ["CommandFilter", "SCHEMES", "STARTS", "filter_map"]
 

@@ -1,6 +1,6 @@
 """Control allocation: ``[U1, U2, U3, U4]`` -> rotor speeds.
 
-The paper inverts its mixer (:func:`quad_sim.dynamics.mixer`)::
+The paper inverts its mixer (:func:`quad_gpebo_control.model.mixer`)::
 
     [w1^2]   [1/4  -sqrt2/4   sqrt2/4   1/4] [U1 / C_T    ]
     [w2^2] = [1/4   sqrt2/4  -sqrt2/4   1/4] [U2 / (l C_T)]
@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from quad_sim.dynamics import RigidBody
+from ..model import RigidBody
 
-from .numerics import Value, clip, sqrt
+from ..numerics import Value, clip, sqrt
 
 __all__ = ["ALLOCATION", "allocate", "squared_speeds"]
 

@@ -19,7 +19,7 @@ Attitude loop::
 F_d and tau_d enter as accelerations, exactly as printed. Rotor mixing
 (:func:`mixer`) maps rotor speeds w_i to U1..U4 with thrust ``C_T w|w|``:
 for non-negative speeds this is the paper's ``C_T w^2``; negative speeds
-model reversible propellers (see :mod:`quad_gpebo_control.allocation`).
+model reversible propellers (see :mod:`quad_gpebo_control.control.allocation`).
 
 Values are component lists (``state[i]`` a float for one run, or a (B,)
 array for B runs; see :data:`quad_gpebo_control.numerics.Value`). Model
@@ -32,8 +32,8 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from quad_gpebo_control.frames import thrust_direction
-from quad_gpebo_control.numerics import Value, cos, sin
+from .frames import thrust_direction
+from .numerics import Value, cos, sin
 
 __all__ = ["RigidBody", "mixer", "SQRT2_2"]
 

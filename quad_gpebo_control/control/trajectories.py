@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from .numerics import cos, sin
+from ..numerics import cos, sin
 
 __all__ = ["Reference", "make_trajectory"]
 

@@ -39,7 +39,7 @@ Position to attitude
 ``theta_d = arctan((u_x c_psi + u_y s_psi) / (u_z + g))``,
 ``phi_d = arcsin((u_x s_psi - u_y c_psi) / sqrt(...))`` with the measured yaw.
 ``phi_d``, ``theta_d`` pass through a
-:class:`~quad_gpebo_control.command_filter.CommandFilter` that provides their
+:class:`~quad_gpebo_control.control.command_filter.CommandFilter` that provides their
 first two derivatives.
 
 Numerical guards
@@ -71,11 +71,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numerics import (RealPower, Value, all_finite, arcsin, arctan, clip, cos, even_power, is_finite, maximum,
+                       odd_power, sat, select, sin, sqrt)
+from ..observers.base import Estimate
 from .allocation import allocate
 from .command_filter import CommandFilter
-from .numerics import (RealPower, Value, all_finite, arcsin, arctan, clip, cos, even_power, is_finite, maximum,
-                       odd_power, sat, select, sin, sqrt)
-from .observers.base import Estimate
 from .trajectories import Reference, make_trajectory
 
 __all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "desired_attitude"]
@@ -167,7 +167,7 @@ class Cnftsm:
     Parameters
     ----------
     params : ControllerParams
-    body : quad_sim.dynamics.RigidBody
+    body : quad_gpebo_control.model.RigidBody
         Nominal model (the controller's knowledge of the vehicle).
     """
 
