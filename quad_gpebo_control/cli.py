@@ -56,7 +56,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .experiment import SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -73,14 +73,14 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="with --via-nodes: no bags (and no figures)")
     parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
-    parser.add_argument("--actuator", choices=("signed", "limited"), default=None,
+    parser.add_argument("--actuator", choices=ACTUATOR_MODES, default=None,
                         help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
                         help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
                              "(the paper-style reference, quad_gpebo_control/continuous.py)")
-    parser.add_argument("--filter-start", choices=("command", "attitude"), default=None,
+    parser.add_argument("--filter-start", choices=FILTER_STARTS, default=None,
                         help="override command_filter.start (where phi_d, theta_d start)")
-    parser.add_argument("--filter-scheme", choices=("zoh", "foh", "implicit"), default=None,
+    parser.add_argument("--filter-scheme", choices=FILTER_SCHEMES, default=None,
                         help="override command_filter.scheme (the sampled loop's filter discretisation)")
     parser.add_argument("--ranges", action="store_true",
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
@@ -224,7 +224,7 @@ def run_experiment(args) -> int:
 # ---------------------------------------------------------------- bench
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    from .experiment import SCHEMES
+    from .params import SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES))

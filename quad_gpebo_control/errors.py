@@ -4,7 +4,31 @@ Every expected failure (a bad parameter file, a malformed message, an
 unreadable bag) raises one of these, so command-line tools and nodes can print a
 single ``error:`` line instead of a traceback. They subclass built-ins so that
 callers that only know ``ValueError`` or ``OSError`` still catch them.
+:func:`clean` and :func:`show` keep the messages on one short line.
 """
+
+import reprlib
+from typing import Any
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlong = 24
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 8
+
+
+def clean(text: str) -> str:
+    """``text`` for a one-line message: as is if printable, else escaped (``\\n``, ``\\x00``, ...)."""
+    text = str(text)
+    return text if text.isprintable() else repr(text)[1:-1]
+
+
+def show(value: Any) -> str:
+    """A short, one-line ``repr`` of a (possibly huge) value, for error messages."""
+    try:
+        return _REPR.repr(value).replace("\n", " ")
+    except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
+        return f"<{type(value).__name__}>"
+
 
 
 class QuadGpeboError(Exception):

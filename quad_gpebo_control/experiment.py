@@ -22,16 +22,15 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .metrics import AXES, divergence_time, tracking_metrics
-from .params import Scenario
+from .params import SCHEMES, Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["SCHEMES", "PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
+__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
            "metrics_of", "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
 LOOPS = ("continuous", "sampled")
 
-SCHEMES = {"nftsm": "none", "eso": "eso", "gpebo": "gpebo"}
 LABELS = {"nftsm": "NFTSM", "eso": "CNFTSM+ESO", "gpebo": "CNFTSM+ARGPEBO"}
 
 # The paper's Tables ("Simulation Results and Performance Evaluation"), for comparison only.

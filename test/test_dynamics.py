@@ -5,7 +5,7 @@ import pytest
 
 from quad_gpebo_control.control.allocation import allocate, squared_speeds
 from quad_gpebo_control.params import ModelParams
-from quad_sim.disturbances import Constant, Piecewise
+from quad_gpebo_control.profiles import Constant, Piecewise
 from quad_gpebo_control.model import RigidBody, mixer
 from quad_sim.plant import Plant
 

@@ -8,7 +8,8 @@ from quad_gpebo_control.metrics import convergence_time, tracking_metrics
 from quad_gpebo_control.params import (ControllerParams, GpeboParams, TrajectoryParams, build, default_config_path,
                                        load_scenario, parameter_specs)
 from quad_gpebo_control.control.trajectories import make_trajectory
-from quad_sim.disturbances import external_disturbance, parse_piece
+from quad_gpebo_control.profiles import parse_piece
+from quad_sim.disturbances import external_disturbance
 
 
 def test_paper_config_holds_every_number_of_the_paper():

@@ -45,18 +45,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..numerics import foh_discretise
+from ..params.schema import FILTER_SCHEMES, FILTER_STARTS
 
-__all__ = ["CommandFilter", "SCHEMES", "STARTS", "filter_map"]
-
-SCHEMES = ("zoh", "foh", "implicit")
-STARTS = ("command", "attitude")
+__all__ = ["CommandFilter", "filter_map"]
 
 
 def filter_map(natural_frequency: float, damping: float, period: float,
                scheme: str = "zoh") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(Phi (2, 2), Gamma0 (2,), Gamma1 (2,))`` of ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k``."""
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown command-filter scheme {scheme!r}; choose from {', '.join(SCHEMES)}")
+    if scheme not in FILTER_SCHEMES:
+        raise ValueError(f"unknown command-filter scheme {scheme!r}; choose from {', '.join(FILTER_SCHEMES)}")
     wn, zeta = float(natural_frequency), float(damping)
     a = np.array([[0.0, 1.0], [-wn ** 2, -2.0 * zeta * wn]])
     b = np.array([[0.0], [wn ** 2]])
@@ -86,8 +84,8 @@ class CommandFilter:
 
     def __init__(self, natural_frequency: float, damping: float, period: float, start: str = "command",
                  scheme: str = "zoh"):
-        if start not in STARTS:
-            raise ValueError(f"unknown command-filter start {start!r}; choose from {', '.join(STARTS)}")
+        if start not in FILTER_STARTS:
+            raise ValueError(f"unknown command-filter start {start!r}; choose from {', '.join(FILTER_STARTS)}")
         self.wn, self.zeta = float(natural_frequency), float(damping)
         self.start, self.scheme = start, scheme
         phi, g0, g1 = filter_map(natural_frequency, damping, period, scheme)

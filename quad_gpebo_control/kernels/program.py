@@ -17,8 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
-from quad_sim.disturbances import Constant, Ramp, Sine, Step, parse_piece
 from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.profiles import Constant, Ramp, Sine, Step, parse_piece
 
 from ..control.command_filter import CommandFilter
 from ..control.cnftsm import SlidingModeLoop

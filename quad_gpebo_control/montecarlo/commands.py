@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..experiment import SCHEMES, format_table
-from ..params import default_config_path
-from .runner import EXECUTORS
+from ..experiment import format_table
+from ..params import SCHEMES, default_config_path
+from .runner import BATCH_EXECUTORS
 
 __all__ = ["add_sweep_arguments", "run_sweep", "add_tune_arguments", "run_tune", "default_sweep_path"]
 
@@ -32,7 +32,7 @@ def default_sweep_path() -> Path:
 
 def _executor_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    parser.add_argument("--executor", choices=EXECUTORS, default="process",
+    parser.add_argument("--executor", choices=BATCH_EXECUTORS, default="process",
                         help="process: a local process pool (default); dask: a Dask cluster; serial: this process")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://127.0.0.1:8786 (default with --executor dask: "

@@ -56,10 +56,10 @@ from .sampling import Variant, noise_generator
 from .spec import SweepSpec
 
 __all__ = ["Job", "Batch", "build_batch", "run_batch", "run_variant", "simulate_job", "execute", "plan_jobs",
-           "group_scenario", "measure", "REASONS", "EXECUTORS"]
+           "group_scenario", "measure", "REASONS", "BATCH_EXECUTORS"]
 
 REASONS = {0: "", 1: "non-finite state", 2: "attitude limit", 3: "position error limit"}
-EXECUTORS = ("serial", "process", "dask")
+BATCH_EXECUTORS = ("serial", "process", "dask")
 CHUNK = 1000  # steps per kernel call (and per noise draw)
 
 
@@ -291,8 +291,8 @@ def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2,
     ``progress(n)`` receives run-steps as they complete. ``task`` must be a
     module-level function (it is pickled to the workers).
     """
-    if executor not in EXECUTORS:
-        raise ConfigError("executor", f"unknown executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    if executor not in BATCH_EXECUTORS:
+        raise ConfigError("executor", f"unknown executor {executor!r}; allowed: {', '.join(BATCH_EXECUTORS)}")
     if workers < 1:
         raise ConfigError("workers", f"must be >= 1, got {workers}")
     if executor == "serial":

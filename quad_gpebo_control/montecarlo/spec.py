@@ -60,8 +60,7 @@ from typing import Any
 import yaml
 
 from ..errors import ConfigError
-from ..experiment import SCHEMES
-from ..params import ProfileParams, Scenario, load_scenario
+from ..params import SCHEMES, ProfileParams, Scenario, load_scenario
 
 __all__ = ["SweepSpec", "Uncertainty", "Measurement", "InitialOffset", "DisturbanceSpec", "Divergence",
            "load_sweep", "sweep_from_dict", "UNCERTAIN"]
