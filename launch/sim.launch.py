@@ -71,6 +71,9 @@ def _nodes(context):
         plant['wait_for_subscribers'] = 2 if timing == 'lockstep' else 3
         plant['wait_for_recorder'] = timing == 'lockstep'  # and its recorder/ack in lockstep
     loop = {'timing': timing, 'use_sim_time': sim_time}
+    # answers of step 0 reach every reader before the plant starts (observer -> controller -> plant, observer,
+    # + the recorder): each node subscribes to its trigger only once its outputs are matched
+    readers = int(record)
     params_file = arg['params_file']
     ns = arg['namespace']
 
@@ -80,8 +83,8 @@ def _nodes(context):
 
     plant_node = node('plant_node', 'plant', plant)
     actions = [
-        node('observer_node', 'observer', {**shared, **loop, 'kind': kind}),
-        node('controller_node', 'controller', {**shared, **loop, 'viz': viz}),
+        node('observer_node', 'observer', {**shared, **loop, 'kind': kind, 'wait_for_subscribers': 1 + readers}),
+        node('controller_node', 'controller', {**shared, **loop, 'viz': viz, 'wait_for_subscribers': 2 + readers}),
         plant_node,
         # the run ends when the plant has flown its duration (or fails): shut everything down
         RegisterEventHandler(OnProcessExit(target_action=plant_node, on_exit=[

@@ -24,6 +24,9 @@
   <arg name="viz" default="true" description="live views for RViz (config/quad.rviz)"/>
   <!-- with the recorder the lockstep plant waits for two pose subscribers (observer, recorder) -->
   <let name="pose_readers" value="$(eval '(2 if \'$(var timing)\' == \'lockstep\' else 3) if \'$(var record)\' == \'true\' else 0')"/>
+  <!-- answers of step 0 reach every reader: each node subscribes to its trigger once its outputs are matched -->
+  <let name="estimate_readers" value="$(eval '2 if \'$(var record)\' == \'true\' else 1')"/>
+  <let name="command_readers" value="$(eval '3 if \'$(var record)\' == \'true\' else 2')"/>
   <let name="lockstep_recording" value="$(eval '\'$(var timing)\' == \'lockstep\' and \'$(var record)\' == \'true\'')"/>
 
   <node pkg="quad_gpebo_control" exec="recorder_node" name="recorder" namespace="$(var namespace)"
@@ -38,6 +41,7 @@
   <node pkg="quad_gpebo_control" exec="observer_node" name="observer" namespace="$(var namespace)" output="screen">
     <param from="$(var params_file)"/>
     <param name="kind" value="$(var scheme)"/>
+    <param name="wait_for_subscribers" value="$(var estimate_readers)"/>
     <param name="timing" value="$(var timing)"/>
     <param name="control_rate" value="$(var control_rate)"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
@@ -49,6 +53,7 @@
     <param name="control_rate" value="$(var control_rate)"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
     <param name="viz" value="$(var viz)"/>
+    <param name="wait_for_subscribers" value="$(var command_readers)"/>
   </node>
   <node pkg="quad_gpebo_control" exec="plant_node" name="plant" namespace="$(var namespace)" output="screen"
         on_exit="shutdown">

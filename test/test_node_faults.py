@@ -189,7 +189,8 @@ class _Probe:
     up with a lockstep loop (a SingleThreadedExecutor here fell 1000 messages behind).
     """
 
-    def __init__(self, domain_id: int, *, inject: bool = False, rate: float = RT_RATE, gate_pose: int = 0):
+    def __init__(self, domain_id: int, *, inject: bool = False, rate: float = RT_RATE, gate_pose: int = 0,
+                 ack: bool = False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
@@ -230,6 +231,17 @@ class _Probe:
             self.node.create_timer(0.005, self._inject)
         if gate_pose:
             self.gate_timer = self.node.create_timer(0.02, self._gate)
+        # lockstep: the probe stands in for the recorder (plant wait_for_recorder): it acknowledges step k when
+        # it hears the controller's command k, and holds the loop at ``ack_limit`` until every injection has
+        # been acknowledged by its readers, so the run cannot end with injections still in flight
+        self.ack_pub = None
+        self.ack_limit: int | None = None
+        self.acked = -1
+        if ack:
+            from rosgraph_msgs.msg import Clock
+
+            self.ack_msg = Clock()
+            self.ack_pub = self.node.create_publisher(Clock, "recorder/ack", loop_qos(1000))
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop_flag = threading.Event()
@@ -302,6 +314,15 @@ class _Probe:
             self.commands.append((frame, t, names, velocity))
         if frame != INJECTOR_FRAME:
             self.k = max(self.k, t // self.period)
+            self._ack()
+
+    def _ack(self) -> None:
+        """Acknowledge the newest command's step, up to ``ack_limit``."""
+        k = self.k if self.ack_limit is None else min(self.k, self.ack_limit)
+        if self.ack_pub is not None and k > self.acked:
+            self.acked = k
+            self.ack_msg.clock.sec, self.ack_msg.clock.nanosec = divmod(k * self.period, 1_000_000_000)
+            self.ack_pub.publish(self.ack_msg)
 
     def _on_diagnostics(self, msg) -> None:
         with self.lock:
@@ -326,8 +347,24 @@ class _Probe:
         msg.velocity = [float(v) for v in velocity]
         return msg
 
+    def inject_all(self, kinds, hold_within: int) -> None:
+        """Schedule ``kinds``; with ``ack``, the loop waits at most ``hold_within`` steps ahead for them."""
+        if self.ack_pub is not None:
+            self.ack_limit = self.k + hold_within
+        self.schedule.extend(kinds)
+
+    def _release(self) -> None:
+        """Every injection has reached every reader (acknowledged): let the loop go on."""
+        from rclpy.duration import Duration
+
+        if (self.ack_limit is not None and not self.schedule and self.rotor_pub.wait_for_all_acked(Duration(seconds=0))
+                and self.pose_pub.wait_for_all_acked(Duration(seconds=0))):
+            self.ack_limit = None
+            self._ack()
+
     def _inject(self) -> None:
         if not self.schedule or self.k < 0:
+            self._release()
             return
         if not self.injecting:  # injected messages must reach every reader: a late match would lose them
             # rotor_speeds: the plant, the observer and the probe; pose: the observer, the probe,
@@ -414,6 +451,7 @@ def _assert_commands_finite(commands, minimum: int) -> None:
 
 KINDS = ("non_finite_speeds", "bad_names", "bad_length", "truncated", "duplicate_stamp", "stale_stamp", "nan_pose")
 PER_KIND = 12
+HOLD_WITHIN = 1000  # lockstep: steps the loop may run ahead of the injection's start (of 5000)
 OBSERVER_EXPECTED = {"non_finite": 2 * PER_KIND, "bad_names": PER_KIND, "bad_length": PER_KIND,
                      "malformed": PER_KIND}
 
@@ -426,13 +464,17 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     rate = RT_RATE if realtime else SCENARIO.plant.control_rate
     # the plant waits for the probe's pose subscription (opened once the probe hears the controller)
     pose_readers = 3 if realtime else 2  # + the observer (+ the controller in real time)
-    probe = _Probe(ros_env.domain_id, inject=True, rate=rate, gate_pose=pose_readers)
+    # lockstep: the probe acknowledges the steps in place of a recorder (see _Probe), holding the loop
+    # within HOLD_WITHIN steps of the injection's start until every injection has reached its readers
+    probe = _Probe(ros_env.domain_id, inject=True, rate=rate, gate_pose=pose_readers, ack=not realtime)
     out = _Lines()
     result: dict = {}
     extra = {"all": {"control_rate": rate}}
+    plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
-        node_params={"plant": {"wait_for_subscribers": pose_readers}}, stream=out, timeout=90)))
+        # the controller's commands reach the probe from step 0 (node_params.InputGate): plant, observer, probe
+        node_params={"plant": plant, "controller": {"wait_for_subscribers": 3}}, stream=out, timeout=90)))
     try:
         run.start()
         out.wait_for("all topics matched", 60)
@@ -440,8 +482,8 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
         deadline = started + 10
         while probe.k < 5 and time.monotonic() < deadline:
             time.sleep(0.01)
-        for _ in range(PER_KIND):  # interleaved: every kind meets the loop in a different state
-            probe.schedule.extend(KINDS)
+        # interleaved: every kind meets the loop in a different state
+        probe.inject_all(KINDS * PER_KIND, hold_within=HOLD_WITHIN)
         deadline = time.monotonic() + 10
         while probe.schedule and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -106,9 +106,11 @@ def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
     period = conv.period_ns(1000.0)
     listener = _Listener(ros_env.domain_id)
     try:
-        # the plant waits for the listener too (observer + listener on pose)
+        # the plant waits for the listener too (observer + listener on pose), and the observer and the
+        # controller for the listener on their outputs (node_params.InputGate): the listener hears step 0
         result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=1.0, quiet=True, timeout=60,
-                        node_params={"plant": {"wait_for_subscribers": 2}})
+                        node_params={"plant": {"wait_for_subscribers": 2}, "observer": {"wait_for_subscribers": 2},
+                                     "controller": {"wait_for_subscribers": 3}})
     finally:
         listener.close()
     assert result.returncode == 0, "\n".join(result.output[-20:])

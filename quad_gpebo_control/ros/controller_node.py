@@ -52,7 +52,7 @@ from quad_sim.dynamics import RigidBody
 from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
     rotor_speeds_bytes, step_from_bytes, unwrap
-from .node_params import STOP_POLL, Diagnostics, SchemaParameters, Throttle, count_publications, log_cpu, \
+from .node_params import STOP_POLL, Diagnostics, InputGate, SchemaParameters, Throttle, count_publications, log_cpu, \
     loop_qos, make_executor, print_report, publisher_qos, run_node, running, spin_for
 from .viz import controller_view
 
@@ -92,11 +92,16 @@ def _make_node_class():
             self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
             self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
             self.viz = controller_view(self, self.cfg)  # live reference path (ros/viz.py); None when off
-            self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
-            self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
-                                     raw=True)
-            if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (and saves ~60 us/step)
-                self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
+
+            def open_inputs():  # the estimates (the trigger) once our commands reach their readers (InputGate)
+                self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
+                self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
+                                         raw=True)
+                if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (saves ~60 us/step)
+                    self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
+
+            self.gate = InputGate(self, self.cfg.extra("wait_for_subscribers"), (self.cmd_pub,), (self.ref_pub,),
+                                  open_inputs)
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 

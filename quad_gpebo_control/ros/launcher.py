@@ -311,6 +311,11 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_launch_") as tmp:
         overrides = _override_file(Path(tmp), namespace, sections)
         recorder_argv = _recorder_argv(record, env, namespace, scheme)
+        # every answer of step 0 reaches its readers (node_params.InputGate): the observer's estimates the
+        # controller, the controller's commands the plant and the observer (+ the recorder each)
+        readers = int(recorder_argv is not None)
+        local["observer"].setdefault("wait_for_subscribers", 1 + readers)
+        local["controller"].setdefault("wait_for_subscribers", 2 + readers)
         if recorder_argv is not None:  # the observer (+ the controller in realtime) and the recorder
             local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" else 3)
             if timing == "lockstep" and not callable(record):  # lossless: the recorder gates the plant

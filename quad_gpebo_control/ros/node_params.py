@@ -85,7 +85,7 @@ from . import dds
 __all__ = ["SchemaParameters", "extra_param", "check_local_parameters", "loop_qos", "publisher_qos", "clock_qos",
            "params_files_in", "run_node", "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS",
            "TIMINGS", "Throttle", "log_cpu", "running", "stop_signal", "print_report", "count_publications",
-           "REPORT_PREFIX", "STOP_POLL"]
+           "REPORT_PREFIX", "STOP_POLL", "InputGate", "publisher_matched"]
 
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notices SIGINT / SIGTERM when idle
@@ -375,6 +375,69 @@ class Throttle:
             self.last = now
             return True
         return False
+
+
+def publisher_matched(node, publisher, wanted: int = 0) -> bool:
+    """``publisher`` (writer side) is matched with >= ``wanted`` subscriptions and with every one the graph shows.
+
+    Delivery of a reliable sample is decided on the writer's side: a writer sends to, and keeps
+    until acknowledged, only the readers it has matched. Seeing a subscription in the graph (or a
+    reader seeing our writer) does not mean our writer has matched it yet; under load the gap
+    was seen to last seconds (issue 12: a listener lost the first 59 estimates).
+    """
+    matched = publisher.get_subscription_count()
+    return matched >= wanted and matched >= node.count_subscribers(publisher.topic_name)
+
+
+class InputGate:
+    """Subscribe to a node's inputs only once its outputs reach their subscribers (``wait_for_subscribers``).
+
+    ``wanted`` > 0: every publisher in ``main`` must be matched with >= ``wanted`` subscriptions,
+    and every publisher in ``main`` and ``others`` with every subscription the graph shows on its
+    topic (:func:`publisher_matched`; a subscription that never matches, e.g. one asking for an
+    incompatible QoS, is waited for at most ``GRAPH_TIMEOUT`` s, then named in a warning); then
+    ``open_inputs()`` is called, once. A lockstep plant starts when its pose topic has its
+    subscribers, so a node gated this way cannot get the first pose before its own answers are
+    sure to reach the next node (and a recorder or another stack listening): the chain plant ->
+    observer -> controller is matched writer by writer before step 0. ``wanted`` = 0: the inputs
+    open at once (a node used on its own, with a bag, ...).
+    """
+
+    PERIOD = 0.02  # s between checks (steady clock)
+    GRAPH_TIMEOUT = 5.0  # s: longest wait, once ``wanted`` is met, for subscriptions the graph shows
+
+    def __init__(self, node, wanted: int, main: Sequence, others: Sequence, open_inputs: Callable[[], None]):
+        self.node, self.wanted, self.main, self.others = node, int(wanted), tuple(main), tuple(others)
+        self.open_inputs = open_inputs
+        self.opened = False
+        self.timer = None
+        self.graph_deadline: float | None = None
+        if self.wanted <= 0:
+            self._open()
+        else:
+            from rclpy.clock import Clock, ClockType
+
+            self.timer = node.create_timer(self.PERIOD, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check(self) -> None:
+        if not all(p.get_subscription_count() >= self.wanted for p in self.main):
+            return
+        node = self.node
+        unmatched = [p.topic_name for p in self.main + self.others if not publisher_matched(node, p)]
+        if unmatched:
+            now = time.monotonic()
+            self.graph_deadline = self.graph_deadline or now + self.GRAPH_TIMEOUT
+            if now < self.graph_deadline:
+                return
+            node.get_logger().warning(f"not matched after {self.GRAPH_TIMEOUT:g} s with every subscription "
+                                      f"the graph shows on {', '.join(unmatched)}: opening the inputs anyway")
+        self.timer.cancel()
+        node.destroy_timer(self.timer)
+        self._open()
+
+    def _open(self) -> None:
+        self.opened = True
+        self.open_inputs()
 
 
 class Diagnostics:

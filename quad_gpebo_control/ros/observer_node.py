@@ -47,7 +47,7 @@ from quad_sim.dynamics import RigidBody
 from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
-from .node_params import STOP_POLL, Diagnostics, SchemaParameters, Throttle, count_publications, log_cpu, \
+from .node_params import STOP_POLL, Diagnostics, InputGate, SchemaParameters, Throttle, count_publications, log_cpu, \
     loop_qos, make_executor, print_report, publisher_qos, run_node, running, spin_for
 
 NODE_NAME = "observer"
@@ -84,8 +84,11 @@ def _make_node_class():
             # every pose and command is needed (the filters integrate them): a deep queue, so that a
             # burst (a replayed bag, a stalled machine) is processed late rather than dropped
             inputs = loop_qos(1000)
-            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, inputs, raw=True)
             self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
+            # the pose (the trigger) once our estimates reach their readers (node_params.InputGate)
+            self.gate = InputGate(self, self.cfg.extra("wait_for_subscribers"), (self.odom_pub, self.dist_pub), (),
+                                  lambda: self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose,
+                                                                   inputs, raw=True))
             self.diag = Diagnostics(self, NODE_NAME)
             self.warn_throttle = Throttle(1.0)
 
