@@ -25,7 +25,7 @@ from ..control.cnftsm import SlidingModeLoop
 from ..observers import Eso, FiniteDifference, Gpebo, RestartingGpebo, make_observer
 from . import core
 
-__all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario", "warm"]
+__all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario"]
 
 _TRAJECTORIES = {"helix": 0.0, "hover": 1.0, "step": 2.0, "figure_eight": 3.0}
 
@@ -289,40 +289,3 @@ class Program:
                np.zeros((0, b, core.REC_SIZE)) if rec is None else rec,
                np.zeros((0, b, 4)) if rec_omega is None else rec_omega)
 
-
-def warm(verbose: bool = True) -> dict:
-    """Compile (or load from the cache) every kernel on a short run of the paper scenario; seconds taken."""
-    import time
-
-    from ..experiment import scenario_for
-    from ..params import default_config_path, load_scenario
-    from ..simulation import simulate
-
-    out = {}
-    base = load_scenario(default_config_path())
-    start = time.perf_counter()
-    for scheme in ("gpebo", "eso", "nftsm"):
-        simulate(scenario_for(base, scheme), 0.01)
-    simulate(scenario_for(base, "gpebo"), 0.01, batch=2)
-    simulate(scenario_for(base, "gpebo"), 0.01, batch=2, parallel=True)
-    from .stages import CompiledController, CompiledObserverStage  # the nodes' one-step calls
-
-    for scheme in ("gpebo", "eso", "nftsm"):
-        sc = scenario_for(base, scheme)
-        nominal = RigidBody.from_params(sc.observer.model)
-        stage = CompiledObserverStage(make_observer(sc.observer, nominal.drag), nominal)
-        ctl = CompiledController(sc.controller, RigidBody.from_params(sc.controller.model))
-        y, omega = list(sc.plant.initial_state[:6]), None
-        for k in range(3):
-            omega = ctl.update(k / sc.controller.control_rate, y, stage.step(y, omega)).omega
-    from ..simulation import build_plant
-
-    build_plant(base).step([400.0] * 4)  # the plant node's one-step call
-    from ..continuous import simulate_continuous  # experiment --loop continuous
-
-    for scheme in ("gpebo", "eso", "nftsm"):
-        simulate_continuous(scenario_for(base, scheme), 0.01)
-    out["kernels_s"] = time.perf_counter() - start
-    if verbose:
-        print(f"numba kernels ready in {out['kernels_s']:.1f} s")
-    return out

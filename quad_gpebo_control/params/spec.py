@@ -158,11 +158,16 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             local_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
                         choices=TIMINGS),
             _executor(),
+            local_param("wait_for_subscribers", 0, "subscribe to pose only once estimate/* each have this many "
+                        "matched subscribers (the controller, + a recorder, ...); 0: at once", low=0),
         ),
         "controller": (
             local_param("timing", "lockstep", "as the plant's 'timing': realtime enables the stale-estimate "
                         "fallback", choices=TIMINGS),
             _executor(),
+            local_param("wait_for_subscribers", 0, "subscribe to the estimates only once rotor_speeds has this "
+                        "many matched subscribers (the plant and the observer, + a recorder, ...); 0: at once",
+                        low=0),
             *_viz_params(),
         ),
         "recorder": (
