@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "bench": (__name__, "add_bench_arguments", "run_bench", "time the schemes offline and through the nodes"),
     "params": (__name__, "add_params_arguments", "run_params",
                "print every node parameter (name, default, unit, allowed values, meaning) as Markdown"),
-    "launch": ("quad_gpebo_control.ros.launcher", "add_launch_arguments", "run_launch",
+    "launch": ("quad_gpebo_control.launch.commands", "add_launch_arguments", "run_launch",
                "start plant, observer and controller nodes as separate processes"),
     "evaluate": ("quad_gpebo_control.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
                  "metrics and figures from recorded bags alone"),
@@ -112,7 +112,7 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
 
     from .bag.evaluate import load_run
     from .experiment import metrics_of
-    from .ros.launcher import run_via_nodes
+    from .launch.via_nodes import run_via_nodes
 
     config = args.config or scenario.source
     results, logs = {}, {}
@@ -301,7 +301,7 @@ def run_bench(args) -> int:
         else:
             print_batch_bench(scenario)
     if not args.skip_nodes:
-        from .ros.launcher import bench_nodes
+        from .launch.via_nodes import bench_nodes
 
         config = args.config or scenario.source
         report = bench_nodes(config, duration=duration)
@@ -314,7 +314,7 @@ def bench_recording(config, duration: float) -> dict:
     """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
     import tempfile
 
-    from .ros.launcher import launch
+    from .launch.supervisor import launch
 
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
         bag = Path(tmp) / "bench"

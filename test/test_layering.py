@@ -3,7 +3,7 @@
 From the bottom up::
 
     core       errors, numerics, frames, model, profiles, params/, observers/, control/   (no ROS, no numba)
-    compiled   kernels/ (numba: the core's arithmetic, compiled), observers/stage.py
+    compiled   kernels/ (numba: the core's arithmetic, compiled), numba_cache, observers/stage.py
     quad_sim   plant, disturbances (the simulated vehicle)
     offline    simulation, continuous, experiment, metrics, plots, montecarlo/, kernels/__main__ (warm-up)
     ros        ros/ (messages, nodes), quad_sim/plant_node.py (until it moves to ros/)
@@ -27,10 +27,11 @@ PACKAGES = ("quad_gpebo_control", "quad_sim")
 
 LAYERS = (
     ("core", ("quad_gpebo_control", "quad_gpebo_control.errors", "quad_gpebo_control.numerics",
-              "quad_gpebo_control.numba_cache", "quad_gpebo_control.frames", "quad_gpebo_control.model",
+              "quad_gpebo_control.frames", "quad_gpebo_control.model",
               "quad_gpebo_control.profiles", "quad_gpebo_control.params", "quad_gpebo_control.observers",
               "quad_gpebo_control.control")),
-    ("compiled", ("quad_gpebo_control.kernels", "quad_gpebo_control.observers.stage")),
+    ("compiled", ("quad_gpebo_control.kernels", "quad_gpebo_control.numba_cache",
+                  "quad_gpebo_control.observers.stage")),
     ("quad_sim", ("quad_sim",)),
     ("offline", ("quad_gpebo_control.simulation", "quad_gpebo_control.continuous", "quad_gpebo_control.experiment",
                  "quad_gpebo_control.metrics", "quad_gpebo_control.plots", "quad_gpebo_control.montecarlo",
@@ -132,7 +133,7 @@ def test_quad_sim_sits_below_the_offline_runner_and_ros():
 
 def test_the_core_imports_no_numba_and_no_rclpy():
     for module, targets in GRAPH.items():
-        if layer_of(module) == "core" and module != "quad_gpebo_control.numba_cache":
+        if layer_of(module) == "core":
             assert not {t.split(".")[0] for t in targets} & ({"numba"} | ROS_ONLY), module
 
 

@@ -21,7 +21,7 @@ from quad_gpebo_control import simulation
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.ros import conversions as conv
-from quad_gpebo_control.ros.launcher import launch, run_via_nodes
+from quad_gpebo_control.launch import launch, run_via_nodes
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "paper.yaml"

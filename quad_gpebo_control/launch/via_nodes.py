@@ -1,0 +1,103 @@
+"""Runs through the nodes: the experiment's metrics from the plant's trace, and the node benchmark.
+
+Evaluation without bags (:func:`run_via_nodes`): the plant writes a trace
+(``trace_path``: true state per step and the ``reference`` messages it
+received, see :mod:`quad_sim.plant_node`), from which the tracking metrics
+are computed exactly as the offline runner does.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..params import OBSERVER_KINDS, SCHEMES
+from .supervisor import launch, observer_kind
+
+__all__ = ["run_via_nodes", "bench_nodes"]
+
+_SCHEME_IDS = (*SCHEMES, *(k for k in OBSERVER_KINDS if k not in SCHEMES))  # nftsm, eso, gpebo, none
+
+def _metrics_from_trace(path: Path) -> dict:
+    """What ``experiment.metrics_of`` gives offline: tracking_metrics + ``diverged_at``."""
+    import numpy as np
+
+    from quad_gpebo_control.metrics import divergence_time, tracking_metrics
+
+    data = np.load(path)
+    t, state, ref = data["t"], data["state"], data["reference"]
+    n = len(t)
+    if state.shape[0] < n + 1 or np.isnan(ref[:, :3]).any():
+        missing = int(np.isnan(ref[:, 0]).sum())
+        raise RuntimeError(f"incomplete trace {path}: {state.shape[0] - 1} of {n} steps, "
+                           f"{missing} references missing")
+    out = tracking_metrics(t, state[:n, :3] - ref[:, :3])
+    out["diverged_at"] = divergence_time(t, state[:n], ref)
+    return out
+
+
+def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), duration: float | None = None, *,
+                  domain_id: int | None = None, quiet: bool = True, timeout: float | None = None,
+                  **launch_kwargs) -> dict:
+    """Run each scheme through the three nodes in lockstep; metrics as the offline runner gives them.
+
+    ``schemes`` are the offline runner's ids (``gpebo``, ``eso``, ``nftsm`` = observer ``none``)
+    or observer kinds. Returns ``{"schemes": {scheme: metrics}, "runs": {scheme: plant report}}``
+    where ``metrics`` is what ``experiment.metrics_of`` gives offline: ``ISE``, ``IAE``, ``RMSE``,
+    ``peak`` per axis x, y, z (:func:`~quad_gpebo_control.metrics.tracking_metrics` of the true
+    position minus the ``reference`` messages, per step) and ``diverged_at``. The data come from
+    the plant's trace (``trace_path``), not from a bag. Raises RuntimeError naming the scheme and
+    node if a run fails.
+    """
+    out: dict = {"schemes": {}, "runs": {}}
+    for scheme in schemes:
+        if scheme not in _SCHEME_IDS:
+            raise ConfigError("schemes", f"got {scheme!r}; allowed: {', '.join(_SCHEME_IDS)}")
+        with tempfile.TemporaryDirectory(prefix="quad_gpebo_trace_") as tmp:
+            trace = Path(tmp) / "trace.npz"
+            result = launch(config_path, observer_kind(scheme), domain_id=domain_id, timing="lockstep",
+                            duration=duration, trace_path=trace, quiet=quiet, timeout=timeout, **launch_kwargs)
+            if result.returncode != 0 or not trace.exists():
+                tail = "\n".join(result.output[-20:])
+                raise RuntimeError(f"scheme {scheme}: run failed ({result.failed}, code {result.returncode})\n{tail}")
+            out["schemes"][scheme] = _metrics_from_trace(trace)
+            out["runs"][scheme] = result.report
+            out.setdefault("summaries", {})[scheme] = result.summary
+            out.setdefault("missed", {})[scheme] = result.missed
+    return out
+
+
+def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_duration: float = 10.0,
+                realtime_rates=(500.0, 1000.0), scheme: str = "gpebo", domain_id: int | None = None,
+                quiet: bool = True, executor: str | None = None) -> dict:
+    """Lockstep throughput and latency, and real-time runs at each rate.
+
+    Returns ``{"lockstep": {"cycles_per_s", "latency_ms": {p50, p99, max}, "steps", "wall_s"},
+    "realtime": {"500": {"missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks",
+    "latency_ms", "lateness_ms"}, ...}}``.
+    """
+    node_params = {"all": {"executor": executor}} if executor else None
+
+    def run(timing: str, dur: float, rate: float | None) -> dict:
+        extra = {"all": {"control_rate": float(rate)}} if rate else None
+        res = launch(config_path, scheme, domain_id=domain_id, timing=timing, duration=dur, quiet=quiet,
+                     extra_params=extra, node_params=node_params, timeout=dur * 10 + 120)
+        if res.returncode != 0 or res.report is None:
+            tail = "\n".join(res.output[-20:])
+            raise RuntimeError(f"bench {timing} run failed ({res.failed}, code {res.returncode})\n{tail}")
+        return res.report
+
+    rep = run("lockstep", duration, None)
+    out: dict = {"scheme": scheme, "lockstep": {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s",
+                                                                   "latency_ms")}}
+    out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
+    out["realtime"] = {}
+    for rate in realtime_rates:
+        r = run("realtime", realtime_duration, rate)
+        c = r["counts"]
+        out["realtime"][f"{rate:g}"] = dict(steps=r["steps"], **{k: c[k] for k in (
+            "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},
+            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"))
+    return out
+
