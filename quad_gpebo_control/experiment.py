@@ -42,7 +42,7 @@ PAPER_TABLE = {
 
 
 def scenario_for(scenario: Scenario, scheme: str) -> Scenario:
-    """The scenario with the observer of ``scheme`` (one of :data:`SCHEMES`)."""
+    """The scenario with the observer of ``scheme`` (one of :data:`~quad_gpebo_control.params.SCHEMES`)."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}; choose from {', '.join(SCHEMES)}")
     return scenario.with_observer(SCHEMES[scheme])

@@ -109,7 +109,7 @@ def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: s
 
     With ``strict``, unknown names raise ConfigError (see the module docstring).
     The result holds the node's schema parameters and its node-local ones
-    (:data:`NODE_LOCAL`; :func:`split_local` separates them).
+    (:data:`~.spec.NODE_LOCAL`; :func:`split_local` separates them).
     """
     fqn = namespace.rstrip("/") + "/" + node
     own = node_parameter_names(node)
