@@ -58,6 +58,12 @@ SCENARIO = load_scenario(CONFIG)
 HOVER = float(RigidBody.from_params(SCENARIO.plant.model).hover_speed())
 INJECTOR_FRAME = "fault_injector"  # header.frame_id of every injected rotor_speeds message
 RT_RATE = 500.0  # real-time runs: 2 ms periods leave headroom on 2 cores
+# Real-time runs start the command filter from the first command (the code default, meant for real vehicles),
+# not from the measured attitude as the paper's config does: that asks ~1,400 N m in the first millisecond
+# (README, issue 9), and on a loaded machine, where commands come late and are held, such a transient took
+# the state out of the float range within a second (seen at load 8-17: diverged at t = 0.48, 1.24 and
+# 1.45 s), failing tests of rejection and watchdogs, which are not about the law. Lockstep keeps the paper's.
+RT_FILTER = {"command_filter.start": "command"}  # the controller's
 
 
 # ----------------------------------------------------------------------------- processes
@@ -166,6 +172,7 @@ def _realtime_overrides(tmp_path: Path, duration: float, estimate_timeout: float
     """Per-node sections after the config (as the launcher writes them): real time at RT_RATE."""
     doc = {f"/quad/{node}": {"ros__parameters": {"control_rate": RT_RATE}} for node in NODE_MODULES}
     doc["/quad/plant"]["ros__parameters"].update(timing="realtime", duration=float(duration))
+    doc["/quad/controller"]["ros__parameters"]["command_filter"] = {"start": RT_FILTER["command_filter.start"]}
     if estimate_timeout is not None:
         doc["/quad/controller"]["ros__parameters"]["estimate_timeout"] = float(estimate_timeout)
     path = tmp_path / "overrides.yaml"
@@ -469,7 +476,7 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     probe = _Probe(ros_env.domain_id, inject=True, rate=rate, gate_pose=pose_readers, ack=not realtime)
     out = _Lines()
     result: dict = {}
-    extra = {"all": {"control_rate": rate}}
+    extra = {"all": {"control_rate": rate}, **({"controller": RT_FILTER} if realtime else {})}
     plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
@@ -502,12 +509,13 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     rep = res.report
     assert rep["steps"] == int(round(duration * rate)), rep
     log = _warnings(res.output)
-    # the controller: every command it published is finite and well formed; it answered every pose
-    # (in real time: nearly every -- a NaN pose stamped ahead must not have made it take the real
-    # estimates for stale ones and fall silent), never a step ahead
+    # the controller: every command it published is finite and well formed; it answered every pose, never a
+    # step ahead. In real time: most poses. A NaN pose stamped ahead (the 3rd one, injected within the first
+    # 0.1 s of the injections) must not have made it take the real estimates for stale ones and fall silent,
+    # which would leave a few percent; a loaded machine drops some (seen: 88 % answered with 4 CPU hogs)
     steps = rep["steps"]
     commands = probe.controller_commands()
-    _assert_commands_finite(commands, minimum=steps if not realtime else int(0.9 * steps))
+    _assert_commands_finite(commands, minimum=steps if not realtime else steps // 2)
     if not realtime:  # every step's command was seen (and the answer to the final pose, maybe)
         assert set(range(steps)) <= {t // probe.period for t, _, _ in commands} <= set(range(steps + 1))
     assert rep["counts"]["future_commands"] == 0, (rep["counts"], log)
@@ -598,7 +606,7 @@ def test_a_controller_killed_mid_run_ends_the_launch_naming_it(ros_env):
     result: dict = {}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing="realtime", duration=20.0, stream=out, timeout=60,
-        extra_params={"all": {"control_rate": RT_RATE}})))
+        extra_params={"all": {"control_rate": RT_RATE}, "controller": RT_FILTER})))
     run.start()
     try:
         out.wait_for("all topics matched", 60)  # the run is under way: kill now (nothing here needs a later kill)
