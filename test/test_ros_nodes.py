@@ -76,6 +76,15 @@ class _Listener:
         # pose last, as the recorder gates its own (recorder_node gate_topic): the plant starts once the pose
         # subscription is matched, and by then every other subscription has matched its publisher, so no
         # message of the first steps can be dropped by a reader that has not matched its writer yet
+        # and it acknowledges each step once it has all five messages of it (recorder/ack, as the recorder
+        # does; the plant runs with wait_for_recorder): in Python it cannot keep up with a lockstep loop on
+        # a loaded machine (seen: estimates lost from step 766 on), and a gated loop waits for it instead
+        from rosgraph_msgs.msg import Clock
+
+        self.newest = {t: -1 for t in self.TOPICS}
+        self.acked = -1
+        self.ack = Clock()
+        self.ack_pub = self.node.create_publisher(Clock, "recorder/ack", 1000)
         self.others = [self._subscribe(topic) for topic in self.TOPICS if topic != "pose"]
         self.pose = None
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -85,7 +94,16 @@ class _Listener:
         self.thread.start()
 
     def _subscribe(self, topic):
-        return self.node.create_subscription(self.types[topic], topic, lambda m: self.got[topic].append(m), 1000)
+        return self.node.create_subscription(self.types[topic], topic, lambda m: self._on_message(topic, m), 1000)
+
+    def _on_message(self, topic, msg) -> None:
+        self.got[topic].append(msg)
+        self.newest[topic] = max(self.newest[topic], conv.stamp_to_ns(msg.header.stamp))
+        step = min(self.newest.values())
+        if step > self.acked:
+            self.acked = step
+            self.ack.clock.sec, self.ack.clock.nanosec = divmod(step, 1_000_000_000)
+            self.ack_pub.publish(self.ack)
 
     def _spin(self):
         while not self.stop.is_set() and self.context.ok():
@@ -109,7 +127,8 @@ def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
         # the plant waits for the listener too (observer + listener on pose), and the observer and the
         # controller for the listener on their outputs (node_params.InputGate): the listener hears step 0
         result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=1.0, quiet=True, timeout=60,
-                        node_params={"plant": {"wait_for_subscribers": 2}, "observer": {"wait_for_subscribers": 2},
+                        node_params={"plant": {"wait_for_subscribers": 2, "wait_for_recorder": True},
+                                     "observer": {"wait_for_subscribers": 2},
                                      "controller": {"wait_for_subscribers": 3}})
     finally:
         listener.close()
