@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "bench": (__name__, "add_bench_arguments", "run_bench", "time the schemes offline and through the nodes"),
     "params": (__name__, "add_params_arguments", "run_params",
                "print every node parameter (name, default, unit, allowed values, meaning) as Markdown"),
-    "launch": ("quad_gpebo_control.ros.launcher", "add_launch_arguments", "run_launch",
+    "launch": ("quad_gpebo_control.launch.commands", "add_launch_arguments", "run_launch",
                "start plant, observer and controller nodes as separate processes"),
     "evaluate": ("quad_gpebo_control.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
                  "metrics and figures from recorded bags alone"),
@@ -56,7 +56,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .experiment import SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -73,14 +73,14 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="with --via-nodes: no bags (and no figures)")
     parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
-    parser.add_argument("--actuator", choices=("signed", "limited"), default=None,
+    parser.add_argument("--actuator", choices=ACTUATOR_MODES, default=None,
                         help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
                         help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
                              "(the paper-style reference, quad_gpebo_control/continuous.py)")
-    parser.add_argument("--filter-start", choices=("command", "attitude"), default=None,
+    parser.add_argument("--filter-start", choices=FILTER_STARTS, default=None,
                         help="override command_filter.start (where phi_d, theta_d start)")
-    parser.add_argument("--filter-scheme", choices=("zoh", "foh", "implicit"), default=None,
+    parser.add_argument("--filter-scheme", choices=FILTER_SCHEMES, default=None,
                         help="override command_filter.scheme (the sampled loop's filter discretisation)")
     parser.add_argument("--ranges", action="store_true",
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
@@ -112,7 +112,7 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
 
     from .bag.evaluate import load_run
     from .experiment import metrics_of
-    from .ros.launcher import run_via_nodes
+    from .launch.via_nodes import run_via_nodes
 
     config = args.config or scenario.source
     results, logs = {}, {}
@@ -224,7 +224,7 @@ def run_experiment(args) -> int:
 # ---------------------------------------------------------------- bench
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    from .experiment import SCHEMES
+    from .params import SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES))
@@ -235,7 +235,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="skip timing numba's first compile (a fresh cache; ~20-40 s)")
 
 
-_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.kernels.program import warm; "
+_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.kernels.__main__ import warm; "
          "warm(verbose=False); print(time.perf_counter() - t)")
 
 
@@ -301,7 +301,7 @@ def run_bench(args) -> int:
         else:
             print_batch_bench(scenario)
     if not args.skip_nodes:
-        from .ros.launcher import bench_nodes
+        from .launch.via_nodes import bench_nodes
 
         config = args.config or scenario.source
         report = bench_nodes(config, duration=duration)
@@ -314,7 +314,7 @@ def bench_recording(config, duration: float) -> dict:
     """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
     import tempfile
 
-    from .ros.launcher import launch
+    from .launch.supervisor import launch
 
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
         bag = Path(tmp) / "bench"
