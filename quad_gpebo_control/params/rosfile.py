@@ -29,7 +29,7 @@ import yaml
 from ..errors import ConfigError, clean, show
 from .schema import NODE_NAMES, NODE_SCHEMAS, Scenario
 from .spec import NODE_LOCAL, all_parameter_names, node_parameter_names
-from .validation import _unknown, build, check_value
+from .validation import build, check_value, unknown_parameter
 
 __all__ = ["flatten", "read_params_file", "node_parameters", "split_local", "load_scenario", "default_config_path"]
 
@@ -123,7 +123,7 @@ def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: s
             if key in own:
                 values[key] = value
             elif strict and (not shared or key not in everyone):
-                raise _unknown(key, own if not shared else everyone, f"in section '{clean(name)}'")
+                raise unknown_parameter(key, own if not shared else everyone, f"in section '{clean(name)}'")
     return values
 
 

@@ -80,7 +80,7 @@ def _leaf_kind(default: Any) -> str:
     raise TypeError(f"unsupported parameter default {default!r}")
 
 
-def _fields(cls: type) -> Iterator[tuple[dataclasses.Field, str]]:
+def schema_fields(cls: type) -> Iterator[tuple[dataclasses.Field, str]]:
     for f in dataclasses.fields(cls):
         yield f, f.metadata.get("ros_name") or f.name
 
@@ -89,21 +89,21 @@ def parameter_specs(cls: type, prefix: str = "") -> list[ParamSpec]:
     """Every leaf parameter of a schema, with dotted names (depth first)."""
     specs: list[ParamSpec] = []
     instance = cls()
-    for f, name in _fields(cls):
+    for f, name in schema_fields(cls):
         value = getattr(instance, f.name)
         if f.metadata.get("section"):
-            specs.extend(_nested_specs(type(value), value, prefix + name + "."))
+            specs.extend(nested_specs(type(value), value, prefix + name + "."))
             continue
         specs.append(_spec(f, prefix + name, value))
     return specs
 
 
-def _nested_specs(cls: type, instance: Any, prefix: str) -> list[ParamSpec]:
+def nested_specs(cls: type, instance: Any, prefix: str) -> list[ParamSpec]:
     specs: list[ParamSpec] = []
-    for f, name in _fields(cls):
+    for f, name in schema_fields(cls):
         value = getattr(instance, f.name)
         if f.metadata.get("section"):
-            specs.extend(_nested_specs(type(value), value, prefix + name + "."))
+            specs.extend(nested_specs(type(value), value, prefix + name + "."))
         else:
             specs.append(_spec(f, prefix + name, value))
     return specs

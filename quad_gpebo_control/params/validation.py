@@ -17,7 +17,7 @@ import numbers
 from typing import Any, Iterator
 
 from ..errors import ConfigError, clean, show
-from .spec import ROS_BUILTIN_PARAMETERS, ParamSpec, _fields, _nested_specs, parameter_specs
+from .spec import ROS_BUILTIN_PARAMETERS, ParamSpec, nested_specs, parameter_specs, schema_fields
 
 __all__ = ["INT64_MIN", "INT64_MAX", "check_value", "build"]
 
@@ -85,7 +85,7 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     return scalar(value, spec.kind)
 
 
-def _unknown(name: str, known: Iterator[str] | set[str], where: str) -> ConfigError:
+def unknown_parameter(name: str, known: Iterator[str] | set[str], where: str) -> ConfigError:
     """The error for a name that is no parameter: say if it is a group, suggest a close name."""
     known = sorted(known)
     name = clean(name)
@@ -114,15 +114,15 @@ def build(cls: type, flat: dict[str, Any], prefix: str = "", *, strict: bool = T
                          ROS_BUILTIN_PARAMETERS)
         if unknown:
             known = {prefix + s.name for s in parameter_specs(cls)}
-            raise _unknown(unknown[0], known, "for this node")
+            raise unknown_parameter(unknown[0], known, "for this node")
     return obj
 
 
 def _build(cls: type, flat: dict[str, Any], prefix: str) -> Any:
-    specs = {s.name: s for s in _nested_specs(cls, cls(), prefix)}
+    specs = {s.name: s for s in nested_specs(cls, cls(), prefix)}
     kwargs: dict[str, Any] = {}
     ros_names = {}
-    for f, name in _fields(cls):
+    for f, name in schema_fields(cls):
         ros_names[f.name] = name
         if f.metadata.get("section"):
             default = getattr(cls(), f.name)
