@@ -94,6 +94,23 @@ G_SIZE = G_REG + 6 * REG_SIZE
 # ESO at ST_OBS: z (6 x 3), y (6); finite difference at ST_OBS: y (6)
 STATE_SIZE = ST_OBS + R_SLOTS + 2 * G_SIZE
 
+# ---- plant work rows (plant_step's ws, (>= 6, 12))
+P_X, P_K1, P_K2, P_K3, P_K4, P_TMP = range(6)
+
+# ---- observer and controller work vector (1-D, W_SIZE): scratch at fixed offsets, no array views
+W_V = 0  # 8: input vector of a linear step
+W_Z = 8  # 8: copy of a regressor's z
+W_OLD_ETA = 16  # 12: eta_hat before the update (overflow guard)
+W_TR = 28  # 6: sin, cos of phi, theta, psi of the current pose
+W_NEW = 34  # 12: the fresh instance's estimate (restarting wrapper)
+W_RESET = 46  # 12: output of a restarted instance's reset (discarded)
+W_REF = 58  # 12: reference, rows position, velocity, acceleration, (yaw, yaw rate, yaw acceleration)
+W_X2 = 70  # 6: velocity estimate used by the law
+W_ETA = 76  # 6: disturbance estimate used by the law
+W_UPOS = 82  # 3: required position-channel inputs
+W_ATT = 85  # 6: command filter values, rates, accelerations of phi_d, theta_d (row-major 3 x 2)
+W_SIZE = 91
+
 # ---- observer configuration vector
 O_KIND = 0  # 0 gpebo, 1 eso, 2 none (finite difference)
 O_PERIOD = 1
@@ -201,30 +218,32 @@ def finite(v):
     return math.isfinite(v)
 
 
-@njit(cache=True, error_model="numpy")
-def linear_step(m, v, out):
-    """``out = m v`` as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
+@njit(cache=True, error_model="numpy", inline="always")
+def linear_step(m, c, v, vo, out, o):
+    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k), as :class:`~quad_gpebo_control.observers.base.LinearStep`
+    evaluates it.
 
-    ``m`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
+    ``M`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
     (an exact step of ``s' = A s + B u`` for ``u`` linear over the step).
     Exact zeros are skipped and each row summed left to right from its first
     term (an all-zero row gives ``0 * v[0]``), so the rounding is the
-    reference's.
+    reference's. Offsets instead of array views: a view costs two atomic
+    reference-count operations, more than the row itself.
     """
-    for i in range(m.shape[0]):
+    for i in range(m.shape[1]):
         acc = 0.0
         started = False
-        for j in range(m.shape[1]):
-            c = m[i, j]
-            if c != 0.0:
+        for j in range(m.shape[2]):
+            cf = m[c, i, j]
+            if cf != 0.0:
                 if started:
-                    acc = acc + c * v[j]
+                    acc = acc + cf * v[vo + j]
                 else:
-                    acc = c * v[j]
+                    acc = cf * v[vo + j]
                     started = True
         if not started:
-            acc = 0.0 * v[0]
-        out[i] = acc
+            acc = 0.0 * v[vo]
+        out[o + i] = acc
 
 
 # ---------------------------------------------------------------- plant
@@ -246,78 +265,83 @@ def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
     out[B_COUP + 2] = (ix - iy) / iz
 
 
-@njit(cache=True, error_model="numpy")
-def mixer(omega, body, u):
-    """Rotor speeds w (4) -> U1..U4: ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
+@njit(cache=True, error_model="numpy", inline="always")
+def mixer(w1, w2, w3, w4, body):
+    """Rotor speeds w (4) -> (U1, U2, U3, U4): ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
     ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``, ``s_i = w_i |w_i|``."""
-    s1 = omega[0] * abs(omega[0])
-    s2 = omega[1] * abs(omega[1])
-    s3 = omega[2] * abs(omega[2])
-    s4 = omega[3] * abs(omega[3])
+    s1 = w1 * abs(w1)
+    s2 = w2 * abs(w2)
+    s3 = w3 * abs(w3)
+    s4 = w4 * abs(w4)
     lct = SQRT2_2 * body[B_L] * body[B_CT]
-    u[0] = body[B_CT] * (s1 + s2 + s3 + s4)
-    u[1] = lct * (-s1 + s2 + s3 - s4)
-    u[2] = lct * (s1 - s2 + s3 - s4)
-    u[3] = body[B_CM] * (s1 + s2 - s3 - s4)
+    return (body[B_CT] * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
+            body[B_CM] * (s1 + s2 - s3 - s4))
 
 
-@njit(cache=True, error_model="numpy")
-def piece_value(row, t):
-    """One disturbance piece at ``t``: row = (start, kind, p0, p1, p2, p3).
+@njit(cache=True, error_model="numpy", inline="always")
+def piece_value(tab, f, j, i, t):
+    """Piece ``i`` of profile ``j`` (0 force, 1 torque) of family ``f`` at ``t``: ``tab[f, j, i]`` =
+    (start, kind, p0, p1, p2, p3).
 
     kind 0 ``constant V``; 1 ``step T0 BEFORE AFTER``; 2 ``ramp OFFSET SLOPE``
     (``offset + slope t``); 3 ``sine OFFSET AMPLITUDE OMEGA PHASE``
     (``offset + amplitude sin(omega t + phase)``).
     """
-    kind = row[1]
+    kind = tab[f, j, i, 1]
     if kind == 0.0:
-        return row[2]
+        return tab[f, j, i, 2]
     if kind == 1.0:
-        return row[3] if t < row[2] else row[4]
+        return tab[f, j, i, 3] if t < tab[f, j, i, 2] else tab[f, j, i, 4]
     if kind == 2.0:
-        return row[2] + row[3] * t
-    return row[2] + row[3] * math.sin(row[4] * t + row[5])
+        return tab[f, j, i, 2] + tab[f, j, i, 3] * t
+    return tab[f, j, i, 2] + tab[f, j, i, 3] * math.sin(tab[f, j, i, 4] * t + tab[f, j, i, 5])
 
 
-@njit(cache=True, error_model="numpy")
-def piecewise(table, n, t):
-    """``pieces[i](t)`` on ``[starts[i], starts[i+1])``; 0 before the first start."""
-    for i in range(n - 1, -1, -1):
-        if t >= table[i, 0]:
-            return piece_value(table[i], t)
+@njit(cache=True, error_model="numpy", inline="always")
+def piecewise(tab, fam_n, f, j, t):
+    """Profile ``j`` of family ``f``: ``pieces[i](t)`` on ``[starts[i], starts[i+1])``; 0 before the first start."""
+    for i in range(fam_n[f, j] - 1, -1, -1):
+        if t >= tab[f, j, i, 0]:
+            return piece_value(tab, f, j, i, t)
     return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t):
+    """``(F_d, tau_d)`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
+    f = piecewise(fam_tab, fam_n, family, 0, t)
+    tau = piecewise(fam_tab, fam_n, family, 1, t)
+    return (fscale * (fam_gain[family, 0] * f), fscale * (fam_gain[family, 1] * f),
+            fscale * (fam_gain[family, 2] * f), tscale * (fam_gain[family, 3] * tau),
+            tscale * (fam_gain[family, 4] * tau), tscale * (fam_gain[family, 5] * tau))
 
 
 @njit(cache=True, error_model="numpy")
 def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
-    """``[F_d, tau_d]`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
-    f = piecewise(fam_tab[family, 0], fam_n[family, 0], t)
-    tau = piecewise(fam_tab[family, 1], fam_n[family, 1], t)
-    g = fam_gain[family]
-    out[0] = fscale * (g[0] * f)
-    out[1] = fscale * (g[1] * f)
-    out[2] = fscale * (g[2] * f)
-    out[3] = tscale * (g[3] * tau)
-    out[4] = tscale * (g[4] * tau)
-    out[5] = tscale * (g[5] * tau)
+    """:func:`external_values` into ``out`` (6)."""
+    e = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t)
+    for i in range(6):
+        out[i] = e[i]
 
 
-@njit(cache=True, error_model="numpy")
-def derivative(body, x, u, ext, out):
-    """``dx/dt`` of the paper's model (:meth:`quad_sim.dynamics.RigidBody.derivative`)."""
-    phi, theta, psi = x[3], x[4], x[5]
-    vx, vy, vz, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+@njit(cache=True, error_model="numpy", inline="always")
+def derivative(body, xs, xr, u, ext, out, orow):
+    """``dx/dt`` at the state ``xs[xr]`` into ``out[orow]`` (rows of 2-D arrays), the paper's model
+    (:meth:`quad_sim.dynamics.RigidBody.derivative`); ``u`` = (U1..U4), ``ext`` the 6 disturbance accelerations."""
+    phi, theta, psi = xs[xr, 3], xs[xr, 4], xs[xr, 5]
+    vx, vy, vz, p, q, r = xs[xr, 6], xs[xr, 7], xs[xr, 8], xs[xr, 9], xs[xr, 10], xs[xr, 11]
     sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
     spsi, cpsi = math.sin(psi), math.cos(psi)
     thrust = u[0] / body[B_MASS]
     cs = cphi * stheta
-    out[0], out[1], out[2], out[3], out[4], out[5] = vx, vy, vz, p, q, r
-    out[6] = body[B_DRAG + 0] * vx + thrust * (cs * cpsi + spsi * sphi) + ext[0]
-    out[7] = body[B_DRAG + 1] * vy + thrust * (cs * spsi - cpsi * sphi) + ext[1]
-    out[8] = body[B_DRAG + 2] * vz + thrust * cphi * ctheta - body[B_G] + ext[2]
-    out[9] = body[B_DRAG + 3] * p + u[1] / body[B_IX] + body[B_COUP + 0] * q * r + ext[3]
-    out[10] = body[B_DRAG + 4] * q + u[2] / body[B_IY] + body[B_COUP + 1] * p * r + ext[4]
-    out[11] = body[B_DRAG + 5] * r + u[3] / body[B_IZ] + body[B_COUP + 2] * p * q + ext[5]
+    o = orow
+    out[o, 0], out[o, 1], out[o, 2], out[o, 3], out[o, 4], out[o, 5] = vx, vy, vz, p, q, r
+    out[o, 6] = body[B_DRAG + 0] * vx + thrust * (cs * cpsi + spsi * sphi) + ext[0]
+    out[o, 7] = body[B_DRAG + 1] * vy + thrust * (cs * spsi - cpsi * sphi) + ext[1]
+    out[o, 8] = body[B_DRAG + 2] * vz + thrust * cphi * ctheta - body[B_G] + ext[2]
+    out[o, 9] = body[B_DRAG + 3] * p + u[1] / body[B_IX] + body[B_COUP + 0] * q * r + ext[3]
+    out[o, 10] = body[B_DRAG + 4] * q + u[2] / body[B_IY] + body[B_COUP + 1] * p * r + ext[4]
+    out[o, 11] = body[B_DRAG + 5] * r + u[3] / body[B_IZ] + body[B_COUP + 2] * p * q + ext[5]
 
 
 @njit(cache=True, error_model="numpy")
@@ -327,35 +351,38 @@ def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_
 
     ``t_k = k period``; the disturbance is evaluated at the RK4 stage times. In
     limited mode the rotor speeds are clipped to ``[0, w_max]`` first.
-    ``ws`` is a (12, 12) work array.
+    ``ws`` is a (>= 6, 12) work array: rows ``P_X`` (the state being
+    integrated), ``P_K1 .. P_K4`` (slopes), ``P_TMP`` (stage state).
     """
-    w = ws[0, :4]
-    for i in range(4):
-        w[i] = clip(omega[i], 0.0, wmax) if limited else omega[i]
-    u = ws[1, :4]
-    mixer(w, body, u)
+    if limited:
+        u = mixer(clip(omega[0], 0.0, wmax), clip(omega[1], 0.0, wmax), clip(omega[2], 0.0, wmax),
+                  clip(omega[3], 0.0, wmax), body)
+    else:
+        u = mixer(omega[0], omega[1], omega[2], omega[3], body)
     h = period / substeps
     t = k * period
-    d0, dm, d1 = ws[2, :6], ws[3, :6], ws[4, :6]
-    k1, k2, k3, k4, tmp = ws[5], ws[6], ws[7], ws[8], ws[9]
-    external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, d1)
+    for j in range(12):
+        ws[P_X, j] = x[j]
+    d1 = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t)
     for i in range(substeps):
         t0 = t + i * h
-        d0[:] = d1
-        external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + 0.5 * h, dm)
-        external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + h, d1)
-        derivative(body, x, u, d0, k1)
+        d0 = d1
+        dm = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + 0.5 * h)
+        d1 = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + h)
+        derivative(body, ws, P_X, u, d0, ws, P_K1)
         for j in range(12):
-            tmp[j] = x[j] + 0.5 * h * k1[j]
-        derivative(body, tmp, u, dm, k2)
+            ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K1, j]
+        derivative(body, ws, P_TMP, u, dm, ws, P_K2)
         for j in range(12):
-            tmp[j] = x[j] + 0.5 * h * k2[j]
-        derivative(body, tmp, u, dm, k3)
+            ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K2, j]
+        derivative(body, ws, P_TMP, u, dm, ws, P_K3)
         for j in range(12):
-            tmp[j] = x[j] + h * k3[j]
-        derivative(body, tmp, u, d1, k4)
+            ws[P_TMP, j] = ws[P_X, j] + h * ws[P_K3, j]
+        derivative(body, ws, P_TMP, u, d1, ws, P_K4)
         for j in range(12):
-            x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+            ws[P_X, j] = ws[P_X, j] + (h / 6.0) * (ws[P_K1, j] + 2.0 * (ws[P_K2, j] + ws[P_K3, j]) + ws[P_K4, j])
+    for j in range(12):
+        x[j] = ws[P_X, j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -368,29 +395,24 @@ def lumped_disturbance(body, x, ext, out):
     out[5] = ext[5] + body[B_COUP + 2] * p * q
 
 
-@njit(cache=True, error_model="numpy")
-def attitude_trig(phi, theta, psi, tr):
-    """``tr = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)``."""
-    tr[0], tr[1], tr[2], tr[3] = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    tr[4], tr[5] = math.sin(psi), math.cos(psi)
+@njit(cache=True, error_model="numpy", inline="always")
+def attitude_trig(phi, theta, psi, tr, o):
+    """``tr[o:o+6] = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)``."""
+    tr[o], tr[o + 1], tr[o + 2], tr[o + 3] = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    tr[o + 4], tr[o + 5] = math.sin(psi), math.cos(psi)
 
 
-@njit(cache=True, error_model="numpy")
-def channel_inputs(body, u, tr, out):
-    """Known input ``b_i`` of each channel: ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ...
+@njit(cache=True, error_model="numpy", inline="always")
+def channel_inputs(body, u, tr, o):
+    """Known input ``b_i`` of each channel (6-tuple): ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ...
 
-    ``tr``: :func:`attitude_trig` of the attitude.
+    ``u`` = (U1..U4); ``tr[o:o+6]``: :func:`attitude_trig` of the attitude.
     """
-    sphi, cphi, stheta, ctheta, spsi, cpsi = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
+    sphi, cphi, stheta, ctheta, spsi, cpsi = tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5]
     cs = cphi * stheta
     tx, ty, tz = cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
     a = u[0] / body[B_MASS]
-    out[0] = a * tx
-    out[1] = a * ty
-    out[2] = a * tz - body[B_G]
-    out[3] = u[1] / body[B_IX]
-    out[4] = u[2] / body[B_IY]
-    out[5] = u[3] / body[B_IZ]
+    return (a * tx, a * ty, a * tz - body[B_G], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ])
 
 
 # ---------------------------------------------------------------- measurement as the nodes see it
@@ -419,11 +441,11 @@ def quaternion_round_trip(phi, theta, psi, out):
     out[2] = math.atan2(r21, r11)
 
 
-@njit(cache=True, error_model="numpy")
-def body_twist(tr, velocity, out):
-    """``(R^T v, p, q, r)`` from the core's velocity (the observer node's odometry twist); ``tr``: the pose's
-    :func:`attitude_trig`."""
-    sf, cf, st, ct, sp, cp = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
+@njit(cache=True, error_model="numpy", inline="always")
+def body_twist(tr, o, velocity, out):
+    """``(R^T v, p, q, r)`` from the core's velocity (the observer node's odometry twist); ``tr[o:o+6]``: the
+    pose's :func:`attitude_trig`."""
+    sf, cf, st, ct, sp, cp = tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5]
     vx, vy, vz = velocity[0], velocity[1], velocity[2]
     dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
     a, b = cp * st, sp * st
@@ -491,18 +513,18 @@ def measure(lo, pose, k, latency, std, noise, j, quanta, hist, y):
 # ---------------------------------------------------------------- trajectories
 
 @njit(cache=True, error_model="numpy")
-def _sine(amplitude, rate, t, phase, out, i):
-    """``A sin(w t + phase)`` and its first two derivatives into out[0, i], out[1, i], out[2, i]."""
+def _sine(amplitude, rate, t, phase, out, o):
+    """``A sin(w t + phase)`` and its first two derivatives into out[o], out[o + 3], out[o + 6]."""
     arg = rate * t + phase
     s, c = math.sin(arg), math.cos(arg)
-    out[0, i] = amplitude * s
-    out[1, i] = amplitude * rate * c
-    out[2, i] = -amplitude * rate * rate * s
+    out[o] = amplitude * s
+    out[o + 3] = amplitude * rate * c
+    out[o + 6] = -amplitude * rate * rate * s
 
 
 @njit(cache=True, error_model="numpy")
-def trajectory(tc, t, ref):
-    """Reference at ``t`` into ``ref`` (4, 3): rows position, velocity, acceleration and
+def trajectory(tc, t, ref, o):
+    """Reference at ``t`` into ``ref[o:o+12]``, row-major (4, 3): rows position, velocity, acceleration and
     (yaw, yaw rate, yaw acceleration) (:mod:`quad_gpebo_control.trajectories`)."""
     kind = tc[T_KIND]
     cx, cy, cz = tc[T_CENTER], tc[T_CENTER + 1], tc[T_CENTER + 2]
@@ -510,33 +532,34 @@ def trajectory(tc, t, ref):
         on = 1.0 if (kind == 2.0 and t >= tc[T_STEP_TIME]) else 0.0
         for i in range(3):
             off = on * tc[T_STEP + i] if kind == 2.0 else 0.0
-            ref[0, i] = tc[T_CENTER + i] + off
-            ref[1, i] = 0.0
-            ref[2, i] = 0.0
-            ref[3, i] = 0.0
+            ref[o + i] = tc[T_CENTER + i] + off
+            ref[o + 3 + i] = 0.0
+            ref[o + 6 + i] = 0.0
+            ref[o + 9 + i] = 0.0
         return
     if kind == 0.0:  # helix
-        _sine(tc[T_R], tc[T_W], t, np.pi / 2, ref, 0)
-        _sine(tc[T_R], tc[T_W], t, 0.0, ref, 1)
-        ref[0, 2], ref[1, 2], ref[2, 2] = tc[T_CLIMB] * t, tc[T_CLIMB], 0.0
+        _sine(tc[T_R], tc[T_W], t, np.pi / 2, ref, o)
+        _sine(tc[T_R], tc[T_W], t, 0.0, ref, o + 1)
+        ref[o + 2], ref[o + 5], ref[o + 8] = tc[T_CLIMB] * t, tc[T_CLIMB], 0.0
     else:  # figure eight
-        _sine(tc[T_R], tc[T_W], t, 0.0, ref, 0)
-        _sine(tc[T_R] / 2, 2 * tc[T_W], t, 0.0, ref, 1)
-        ref[0, 2], ref[1, 2], ref[2, 2] = 0.0, 0.0, 0.0
-    ref[0, 0] = cx + ref[0, 0]
-    ref[0, 1] = cy + ref[0, 1]
-    ref[0, 2] = cz + ref[0, 2]
+        _sine(tc[T_R], tc[T_W], t, 0.0, ref, o)
+        _sine(tc[T_R] / 2, 2 * tc[T_W], t, 0.0, ref, o + 1)
+        ref[o + 2], ref[o + 5], ref[o + 8] = 0.0, 0.0, 0.0
+    ref[o] = cx + ref[o]
+    ref[o + 1] = cy + ref[o + 1]
+    ref[o + 2] = cz + ref[o + 2]
     arg = tc[T_YAWW] * t + 0.0
     s, c = math.sin(arg), math.cos(arg)
     a, w = tc[T_YAWA], tc[T_YAWW]
-    ref[3, 0], ref[3, 1], ref[3, 2] = a * s, a * w * c, -a * w * w * s
+    ref[o + 9], ref[o + 10], ref[o + 11] = a * s, a * w * c, -a * w * w * s
 
 
 # ---------------------------------------------------------------- observers
 
-@njit(cache=True, error_model="numpy")
-def gpebo_output(oc, st, base, est):
-    """``xi = eta_hat / (1 - w_c)``; ``x2_hat = chi xi_1 + Ichi xi_2 + eps``, ``eta_2_hat = xi_2``."""
+@njit(cache=True, error_model="numpy", inline="always")
+def gpebo_output(oc, st, base, est, eo):
+    """``xi = eta_hat / (1 - w_c)``; ``x2_hat = chi xi_1 + Ichi xi_2 + eps``, ``eta_2_hat = xi_2`` into
+    ``est[eo:eo+12]``."""
     rho = oc[O_RHO]
     for i in range(6):
         reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
@@ -545,13 +568,13 @@ def gpebo_output(oc, st, base, est):
         gain = 1.0 / (1.0 - w)
         xi1 = gain * st[base + G_ETA + 2 * i]
         xi2 = gain * st[base + G_ETA + 2 * i + 1]
-        est[i] = st[reg] * xi1 + st[reg + 1] * xi2 + st[base + G_S + 4 * i]
-        est[6 + i] = xi2
+        est[eo + i] = st[reg] * xi1 + st[reg + 1] * xi2 + st[base + G_S + 4 * i]
+        est[eo + 6 + i] = xi2
 
 
 @njit(cache=True, error_model="numpy")
-def gpebo_reset(oc, st, base, y, est):
-    """The paper's initial conditions at the first sample ``y`` (6)."""
+def gpebo_reset(oc, st, base, y, est, eo):
+    """The paper's initial conditions at the first sample ``y`` (6); the output into ``est[eo:eo+12]``."""
     for j in range(int(oc[O_NREG])):
         reg = base + G_REG + REG_SIZE * j
         st[reg] = 1.0
@@ -568,9 +591,9 @@ def gpebo_reset(oc, st, base, y, est):
             st[base + G_ETA + 2 * i + m] = zero
         st[base + G_NU + i] = 1.0
         st[base + G_Y + i] = y[i]
-    gpebo_output(oc, st, base, est)
+    gpebo_output(oc, st, base, est, eo)
     for m in range(12):
-        st[base + G_LAST + m] = est[m]
+        st[base + G_LAST + m] = est[eo + m]
 
 
 @njit(cache=True, error_model="numpy")
@@ -587,18 +610,18 @@ def adaptation_step(gamma, det, h):
     return g, (gamma * det * h if abs(det) < TINY_DELTA else g / det)
 
 
-@njit(cache=True, error_model="numpy")
-def regressor_step(m_reg, w, st, reg, ws):
-    """One (sub)step of a DREM regressor: ``z <- e^{M h} z``, ``delta`` filtered, ``Delta = det(delta)``."""
-    z = ws[:8]
+@njit(cache=True, error_model="numpy", inline="always")
+def regressor_step(m_reg, j, reg_w, st, reg, ws):
+    """One (sub)step of DREM regressor ``j`` at ``st[reg:]``: ``z <- e^{M h} z``, ``delta`` filtered,
+    ``Delta = det(delta)``."""
     for m in range(8):
-        z[m] = st[reg + m]
-    linear_step(m_reg, z, st[reg:reg + 8])
+        ws[W_Z + m] = st[reg + m]
+    linear_step(m_reg, j, ws, W_Z, st, reg)
     kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
     p0 = kf11 * kf11 + kf21 * kf21
     p1 = kf11 * kf12 + kf21 * kf22
     p2 = kf12 * kf12 + kf22 * kf22
-    phi, c0, c1 = w[0], w[1], w[2]
+    phi, c0, c1 = reg_w[j, 0], reg_w[j, 1], reg_w[j, 2]
     st[reg + 8] = phi * st[reg + 8] + c0 * st[reg + 11] + c1 * p0
     st[reg + 9] = phi * st[reg + 9] + c0 * st[reg + 12] + c1 * p1
     st[reg + 10] = phi * st[reg + 10] + c0 * st[reg + 13] + c1 * p2
@@ -607,29 +630,31 @@ def regressor_step(m_reg, w, st, reg, ws):
 
 
 @njit(cache=True, error_model="numpy")
-def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, ws):
-    """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`)."""
+def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
+    """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`).
+
+    ``b0``, ``b1``: the channel inputs (6-tuples) at the previous and current
+    sample; the estimate into ``est[eo:eo+12]``; ``ws``: the work vector.
+    """
     n = int(oc[O_SUBSTEPS])
     h = oc[O_H]
-    old_eta = ws[0, :12]
     for m in range(12):
-        old_eta[m] = st[base + G_ETA + m]
-    v = ws[1, :8]
+        ws[W_OLD_ETA + m] = st[base + G_ETA + m]
     phi_r, c0, c1 = oc[O_RPHI], oc[O_RC0], oc[O_RC1]
     for sub in range(n):
         w0, w1 = sub / n, (sub + 1) / n
         for j in range(int(oc[O_NREG])):
-            regressor_step(m_reg[j], reg_w[j], st, base + G_REG + REG_SIZE * j, ws[2])
+            regressor_step(m_reg, j, reg_w, st, base + G_REG + REG_SIZE * j, ws)
         for i in range(6):
             y0, y1, bb0, bb1 = st[base + G_Y + i], y[i], b0[i], b1[i]
             s = base + G_S + 4 * i
             for m in range(4):
-                v[m] = st[s + m]
-            v[4] = bb0 + (bb1 - bb0) * w0
-            v[5] = y0 + (y1 - y0) * w0
-            v[6] = bb0 + (bb1 - bb0) * w1
-            v[7] = y0 + (y1 - y0) * w1
-            linear_step(m_chan[i], v, st[s:s + 4])
+                ws[W_V + m] = st[s + m]
+            ws[W_V + 4] = bb0 + (bb1 - bb0) * w0
+            ws[W_V + 5] = y0 + (y1 - y0) * w0
+            ws[W_V + 6] = bb0 + (bb1 - bb0) * w1
+            ws[W_V + 7] = y0 + (y1 - y0) * w1
+            linear_step(m_chan, i, ws, W_V, st, s)
             reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
             kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
             p0 = kf11 * st[s + 2] + kf21 * st[s + 3]  # kappa_f^T q_f
@@ -650,22 +675,22 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, ws):
                 st[e], st[e + 1] = keep * st[e] + gain * y_1, keep * st[e + 1] + gain * y_2
     for i in range(6):
         st[base + G_Y + i] = y[i]
-    gpebo_output(oc, st, base, est)
+    gpebo_output(oc, st, base, est, eo)
     ok = True
     for m in range(12):
-        if not math.isfinite(est[m]):
+        if not math.isfinite(est[eo + m]):
             ok = False
     if not ok:
         # overflow guard: skip the non-finite updates of eta_hat, hold the outputs at the last finite ones
         for m in range(12):
             if not math.isfinite(st[base + G_ETA + m]):
-                st[base + G_ETA + m] = old_eta[m]
-        gpebo_output(oc, st, base, est)
+                st[base + G_ETA + m] = ws[W_OLD_ETA + m]
+        gpebo_output(oc, st, base, est, eo)
         for m in range(12):
-            if not math.isfinite(est[m]):
-                est[m] = st[base + G_LAST + m]
+            if not math.isfinite(est[eo + m]):
+                est[eo + m] = st[base + G_LAST + m]
     for m in range(12):
-        st[base + G_LAST + m] = est[m]
+        st[base + G_LAST + m] = est[eo + m]
 
 
 @njit(cache=True, error_model="numpy")
@@ -689,7 +714,7 @@ def restarting_reset(oc, st, y, est):
     r = ST_OBS
     st[r + R_K], st[r + R_SERVING], st[r + R_FRESH], st[r + R_READY] = 0.0, 0.0, -1.0, -1.0
     st[r + R_NEXT], st[r + R_RESTARTS], st[r + R_WEIGHT] = oc[O_RESTART_SAMPLES], 0.0, 0.0
-    gpebo_reset(oc, st, _slot(oc, 0), y, est)
+    gpebo_reset(oc, st, _slot(oc, 0), y, est, 0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -699,20 +724,19 @@ def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
     st[r + R_K] += 1.0
     k = st[r + R_K]
     serving = int(st[r + R_SERVING])
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, serving), y, b0, b1, est, ws)
+    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, serving), y, b0, b1, est, 0, ws)
     fresh = int(st[r + R_FRESH])
     if fresh < 0:
         if k >= st[r + R_NEXT]:
             fresh = 1 - serving
             st[r + R_FRESH] = fresh
-            gpebo_reset(oc, st, _slot(oc, fresh), y, ws[3, :12])
+            gpebo_reset(oc, st, _slot(oc, fresh), y, ws, W_RESET)
             st[r + R_READY] = -1.0
             st[r + R_RESTARTS] += 1.0
             while st[r + R_NEXT] <= k:  # skipped if a hand-over overran a grid time
                 st[r + R_NEXT] += oc[O_RESTART_SAMPLES]
         return
-    new = ws[4, :12]
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, fresh), y, b0, b1, new, ws)
+    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, fresh), y, b0, b1, ws, W_NEW, ws)
     if st[r + R_READY] < 0.0:
         nu_max = st[_slot(oc, fresh) + G_NU]
         for i in range(1, 6):
@@ -727,10 +751,10 @@ def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
     if s >= 1.0:
         st[r + R_SERVING], st[r + R_FRESH], st[r + R_READY], st[r + R_WEIGHT] = fresh, -1.0, -1.0, 0.0
         for m in range(12):
-            est[m] = new[m]
+            est[m] = ws[W_NEW + m]
         return
     for m in range(12):
-        est[m] = est[m] + weight * (new[m] - est[m])
+        est[m] = est[m] + weight * (ws[W_NEW + m] - est[m])
 
 
 @njit(cache=True, error_model="numpy")
@@ -747,12 +771,11 @@ def eso_reset(st, y, est):
 @njit(cache=True, error_model="numpy")
 def eso_update(m_eso, st, y, b0, b1, est, ws):
     """Linear ESO per channel, stepped exactly for inputs ``[b, x1]`` linear over the step."""
-    v = ws[0, :7]
     for i in range(6):
         z = ST_OBS + 3 * i
-        v[0], v[1], v[2] = st[z], st[z + 1], st[z + 2]
-        v[3], v[4], v[5], v[6] = b0[i], st[ST_OBS + 18 + i], b1[i], y[i]
-        linear_step(m_eso[i], v, st[z:z + 3])
+        ws[W_V], ws[W_V + 1], ws[W_V + 2] = st[z], st[z + 1], st[z + 2]
+        ws[W_V + 3], ws[W_V + 4], ws[W_V + 5], ws[W_V + 6] = b0[i], st[ST_OBS + 18 + i], b1[i], y[i]
+        linear_step(m_eso, i, ws, W_V, st, z)
         st[ST_OBS + 18 + i] = y[i]
         est[i], est[6 + i] = st[z + 1], st[z + 2]
 
@@ -781,38 +804,37 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
     ``est`` (12) receives ``x2_hat`` (6) and ``eta_2_hat`` (6). The channel inputs
     ``b0``, ``b1`` use the observer's nominal model at the previous and current
     attitude with the rotor speeds ``st[ST_OMEGA:]`` held in between.
+    ``ws``: the work vector (:data:`W_SIZE`).
     """
     kind = oc[O_KIND]
-    tr = ws[7, 6:12]
-    attitude_trig(y[3], y[4], y[5], tr)
+    attitude_trig(y[3], y[4], y[5], ws, W_TR)
     if st[ST_STARTED] == 0.0:
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
                 restarting_reset(oc, st, y, est)
             else:
-                gpebo_reset(oc, st, ST_OBS + R_SLOTS, y, est)
+                gpebo_reset(oc, st, ST_OBS + R_SLOTS, y, est, 0)
         elif kind == 1.0:
             eso_reset(st, y, est)
         else:
             fd_reset(st, y, est)
         st[ST_STARTED] = 1.0
     else:
-        u, b0, b1 = ws[5, :4], ws[6, :6], ws[7, :6]
-        mixer(st[ST_OMEGA:ST_OMEGA + 4], obs_body, u)
-        channel_inputs(obs_body, u, st[ST_TRIG:ST_TRIG + 6], b0)  # the previous pose's attitude
-        channel_inputs(obs_body, u, tr, b1)
+        u = mixer(st[ST_OMEGA], st[ST_OMEGA + 1], st[ST_OMEGA + 2], st[ST_OMEGA + 3], obs_body)
+        b0 = channel_inputs(obs_body, u, st, ST_TRIG)  # the previous pose's attitude
+        b1 = channel_inputs(obs_body, u, ws, W_TR)
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
                 restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws)
             else:
-                gpebo_update(oc, m_chan, m_reg, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, ws)
+                gpebo_update(oc, m_chan, m_reg, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
         elif kind == 1.0:
             eso_update(m_eso, st, y, b0, b1, est, ws)
         else:
             fd_update(oc, st, y, est)
     for i in range(6):
         st[ST_YPREV + i] = y[i]
-        st[ST_TRIG + i] = tr[i]
+        st[ST_TRIG + i] = ws[W_TR + i]
 
 
 # ---------------------------------------------------------------- controller
@@ -836,19 +858,20 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
     return b, s
 
 
-@njit(cache=True, error_model="numpy")
-def command_filter_step(fc, st, c_phi, c_theta, phi, theta, out):
+@njit(cache=True, error_model="numpy", inline="always")
+def command_filter_step(cc, st, c_phi, c_theta, phi, theta, out, o):
     """Second-order command filter on ``phi_c``, ``theta_c`` (coefficients computed in Python set-up).
 
-    ``fc`` = (p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start):
+    ``fc = cc[C_FILT:C_FILT+11]`` = (p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start):
     the linear map ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` of
     :mod:`~quad_gpebo_control.command_filter` with ``s = [v, r]``. The first
     call starts at the measured attitude ``phi``, ``theta`` (start = 1) or at the
-    command, rate 0. ``out`` (3, 2): values, rates, accelerations
+    command, rate 0. ``out[o:o+6]`` (row-major 3 x 2): values, rates, accelerations
     ``w_n^2 (c - v) - 2 zeta w_n r`` of phi_d, theta_d.
     """
+    f = C_FILT
     if st[ST_FILT_ON] == 0.0:
-        attitude = fc[10] != 0.0
+        attitude = cc[f + 10] != 0.0
         v0 = phi if attitude else c_phi
         v1 = theta if attitude else c_theta
         st[ST_FILT], st[ST_FILT + 1] = v0 + 0.0 * c_phi, 0.0 * c_phi
@@ -859,43 +882,51 @@ def command_filter_step(fc, st, c_phi, c_theta, phi, theta, out):
             c = c_phi if j == 0 else c_theta
             cp = st[ST_CPREV + j]
             v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
-            st[ST_FILT + 2 * j] = fc[0] * v + fc[1] * r + fc[4] * cp + fc[6] * c
-            st[ST_FILT + 2 * j + 1] = fc[2] * v + fc[3] * r + fc[5] * cp + fc[7] * c
+            st[ST_FILT + 2 * j] = cc[f] * v + cc[f + 1] * r + cc[f + 4] * cp + cc[f + 6] * c
+            st[ST_FILT + 2 * j + 1] = cc[f + 2] * v + cc[f + 3] * r + cc[f + 5] * cp + cc[f + 7] * c
     st[ST_CPREV], st[ST_CPREV + 1] = c_phi, c_theta
     for j in range(2):
         c = c_phi if j == 0 else c_theta
         v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
-        out[0, j], out[1, j] = v, r
-        out[2, j] = fc[8] * (c - v) - fc[9] * r
+        out[o + j], out[o + 2 + j] = v, r
+        out[o + 4 + j] = cc[f + 8] * (c - v) - cc[f + 9] * r
 
 
-@njit(cache=True, error_model="numpy")
-def allocate(cc, body, u, omega):
-    """Rotor speeds for U (4): the paper's inverse mixer, then signed or limited square roots."""
+@njit(cache=True, error_model="numpy", inline="always")
+def allocate(cc, body, out):
+    """Rotor speeds ``out[0, :4]`` for U ``out[1, :4]``: the paper's inverse mixer, then signed or limited
+    square roots."""
     lct = body[B_L] * body[B_CT]
-    v0, v1, v2, v3 = u[0] / body[B_CT], u[1] / lct, u[2] / lct, u[3] / body[B_CM]
+    v0, v1, v2, v3 = out[1, 0] / body[B_CT], out[1, 1] / lct, out[1, 2] / lct, out[1, 3] / body[B_CM]
     w2 = (0.25 * v0 + -_S4 * v1 + _S4 * v2 + 0.25 * v3,
           0.25 * v0 + _S4 * v1 + -_S4 * v2 + 0.25 * v3,
           0.25 * v0 + _S4 * v1 + _S4 * v2 + -0.25 * v3,
           0.25 * v0 + -_S4 * v1 + -_S4 * v2 + -0.25 * v3)
     for i in range(4):
         if cc[C_LIMITED] != 0.0:
-            omega[i] = math.sqrt(clip(w2[i], 0.0, cc[C_WMAX2]))
+            out[0, i] = math.sqrt(clip(w2[i], 0.0, cc[C_WMAX2]))
         else:
-            omega[i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
+            out[0, i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
 
 
 @njit(cache=True, error_model="numpy")
 def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
     """CNFTSM at time ``t`` for pose ``y`` (6), estimate ``est`` (12) (:class:`~quad_gpebo_control.controller.Cnftsm`).
 
-    ``out`` (5, 6): rotor speeds (4), U (4), reference (6), reference rate (6), surfaces (6).
+    ``out`` (5, 6): rotor speeds (4), U (4), reference (6), reference rate (6), surfaces (6);
+    ``ws``: the work vector (:data:`W_SIZE`). The reference is :func:`trajectory` at ``t``.
     """
-    ref = ws[8:12, :3]
-    trajectory(tc, t, ref)
-    x2, eta = ws[12, :6], ws[13, :6]
+    trajectory(tc, t, ws, W_REF)
+    control_law(cc, ctl_body, st, t, y, est, out, ws)
+
+
+@njit(cache=True, error_model="numpy")
+def control_law(cc, ctl_body, st, t, y, est, out, ws):
+    """:func:`controller_step` with the reference at ``t`` already in ``ws[W_REF:W_REF+12]``."""
+    ref = W_REF  # ws[ref + 3 row + column]: rows position, velocity, acceleration, yaw triple
+    x2, eta = W_X2, W_ETA
     for i in range(6):
-        x2[i], eta[i] = est[i], est[6 + i]
+        ws[x2 + i], ws[eta + i] = est[i], est[6 + i]
     ok = True
     for m in range(12):
         if not math.isfinite(est[m]):
@@ -904,51 +935,58 @@ def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
         dt = t - st[ST_LAST_T] if st[ST_HAS_LAST] != 0.0 else 0.0
         for i in range(6):
             diff = (y[i] - st[ST_LAST_Y + i]) / dt if dt > 0.0 else 0.0 * y[i]
-            if not math.isfinite(x2[i]):
-                x2[i] = diff
-            if not math.isfinite(eta[i]):
-                eta[i] = 0.0
+            if not math.isfinite(ws[x2 + i]):
+                ws[x2 + i] = diff
+            if not math.isfinite(ws[eta + i]):
+                ws[eta + i] = 0.0
     st[ST_HAS_LAST], st[ST_LAST_T] = 1.0, t
     for i in range(6):
         st[ST_LAST_Y + i] = y[i]
-    a = ctl_body[B_DRAG:B_DRAG + 6]
-    upos = ws[14, :3]
+    a = B_DRAG  # ctl_body[a + i]: A_i
     for i in range(3):
-        b, s = smc_law(cc, i, y[i] - ref[0, i], x2[i] - ref[1, i], ref[2, i], a[i], x2[i], eta[i])
-        upos[i] = b
+        b, s = smc_law(cc, i, y[i] - ws[ref + i], ws[x2 + i] - ws[ref + 3 + i], ws[ref + 6 + i], ctl_body[a + i],
+                       ws[x2 + i], ws[eta + i])
+        ws[W_UPOS + i] = b
         out[4, i] = s
     # desired thrust and attitude (guards: thrust floor, clipped arcsin argument)
-    ux, uy, uz = upos[0], upos[1], upos[2]
+    ux, uy, uz = ws[W_UPOS], ws[W_UPOS + 1], ws[W_UPOS + 2]
     a_z = uz + ctl_body[B_G]
     vz = a_z if a_z >= cc[C_FLOOR] else cc[C_FLOOR]
     norm = math.sqrt(ux * ux + uy * uy + vz * vz)
     spsi, cpsi = math.sin(y[5]), math.cos(y[5])
     phi_c = math.asin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
     theta_c = math.atan((ux * cpsi + uy * spsi) / vz)
-    att = ws[15:18, :2]
-    command_filter_step(cc[C_FILT:C_FILT + 11], st, phi_c, theta_c, y[3], y[4], att)
+    att = W_ATT
+    command_filter_step(cc, st, phi_c, theta_c, y[3], y[4], ws, att)
     out[1, 0] = ctl_body[B_MASS] * norm
     for i in range(3):
         c = 3 + i
         if i < 2:
-            d, dr, da = att[0, i], att[1, i], att[2, i]
+            d, dr, da = ws[att + i], ws[att + 2 + i], ws[att + 4 + i]
         else:
-            d, dr, da = ref[3, 0], ref[3, 1], ref[3, 2]
-        b, s = smc_law(cc, c, y[c] - d, x2[c] - dr, da, a[c], x2[c], eta[c])
+            d, dr, da = ws[ref + 9], ws[ref + 10], ws[ref + 11]
+        b, s = smc_law(cc, c, y[c] - d, ws[x2 + c] - dr, da, ctl_body[a + c], ws[x2 + c], ws[eta + c])
         out[1, 1 + i] = ctl_body[B_IX + i] * b
         out[4, c] = s
         out[2, c], out[3, c] = d, dr
     for i in range(3):
-        out[2, i], out[3, i] = ref[0, i], ref[1, i]
-    allocate(cc, ctl_body, out[1, :4], out[0, :4])
+        out[2, i], out[3, i] = ws[ref + i], ws[ref + 3 + i]
+    allocate(cc, ctl_body, out)
 
 
 # ---------------------------------------------------------------- the closed loop
 
 @njit(cache=True, error_model="numpy")
+def reference_table(tc, rate, k0, k1, reft):
+    """``reft[k - k0] = trajectory(k / rate)`` for ``k = k0 .. k1`` (the same for every run of a batch)."""
+    for k in range(k0, k1 + 1):
+        trajectory(tc, k / rate, reft[k - k0], 0)
+
+
+@njit(cache=True, error_model="numpy")
 def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
             m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-            rec_omega):
+            rec_omega, reft):
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
 
     1. the pose ``y_k`` is measured: the plant's pose, optionally ``latency`` steps
@@ -961,21 +999,22 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     4. the metric accumulators and (after the step) the divergence checks of a
        monitored run; the plant holds the speeds over ``[t_k, t_{k+1}]``.
 
+    ``reft`` (k1 - k0 + 1, 12): the reference at ``t_k`` for ``k = k0 .. k1``
+    (:func:`reference_table`, computed once for the whole batch).
     ``rec`` (N, B, 56) receives, if it has rows, per step (layout :data:`REC_FIELDS`):
     state (12), true lumped disturbance (6), x2_hat (6), eta_2_hat (6),
     reference (6), its rate (6), U (4), rotor speeds (4), surfaces (6);
     ``rec_omega`` (N, B, 4), if it has rows, the rotor speeds.
     A monitored run that diverges stops (its row keeps its last good state).
     """
-    ws = np.zeros((18, 12))
-    pws = np.zeros((10, 12))
+    ws = np.zeros(W_SIZE)
+    pws = np.zeros((6, 12))
     y = np.empty(6)
     est = np.empty(12)
     out = np.zeros((5, 6))
-    ext = np.empty(6)
     eta_true = np.empty(6)
     rt = np.empty(3)
-    ref1 = np.empty((4, 3))
+    omega = np.empty(4)
     xsave = np.empty(12)
     yc = np.empty(6)
     twist = np.empty(6)
@@ -997,28 +1036,31 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
             y[3], y[4] = rt[0], rt[1]
             y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
             st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
-        # 2. observer, 3. controller
+        # 2. observer, 3. controller (the reference at t_k from the batch's table)
         observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws)
+        for i in range(12):
+            ws[W_REF + i] = reft[k - k0, i]
         if nodes:  # the controller node reads the odometry: pose round trip, body twist back to Euler rates
             quaternion_round_trip(y[3], y[4], y[5], rt)
             for i in range(3):
                 yc[i] = y[i]
                 yc[3 + i] = rt[i]
-            body_twist(st[ST_TRIG:ST_TRIG + 6], est, twist)  # the trig of y, from the observer stage
+            body_twist(st, ST_TRIG, est, twist)  # the trig of y, from the observer stage
             core_velocity(yc, twist, est_c)
             for i in range(6, 12):
                 est_c[i] = est[i]
             yc[5] = unwrap(rt[2], st[ST_CPSI_PREV]) if st[ST_HAS_CPSI] != 0.0 else rt[2]
-            controller_step(cc, tc, ctl_body, st, t, yc, est_c, out, ws)
+            control_law(cc, ctl_body, st, t, yc, est_c, out, ws)
             st[ST_CPSI_PREV], st[ST_HAS_CPSI] = yc[5], 1.0
         else:
-            controller_step(cc, tc, ctl_body, st, t, y, est, out, ws)
-        omega = out[0, :4]
+            control_law(cc, ctl_body, st, t, y, est, out, ws)
+        for i in range(4):
+            omega[i] = out[0, i]
         if nrec:
             r = rec[k, b]
             for i in range(12):
                 r[i] = x[i]
-            external(fam_tab, fam_n, fam_gain, family, fscale, tscale, k * period, ext)
+            ext = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, k * period)
             lumped_disturbance(plant_body, x, ext, eta_true)
             for i in range(6):
                 r[12 + i] = eta_true[i]
@@ -1054,7 +1096,6 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                    fam_n, fam_gain, family, fscale, tscale, pws)
         if monitor:
             t1 = (k + 1) / rate
-            trajectory(tc, t1, ref1)
             total = 0.0
             for i in range(12):
                 total = total + x[i]
@@ -1063,8 +1104,8 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                 reason = 1.0
             elif not (abs(x[3]) <= lo[L_ATT_LIMIT] and abs(x[4]) <= lo[L_ATT_LIMIT]):
                 reason = 2.0
-            else:
-                d0, d1, d2 = x[0] - ref1[0, 0], x[1] - ref1[0, 1], x[2] - ref1[0, 2]
+            else:  # p_d(t_{k+1}), the table's next row
+                d0, d1, d2 = x[0] - reft[k + 1 - k0, 0], x[1] - reft[k + 1 - k0, 1], x[2] - reft[k + 1 - k0, 2]
                 if not d0 * d0 + d1 * d1 + d2 * d2 <= lo[L_POS_LIMIT2]:
                     reason = 3.0
             if reason != 0.0:
@@ -1073,7 +1114,7 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                     x[i] = xsave[i]  # frozen at the last good state
                 return
             for i in range(3):
-                metrics[M_REF + i] = ref1[0, i]
+                metrics[M_REF + i] = reft[k + 1 - k0, i]
 
 
 @njit(cache=True, error_model="numpy")
@@ -1081,10 +1122,12 @@ def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
                rec_omega):
     """:func:`run_one` for every run (rows of the per-run arrays), one after the other."""
+    reft = np.empty((k1 - k0 + 1, 12))
+    reference_table(tc, lo[L_RATE], k0, k1, reft)
     for b in range(state.shape[0]):
         run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
                 m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega)
+                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -1092,7 +1135,9 @@ def run_parallel(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
                  reg_w, m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist,
                  metrics, rec, rec_omega):
     """:func:`run_one` for every run, runs spread over numba's threads (``prange``)."""
+    reft = np.empty((k1 - k0 + 1, 12))
+    reference_table(tc, lo[L_RATE], k0, k1, reft)
     for b in prange(state.shape[0]):
         run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
                 m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega)
+                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)

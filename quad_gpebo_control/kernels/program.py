@@ -268,9 +268,9 @@ class Program:
         return state
 
     def reference_position(self, t: float) -> np.ndarray:
-        ref = np.zeros((4, 3))
-        core.trajectory(self.tc, float(t), ref)
-        return ref[0].copy()
+        ref = np.zeros(12)
+        core.trajectory(self.tc, float(t), ref, 0)
+        return ref[:3].copy()
 
     def run(self, runs: Runs, state: np.ndarray, k0: int, k1: int, *, metrics: np.ndarray | None = None,
             lo: np.ndarray | None = None, rec: np.ndarray | None = None, rec_omega: np.ndarray | None = None,

@@ -49,7 +49,7 @@ class CompiledObserverStage:
         self._body = body_of(body)
         self.state = np.zeros(core.STATE_SIZE)
         self._est = np.zeros(12)
-        self._ws = np.zeros((18, 12))
+        self._ws = np.zeros(core.W_SIZE)
         self.y_prev = None
 
     def step(self, y, omega_prev) -> Estimate:
@@ -89,7 +89,7 @@ class CompiledController:
         self._trajectory = make_trajectory(params.trajectory)
         self.state = np.zeros(core.STATE_SIZE)
         self._out = np.zeros((5, 6))
-        self._ws = np.zeros((18, 12))
+        self._ws = np.zeros(core.W_SIZE)
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller); the trajectory is kept."""
