@@ -126,12 +126,21 @@ class Batch:
     hist: np.ndarray
     generators: list
     steps: int
+    _noise: np.ndarray | None = None
 
     def noise(self, k0: int) -> np.ndarray:
-        """The runs' standard normal draws for steps ``k0 .. k0 + CHUNK``: (B, CHUNK, 6), or (B, 0, 6)."""
+        """The runs' standard normal draws for steps ``k0 .. k0 + CHUNK``: (B, CHUNK, 6), or (B, 0, 6).
+
+        Drawn in place into one buffer (the same numbers as ``standard_normal((CHUNK, 6))`` per run);
+        the buffer is reused by the next call.
+        """
         if not self.generators:
             return np.zeros((self.runs.size, 0, 6))
-        return np.stack([g.standard_normal((CHUNK, 6)) for g in self.generators])
+        if self._noise is None:
+            self._noise = np.empty((self.runs.size, CHUNK, 6))
+        for g, row in zip(self.generators, self._noise):
+            g.standard_normal(out=row)
+        return self._noise
 
 
 def build_batch(job: Job) -> Batch:
