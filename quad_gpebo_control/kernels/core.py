@@ -265,7 +265,7 @@ def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
     out[B_COUP + 2] = (ix - iy) / iz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def mixer(w1, w2, w3, w4, body):
     """Rotor speeds w (4) -> (U1, U2, U3, U4): ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
     ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``, ``s_i = w_i |w_i|``."""
@@ -278,7 +278,7 @@ def mixer(w1, w2, w3, w4, body):
             body[B_CM] * (s1 + s2 - s3 - s4))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def piece_value(tab, f, j, i, t):
     """Piece ``i`` of profile ``j`` (0 force, 1 torque) of family ``f`` at ``t``: ``tab[f, j, i]`` =
     (start, kind, p0, p1, p2, p3).
@@ -297,7 +297,7 @@ def piece_value(tab, f, j, i, t):
     return tab[f, j, i, 2] + tab[f, j, i, 3] * math.sin(tab[f, j, i, 4] * t + tab[f, j, i, 5])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def piecewise(tab, fam_n, f, j, t):
     """Profile ``j`` of family ``f``: ``pieces[i](t)`` on ``[starts[i], starts[i+1])``; 0 before the first start."""
     for i in range(fam_n[f, j] - 1, -1, -1):
@@ -306,7 +306,7 @@ def piecewise(tab, fam_n, f, j, t):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t):
     """``(F_d, tau_d)`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
     f = piecewise(fam_tab, fam_n, family, 0, t)
@@ -324,7 +324,7 @@ def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
         out[i] = e[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def derivative(body, xs, xr, u, ext, out, orow):
     """``dx/dt`` at the state ``xs[xr]`` into ``out[orow]`` (rows of 2-D arrays), the paper's model
     (:meth:`quad_sim.dynamics.RigidBody.derivative`); ``u`` = (U1..U4), ``ext`` the 6 disturbance accelerations."""
