@@ -4,8 +4,9 @@
 own code path (perturbed plant, pose noise, on-the-fly metrics and divergence
 checks) on ``seconds`` of simulated time: one run alone (a batch of one), B
 runs in one kernel call one after the other, and B runs spread over numba's
-threads (``prange``), in the same process one after the other, and
-extrapolates the wall time of 1,000 and 10,000 runs of the scenario's
+threads (``prange``), in the same process one after the other, times the
+set-up a worker pays once (memoised per process: every run of a sweep keeps
+the nominal observer), and extrapolates the wall time of 1,000 and 10,000 runs of the scenario's
 duration on two cores. Every run of a batch is the run alone, bit for bit, so
 batching only saves Python overhead between kernel calls.
 """
@@ -15,7 +16,8 @@ from __future__ import annotations
 import time
 
 from ..params import Scenario
-from .runner import Job, run_variant, simulate_job
+from ..kernels.program import observer_arrays
+from .runner import Job, build_batch, run_variant, simulate_job
 from .sampling import sample_variants
 from .spec import InitialOffset, Measurement, SweepSpec, Uncertainty
 
@@ -35,11 +37,16 @@ def batch_bench(scenario: Scenario, *, scheme: str = "gpebo", batch: int = 64, s
     spec = _bench_spec(scenario, batch, seconds, scheme)
     variants = sample_variants(spec)
     steps = int(round(seconds * scenario.plant.control_rate))
+    observer_arrays.cache_clear()  # the set-up a worker process pays once (memoised per process)
+    start = time.perf_counter()
+    build_batch(Job(scheme, spec, tuple(variants[:1])))
+    setup = time.perf_counter() - start
     run_variant(spec, variants[0], scheme)  # kernels loaded
     start = time.perf_counter()
     run_variant(spec, variants[0], scheme)
     single = steps / (time.perf_counter() - start)
-    out = {"scheme": scheme, "seconds": seconds, "steps": steps, "single": single, "batch": batch}
+    out = {"scheme": scheme, "seconds": seconds, "steps": steps, "single": single, "batch": batch,
+           "setup_s": setup}
     job = Job(scheme, spec, tuple(variants[:batch]))
     for name, parallel in (("serial", False), ("threads", True)):
         simulate_job(Job(scheme, spec, tuple(variants[:2])), parallel=parallel)
@@ -63,6 +70,8 @@ def print_batch_bench(scenario: Scenario, *, workers: int = 2) -> dict:
           f"   ({r['serial_cpu_us']:.2f} CPU us per run-step)")
     print(f"{r['batch']:>4d}{' in one call, over threads':>30s}{r['threads']:14,.0f}{r['threads'] / rate:13.0f}"
           f"   ({r['threads_cpu_us']:.2f} CPU us per run-step, all threads)")
+    print(f"set-up of a batch (observer's exact maps, decimal expm), paid once per worker process: "
+          f"{r['setup_s']:.2f} s")
     for runs in (1_000, 10_000):
         total = runs * duration * rate
         wall = total / (workers * r["serial"])
