@@ -325,23 +325,24 @@ def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
 
 
 @njit(cache=True, error_model="numpy")
-def derivative(body, xs, xr, u, ext, out, orow):
+def derivative(body, xs, xr, a, ext, out, orow):
     """``dx/dt`` at the state ``xs[xr]`` into ``out[orow]`` (rows of 2-D arrays), the paper's model
-    (:meth:`quad_sim.dynamics.RigidBody.derivative`); ``u`` = (U1..U4), ``ext`` the 6 disturbance accelerations."""
+    (:meth:`quad_sim.dynamics.RigidBody.derivative`); ``a`` = (U1/m, U2/I_x, U3/I_y, U4/I_z) (the inputs
+    are held over the step: :func:`plant_step` divides once), ``ext`` the 6 disturbance accelerations."""
     phi, theta, psi = xs[xr, 3], xs[xr, 4], xs[xr, 5]
     vx, vy, vz, p, q, r = xs[xr, 6], xs[xr, 7], xs[xr, 8], xs[xr, 9], xs[xr, 10], xs[xr, 11]
     sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
     spsi, cpsi = math.sin(psi), math.cos(psi)
-    thrust = u[0] / body[B_MASS]
+    thrust = a[0]
     cs = cphi * stheta
     o = orow
     out[o, 0], out[o, 1], out[o, 2], out[o, 3], out[o, 4], out[o, 5] = vx, vy, vz, p, q, r
     out[o, 6] = body[B_DRAG + 0] * vx + thrust * (cs * cpsi + spsi * sphi) + ext[0]
     out[o, 7] = body[B_DRAG + 1] * vy + thrust * (cs * spsi - cpsi * sphi) + ext[1]
     out[o, 8] = body[B_DRAG + 2] * vz + thrust * cphi * ctheta - body[B_G] + ext[2]
-    out[o, 9] = body[B_DRAG + 3] * p + u[1] / body[B_IX] + body[B_COUP + 0] * q * r + ext[3]
-    out[o, 10] = body[B_DRAG + 4] * q + u[2] / body[B_IY] + body[B_COUP + 1] * p * r + ext[4]
-    out[o, 11] = body[B_DRAG + 5] * r + u[3] / body[B_IZ] + body[B_COUP + 2] * p * q + ext[5]
+    out[o, 9] = body[B_DRAG + 3] * p + a[1] + body[B_COUP + 0] * q * r + ext[3]
+    out[o, 10] = body[B_DRAG + 4] * q + a[2] + body[B_COUP + 1] * p * r + ext[4]
+    out[o, 11] = body[B_DRAG + 5] * r + a[3] + body[B_COUP + 2] * p * q + ext[5]
 
 
 @njit(cache=True, error_model="numpy")
@@ -359,6 +360,7 @@ def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_
                   clip(omega[3], 0.0, wmax), body)
     else:
         u = mixer(omega[0], omega[1], omega[2], omega[3], body)
+    a = (u[0] / body[B_MASS], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ])
     h = period / substeps
     t = k * period
     for j in range(12):
@@ -369,16 +371,16 @@ def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_
         d0 = d1
         dm = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + 0.5 * h)
         d1 = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + h)
-        derivative(body, ws, P_X, u, d0, ws, P_K1)
+        derivative(body, ws, P_X, a, d0, ws, P_K1)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K1, j]
-        derivative(body, ws, P_TMP, u, dm, ws, P_K2)
+        derivative(body, ws, P_TMP, a, dm, ws, P_K2)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K2, j]
-        derivative(body, ws, P_TMP, u, dm, ws, P_K3)
+        derivative(body, ws, P_TMP, a, dm, ws, P_K3)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + h * ws[P_K3, j]
-        derivative(body, ws, P_TMP, u, d1, ws, P_K4)
+        derivative(body, ws, P_TMP, a, d1, ws, P_K4)
         for j in range(12):
             ws[P_X, j] = ws[P_X, j] + (h / 6.0) * (ws[P_K1, j] + 2.0 * (ws[P_K2, j] + ws[P_K3, j]) + ws[P_K4, j])
     for j in range(12):
