@@ -39,7 +39,7 @@ step they are held. Outputs: ``xi = eta_hat / (1 - w_c)`` (``w_c = 1 - rho``
 while ``nu > 1 - rho``, else ``nu``), ``x2_hat = chi xi_1 + Ichi xi_2 + eps``,
 ``eta_2_hat = xi_2``, evaluated with the stage values of ``chi, Ichi, eps``.
 
-At every stage the controller (:mod:`.controller`, the same CNFTSM law and
+At every stage the controller (:mod:`.control.cnftsm`, the same CNFTSM law and
 guards) sees only the measured pose and the observer's estimates, never the
 true velocity or disturbance.
 

@@ -8,15 +8,15 @@ inf/NaN instead of raising, so a run that overflows carries non-finite values,
 is detected and stopped, and cannot abort a batch). The equations, units and guards are those of the readable
 modules they mirror, which keep the derivations:
 
-* plant: :mod:`quad_sim.dynamics` (model, mixer), :mod:`quad_sim.plant`
-  (RK4, input held), :mod:`quad_sim.disturbances` (piece tables);
+* plant: :mod:`quad_gpebo_control.model` (model, mixer), :mod:`quad_sim.plant`
+  (RK4, input held), :mod:`quad_gpebo_control.profiles` (piece tables);
 * observers: :mod:`quad_gpebo_control.observers.gpebo` (ARGPEBO),
   :mod:`~quad_gpebo_control.observers.restarting`,
   :mod:`~quad_gpebo_control.observers.eso`,
   :mod:`~quad_gpebo_control.observers.finite_difference`;
-* controller: :mod:`quad_gpebo_control.controller` (CNFTSM),
-  :mod:`~quad_gpebo_control.command_filter`, :mod:`~quad_gpebo_control.allocation`;
-* :mod:`quad_gpebo_control.trajectories`, the Monte Carlo metric accumulators
+* controller: :mod:`quad_gpebo_control.control.cnftsm` (CNFTSM),
+  :mod:`~quad_gpebo_control.control.command_filter`, :mod:`~quad_gpebo_control.control.allocation`;
+* :mod:`quad_gpebo_control.control.trajectories`, the Monte Carlo metric accumulators
   and divergence checks (:mod:`quad_gpebo_control.montecarlo.runner`).
 
 Set-up (matrix exponentials, coefficient tables, parsing) stays in Python
@@ -250,7 +250,7 @@ def linear_step(m, c, v, vo, out, o):
 
 @njit(cache=True, error_model="numpy")
 def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
-    """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_sim.dynamics.RigidBody`)."""
+    """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_gpebo_control.model.RigidBody`)."""
     out[B_MASS], out[B_G], out[B_IX], out[B_IY], out[B_IZ] = mass, gravity, ix, iy, iz
     out[B_L], out[B_KT], out[B_KC], out[B_CT], out[B_CM] = arm, k_t, k_c, c_t, c_m
     kt_m = -k_t / mass
@@ -327,7 +327,7 @@ def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
 @njit(cache=True, error_model="numpy")
 def derivative(body, xs, xr, a, ext, out, orow):
     """``dx/dt`` at the state ``xs[xr]`` into ``out[orow]`` (rows of 2-D arrays), the paper's model
-    (:meth:`quad_sim.dynamics.RigidBody.derivative`); ``a`` = (U1/m, U2/I_x, U3/I_y, U4/I_z) (the inputs
+    (:meth:`quad_gpebo_control.model.RigidBody.derivative`); ``a`` = (U1/m, U2/I_x, U3/I_y, U4/I_z) (the inputs
     are held over the step: :func:`plant_step` divides once), ``ext`` the 6 disturbance accelerations."""
     phi, theta, psi = xs[xr, 3], xs[xr, 4], xs[xr, 5]
     vx, vy, vz, p, q, r = xs[xr, 6], xs[xr, 7], xs[xr, 8], xs[xr, 9], xs[xr, 10], xs[xr, 11]
@@ -527,7 +527,7 @@ def _sine(amplitude, rate, t, phase, out, o):
 @njit(cache=True, error_model="numpy")
 def trajectory(tc, t, ref, o):
     """Reference at ``t`` into ``ref[o:o+12]``, row-major (4, 3): rows position, velocity, acceleration and
-    (yaw, yaw rate, yaw acceleration) (:mod:`quad_gpebo_control.trajectories`)."""
+    (yaw, yaw rate, yaw acceleration) (:mod:`quad_gpebo_control.control.trajectories`)."""
     kind = tc[T_KIND]
     cx, cy, cz = tc[T_CENTER], tc[T_CENTER + 1], tc[T_CENTER + 2]
     if kind == 1.0 or kind == 2.0:  # hover, step: the centre (+ step from step_time on), yaw 0
@@ -866,7 +866,7 @@ def command_filter_step(cc, st, c_phi, c_theta, phi, theta, out, o):
 
     ``fc = cc[C_FILT:C_FILT+11]`` = (p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start):
     the linear map ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` of
-    :mod:`~quad_gpebo_control.command_filter` with ``s = [v, r]``. The first
+    :mod:`~quad_gpebo_control.control.command_filter` with ``s = [v, r]``. The first
     call starts at the measured attitude ``phi``, ``theta`` (start = 1) or at the
     command, rate 0. ``out[o:o+6]`` (row-major 3 x 2): values, rates, accelerations
     ``w_n^2 (c - v) - 2 zeta w_n r`` of phi_d, theta_d.
@@ -913,7 +913,7 @@ def allocate(cc, body, out):
 
 @njit(cache=True, error_model="numpy")
 def controller_step(cc, tc, ctl_body, st, t, y, est, out, ws):
-    """CNFTSM at time ``t`` for pose ``y`` (6), estimate ``est`` (12) (:class:`~quad_gpebo_control.controller.Cnftsm`).
+    """CNFTSM at time ``t`` for pose ``y`` (6), estimate ``est`` (12) (:class:`~..control.cnftsm.Cnftsm`).
 
     ``out`` (5, 6): rotor speeds (4), U (4), reference (6), reference rate (6), surfaces (6);
     ``ws``: the work vector (:data:`W_SIZE`). The reference is :func:`trajectory` at ``t``.

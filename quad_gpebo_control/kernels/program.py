@@ -212,7 +212,7 @@ def command_filter_coefficients(params) -> list[float]:
     """``(p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start)`` of the controller's command filter.
 
     ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` (``a = Gamma0``, ``b = Gamma1``),
-    read from the :class:`~quad_gpebo_control.command_filter.CommandFilter` itself;
+    read from the :class:`~quad_gpebo_control.control.command_filter.CommandFilter` itself;
     a filter that steps with the current command only (``gamma``) has ``Gamma0 = 0``.
     ``start``: 1 to start at the measured attitude, 0 at the first command.
     """

@@ -68,12 +68,12 @@ class CompiledObserverStage:
 
 
 class CompiledController:
-    """CNFTSM position + attitude controller, compiled: the interface of :class:`~.controller.Cnftsm`.
+    """CNFTSM position + attitude controller, compiled: the interface of :class:`~..control.cnftsm.Cnftsm`.
 
     Parameters
     ----------
     params : ControllerParams
-    body : quad_sim.dynamics.RigidBody
+    body : quad_gpebo_control.model.RigidBody
         Nominal model (the controller's knowledge of the vehicle).
     """
 
@@ -102,7 +102,7 @@ class CompiledController:
 
     @trajectory.setter
     def trajectory(self, traj) -> None:
-        """A :func:`~quad_gpebo_control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
+        """A :func:`~..control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
         self._trajectory = traj
         p = traj.params
         self.tc = controller_arrays(_with_trajectory(self.params, p))[1]
