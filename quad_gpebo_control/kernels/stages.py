@@ -49,7 +49,7 @@ class CompiledObserverStage:
         self._body = body_of(body)
         self.state = np.zeros(core.STATE_SIZE)
         self._est = np.zeros(12)
-        self._ws = np.zeros((18, 12))
+        self._ws = np.zeros(core.W_SIZE)
         self.y_prev = None
 
     def step(self, y, omega_prev) -> Estimate:
@@ -68,12 +68,12 @@ class CompiledObserverStage:
 
 
 class CompiledController:
-    """CNFTSM position + attitude controller, compiled: the interface of :class:`~.controller.Cnftsm`.
+    """CNFTSM position + attitude controller, compiled: the interface of :class:`~..control.cnftsm.Cnftsm`.
 
     Parameters
     ----------
     params : ControllerParams
-    body : quad_sim.dynamics.RigidBody
+    body : quad_gpebo_control.model.RigidBody
         Nominal model (the controller's knowledge of the vehicle).
     """
 
@@ -89,7 +89,7 @@ class CompiledController:
         self._trajectory = make_trajectory(params.trajectory)
         self.state = np.zeros(core.STATE_SIZE)
         self._out = np.zeros((5, 6))
-        self._ws = np.zeros((18, 12))
+        self._ws = np.zeros(core.W_SIZE)
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller); the trajectory is kept."""
@@ -102,7 +102,7 @@ class CompiledController:
 
     @trajectory.setter
     def trajectory(self, traj) -> None:
-        """A :func:`~quad_gpebo_control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
+        """A :func:`~..control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
         self._trajectory = traj
         p = traj.params
         self.tc = controller_arrays(_with_trajectory(self.params, p))[1]
