@@ -33,5 +33,23 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
+
+    <!--
+      Every writer: heartbeat (repair) period 0.1 s instead of Fast DDS's 3 s. A reliable
+      writer with an unacknowledged sample announces it every heartbeat period, and that is
+      when a reader that missed it asks again. In lockstep nothing else follows a lost sample,
+      so with 3 s the plant's own 1 s re-send (RESEND_AFTER) would always come first. Measured
+      (two rclpy processes, UDP on 127.0.0.1, the reader SIGSTOPped for 3 s with a sample
+      unacknowledged): 1 heartbeat with the default, 28 with this profile, so rmw_fastrtps
+      applies it. The ROS QoS of each publisher is applied on top and stays as set.
+    -->
+    <data_writer profile_name="quad_gpebo_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>100000000</nanosec>
+        </heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>
