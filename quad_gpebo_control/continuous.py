@@ -305,16 +305,17 @@ def _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
 
 
 @njit(cache=True)
+def _work_arrays():
+    """Scratch of one loop evaluation: U (4), rotor speeds (4), reference and its rate (6, 6), velocity,
+    disturbance and sliding surface estimates (6 each); every entry is written before it is read."""
+    return np.empty(4), np.empty(4), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+
+
+@njit(cache=True)
 def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf,
                 hold, w_held, c_held, filt_ode, out):
     """Right-hand side of the whole loop at stage time index ``t_idx`` (half steps)."""
-    u = np.empty(4)
-    w = np.empty(4)
-    r6 = np.empty(6)
-    r6b = np.empty(6)
-    vel = np.empty(6)
-    dist = np.empty(6)
-    surf = np.empty(6)
+    u, w, r6, r6b, vel, dist, surf = _work_arrays()
     filt = x[12:16]
     if hold:
         for k in range(4):
@@ -360,13 +361,7 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
     eta_hat = np.zeros((6, 2))
     nu = np.ones(6)
     gain = np.empty(6)
-    u = np.empty(4)
-    w = np.empty(4)
-    r6 = np.empty(6)
-    r6b = np.empty(6)
-    vel = np.empty(6)
-    dist = np.empty(6)
-    surf = np.empty(6)
+    u, w, r6, r6b, vel, dist, surf = _work_arrays()
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)

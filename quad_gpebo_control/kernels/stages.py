@@ -68,14 +68,8 @@ class CompiledObserverStage:
 
 
 class CompiledController:
-    """CNFTSM position + attitude controller, compiled: the interface of :class:`~..control.cnftsm.Cnftsm`.
-
-    Parameters
-    ----------
-    params : ControllerParams
-    body : quad_gpebo_control.model.RigidBody
-        Nominal model (the controller's knowledge of the vehicle).
-    """
+    """:class:`~..control.cnftsm.Cnftsm` compiled: the same constructor (params, nominal body, period) and
+    ``update``, the law computed by :func:`.core.controller_step` with the same guards."""
 
     def __init__(self, params, body, period: float | None = None):
         from ..control.trajectories import make_trajectory
