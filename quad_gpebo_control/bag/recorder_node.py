@@ -56,7 +56,7 @@ message of one of the per-step topics (``pose``, ``rotor_speeds``,
 on ``recorder/ack`` (``rosgraph_msgs/Clock``) the stamp of the newest step of
 which it has written *all* of them, whenever that advances. A plant with
 ``wait_for_recorder`` integrates past step k only once step k is
-acknowledged (``quad_sim/plant_node.py``), so the loop cannot run ahead of
+acknowledged (``quad_gpebo_control/ros/plant_node.py``), so the loop cannot run ahead of
 the recorder and no publisher's history (1000 samples) can overflow: a
 lockstep bag holds every message of every step, under any load. (The
 ``reference`` of step k is published by the controller right after its
@@ -84,26 +84,54 @@ At the end the per-topic counts and the cost of ``write()`` are logged.
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import os
-import signal
 import sys
 import time
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from quad_gpebo_control.params import EXECUTORS
-from quad_gpebo_control.ros.node_params import REPORT_PREFIX
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import TIME_SOURCES  # noqa: F401 - re-exported (test_node_local_params)
+from quad_gpebo_control.ros import topics as contract
+from quad_gpebo_control.ros.loop_node import LoopNode, RCLError
+from quad_gpebo_control.ros.node_params import print_report, running, signal_count, stop_signal
 
 from .qos import default_offered_qos, qos_from_rclpy
-from .writer import STORAGES, BagWriter, leading_stamp_reader
+from .writer import BagWriter, leading_stamp_reader
 
 NODE_NAME = "recorder"
 ACK_TOPIC = "recorder/ack"
-TIME_SOURCES = ("header", "receive")
 DRAIN_QUIET = 0.1  # s without a message that ends the drain after a signal
 GATE_SETTLE = 0.5  # s between "every subscription matched" and opening the gate topic
+STEP_TOPICS = {contract.POSE.name, contract.ROTOR_SPEEDS.name, contract.ESTIMATE_ODOMETRY.name,  # the ack's
+               contract.ESTIMATE_DISTURBANCE.name, contract.GROUND_TRUTH_ODOMETRY.name,
+               contract.GROUND_TRUTH_DISTURBANCE.name}
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """The recorder's parameters (:data:`quad_gpebo_control.params.NODE_LOCAL` ``['recorder']``: docs, ranges)."""
+
+    output_dir: str
+    scheme: str
+    bag_path: str
+    storage: str
+    time_source: str
+    flush_interval: float  # s
+    depth: int
+    topics: tuple[str, ...]
+    drain_timeout: float  # s
+    executor: str
+    gate_topic: str
+    gate_timeout: float  # s
+    compress: bool
+    ack: bool
 
 
 def default_bag_path(output_dir: str | Path, scheme: str, now: datetime | None = None) -> Path:
@@ -123,290 +151,202 @@ def message_class(msgtype: str):
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def _apply_dds_defaults() -> None:
-    from quad_gpebo_control.ros.dds import apply_dds_defaults
+class RecorderNode(LoopNode):
+    """Subscribes raw to the contract topics and writes them to a bag (see the module docstring)."""
 
-    apply_dds_defaults(os.environ)
+    NODE_NAME, LOCAL_SCHEMA, NAMESPACE, DIAGNOSTICS, ERROR_EXIT = NODE_NAME, RecorderParams, None, False, 1
 
+    def setup(self, p: RecorderParams) -> None:
+        self.writer = None
+        names = [n for n in p.topics if n] or [t.name for t in contract.ALL_TOPICS]
+        self.types = types = {t.name: t.type for t in contract.ALL_TOPICS}
+        unknown = [n for n in names if n not in types]
+        if unknown:
+            raise ConfigError("topics", f"not in the topic contract: {', '.join(unknown)}")
+        self.time_source = p.time_source
+        path = Path(p.bag_path) if p.bag_path else default_bag_path(p.output_dir, p.scheme)
+        self.writer = BagWriter(path, storage=p.storage, flush_interval=p.flush_interval, compress=p.compress)
+        self.writer.open()
+        for key, value in (("time_source", p.time_source), ("scheme", p.scheme), ("namespace", self.get_namespace()),
+                           ("recorded_at", datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"))):
+            self.writer.set_custom_data(f"quad_gpebo_control.{key}", value)
+        self.get_logger().info(f"recording to {path} ({p.storage}, time_source={p.time_source})")
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=p.depth, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+        self.received, self.write_s, self.max_write_s, self.bytes, self._last_stamp = 0, 0.0, 0.0, 0, 0
+        self._pending: dict[str, str] = {}  # resolved name -> type, not yet in the bag
+        self._subs = []
+        # lockstep acknowledgements: newest stamp written per per-step topic; the ack is their minimum
+        self._newest = {self.resolve_topic_name(n): -1 for n in names if p.ack and n in STEP_TOPICS}
+        self._acked = -1
+        if self._newest:
+            self._ack_pub = self.create_publisher(ClockMsg, ACK_TOPIC, self._qos)
+            self._ack_msg = ClockMsg()
+        self._gate = (p.gate_topic, types[p.gate_topic]) if p.gate_topic and p.gate_topic in names else None
+        for name in names:
+            if self._gate is None or name != self._gate[0]:
+                self._subscribe(name, types[name])
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(p.flush_interval / 2, self.writer.maybe_flush, clock=steady)
+        if self._gate is not None:
+            self._gate_deadline = time.monotonic() + p.gate_timeout
+            self._gate_settled = None
+            self._gate_timer = self.create_timer(0.02, self._open_gate, clock=steady)
 
-def _make_node_class():
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    def _subscribe(self, name: str, msgtype: str) -> None:
+        resolved = self.resolve_topic_name(name)
+        self._pending[resolved] = msgtype
+        cb = self._make_callback(resolved, msgtype)
+        self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, self._qos, raw=True))
 
-    from quad_gpebo_control.errors import ConfigError
-    from quad_gpebo_control.ros import topics as contract
-    from quad_gpebo_control.ros.node_params import check_local_parameters
+    def _open_gate(self) -> None:
+        """Subscribe to the gate topic once every other subscription is matched (or on timeout).
 
-    class RecorderNode(Node):
-        """Subscribes raw to the contract topics and writes them to a bag."""
-
-        def __init__(self, **kwargs):
-            super().__init__(NODE_NAME, **kwargs)
-            check_local_parameters(self, NODE_NAME)  # params.NODE_LOCAL['recorder']: typed, one-line errors
-            p = self.declare_parameter
-            output_dir = p("output_dir", "bags").value
-            scheme = p("scheme", "run").value
-            storage = p("storage", "mcap").value
-            bag_path = p("bag_path", "").value
-            self.time_source = p("time_source", "header").value
-            flush_interval = float(p("flush_interval", 0.5).value)
-            depth = int(p("depth", 1000).value)
-            names = list(p("topics", [""]).value or [])
-            self.drain_timeout = float(p("drain_timeout", 0.5).value)
-            self.executor_kind = p("executor", "events").value
-            gate = p("gate_topic", "").value
-            ack = bool(p("ack", False).value)
-            self.gate_timeout = float(p("gate_timeout", 10.0).value)
-            if self.executor_kind not in EXECUTORS:
-                raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)}, "
-                                  f"got {self.executor_kind!r}")
-            names = [n for n in names if n] or [t.name for t in contract.ALL_TOPICS]
-            if storage not in STORAGES:
-                raise ConfigError("storage", f"must be one of {', '.join(STORAGES)}, got {storage!r}")
-            if self.time_source not in TIME_SOURCES:
-                raise ConfigError("time_source", f"must be one of {', '.join(TIME_SOURCES)}, "
-                                  f"got {self.time_source!r}")
-            if not flush_interval > 0:
-                raise ConfigError("flush_interval", f"must be > 0, got {flush_interval}")
-            if depth < 1:
-                raise ConfigError("depth", f"must be >= 1, got {depth}")
-
-            types = {t.name: t.type for t in contract.ALL_TOPICS}
-            unknown = [n for n in names if n not in types]
-            if unknown:
-                raise ConfigError("topics", f"not in the topic contract: {', '.join(unknown)}")
-
-            path = Path(bag_path) if bag_path else default_bag_path(output_dir, scheme)
-            self.writer = BagWriter(path, storage=storage, flush_interval=flush_interval,
-                                    compress=bool(p("compress", False).value))
-            self.writer.open()
-            self.writer.set_custom_data("quad_gpebo_control.time_source", self.time_source)
-            self.writer.set_custom_data("quad_gpebo_control.scheme", scheme)
-            self.writer.set_custom_data("quad_gpebo_control.namespace", self.get_namespace())
-            self.writer.set_custom_data(
-                "quad_gpebo_control.recorded_at", datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"))
-            self.get_logger().info(f"recording to {path} ({storage}, time_source={self.time_source})")
-
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
-            self.received = 0
-            self.write_s = 0.0
-            self.max_write_s = 0.0
-            self.bytes = 0
-            self._last_stamp = 0
-            self._pending: dict[str, str] = {}  # resolved name -> type, not yet in the bag
-            self._subs = []
-            self._qos = qos
-            self._gate = None  # (name, type): subscribed once every other topic has a matched publisher
-            # lockstep acknowledgements: newest stamp written per per-step topic; the ack is their minimum
-            step_topics = {contract.POSE.name, contract.ROTOR_SPEEDS.name, contract.ESTIMATE_ODOMETRY.name,
-                           contract.ESTIMATE_DISTURBANCE.name, contract.GROUND_TRUTH_ODOMETRY.name,
-                           contract.GROUND_TRUTH_DISTURBANCE.name}
-            self._newest = {self.resolve_topic_name(n): -1 for n in names if ack and n in step_topics}
-            self._acked = -1
-            self._ack_pub = None
-            if self._newest:
-                from rosgraph_msgs.msg import Clock as ClockMsg
-
-                self._ack_pub = self.create_publisher(ClockMsg, ACK_TOPIC, qos)
-                self._ack_msg = ClockMsg()
-            for name in names:
-                if gate and name == gate:
-                    self._gate = (name, types[name])
-                else:
-                    self._subscribe(name, types[name])
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self._flush_timer = self.create_timer(flush_interval / 2, self.writer.maybe_flush, clock=steady)
-            if self._gate is not None:
-                self._gate_deadline = time.monotonic() + self.gate_timeout
-                self._gate_settled = None
-                self._gate_timer = self.create_timer(0.02, self._open_gate, clock=steady)
-
-        def _subscribe(self, name: str, msgtype: str) -> None:
-            resolved = self.resolve_topic_name(name)
-            self._pending[resolved] = msgtype
-            cb = self._make_callback(resolved, msgtype)
-            self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, self._qos, raw=True))
-
-        def _open_gate(self) -> None:
-            """Subscribe to the gate topic once every other subscription is matched (or on timeout).
-
-            The plant starts a lockstep run only when its pose topic has all its
-            subscribers; gating the recorder's pose subscription this way makes
-            the plant wait until the recorder is matched to every publisher, so
-            the bag holds the run from its first step.
-            """
-            names = [s.topic_name for s in self._subs if s.get_publisher_count() < 1
-                     and not s.topic_name.endswith(contract.DIAGNOSTICS.name)]
-            now = time.monotonic()
-            timed_out = now > self._gate_deadline
-            if names and not timed_out:
+        The plant starts a lockstep run only when its pose topic has all its
+        subscribers; gating the recorder's pose subscription this way makes
+        the plant wait until the recorder is matched to every publisher, so
+        the bag holds the run from its first step.
+        """
+        names = [s.topic_name for s in self._subs if s.get_publisher_count() < 1
+                 and not s.topic_name.endswith(contract.DIAGNOSTICS.name)]
+        now = time.monotonic()
+        timed_out = now > self._gate_deadline
+        if names and not timed_out:
+            return
+        if not names:
+            # our readers see every writer; give the writers' side of the match (which
+            # decides delivery of the first samples) a moment to complete too
+            self._gate_settled = self._gate_settled or now + GATE_SETTLE
+            if now < self._gate_settled:
                 return
-            if not names:
-                # our readers see every writer; give the writers' side of the match (which
-                # decides delivery of the first samples) a moment to complete too
-                self._gate_settled = self._gate_settled or now + GATE_SETTLE
-                if now < self._gate_settled:
-                    return
-            else:
-                self.get_logger().warning(f"no publisher after {self.gate_timeout:g} s on {', '.join(names)}")
-            self._gate_timer.cancel()
-            for name in list(self._pending):  # add the topics now, not on the first message mid-run
-                if self.count_publishers(name):
-                    self._add_topic(name)
-            self._subscribe(*self._gate)
-
-        def _make_callback(self, name: str, msgtype: str):
-            writer = self.writer
-            # diagnostics are stamped with each node's own clock (wall time for the plant): like
-            # unstamped types, they take the latest loop stamp, so the bag keeps one time base
-            stamp_of = leading_stamp_reader(msgtype) if (self.time_source == "header"
-                                                          and msgtype != contract.DIAGNOSTICS.type) else None
-            clock = self.get_clock()
-            perf = time.perf_counter
-            newest = self._newest
-            ack_tracked = name in newest
-
-            def on_message(data: bytes) -> None:
-                if name in self._pending:
-                    self._add_topic(name)
-                if self.time_source == "header":
-                    # a stamp of 0 is step 0 of sim time, not a missing stamp: only unstamped types (and
-                    # negative stamps, which a bag cannot hold) take the latest stamp seen
-                    t = stamp_of(data) if stamp_of is not None else -1
-                    if t >= 0:
-                        self._last_stamp = t
-                    else:
-                        t = self._last_stamp
-                else:
-                    t = clock.now().nanoseconds
-                t0 = perf()
-                writer.write(name, t, data)
-                dt = perf() - t0
-                self.write_s += dt
-                self.max_write_s = max(self.max_write_s, dt)
-                self.received += 1
-                self.bytes += len(data)
-                if ack_tracked and t > newest[name]:  # written: maybe a step is complete (lockstep ack)
-                    newest[name] = t
-                    self._maybe_ack()
-
-            return on_message
-
-        def _maybe_ack(self) -> None:
-            """Publish the newest step of which every per-step topic has been written, if it advanced."""
-            t = min(self._newest.values())
-            if t > self._acked:
-                self._acked = t
-                self._ack_msg.clock.sec, self._ack_msg.clock.nanosec = divmod(t, 1_000_000_000)
-                self._ack_pub.publish(self._ack_msg)
-
-        def _add_topic(self, name: str) -> None:
-            msgtype = self._pending.pop(name)
-            try:
-                infos = self.get_publishers_info_by_topic(name)
-                profiles = [qos_from_rclpy(i.qos_profile) for i in infos]
-            except Exception as exc:  # noqa: BLE001 - the graph query is best effort
-                self.get_logger().warning(f"{name}: cannot query publishers' QoS ({exc})")
-                profiles = []
-            self.writer.add_topic(name, msgtype, profiles or [default_offered_qos()])
-
-        def close_bag(self) -> None:
-            """Add never-seen topics, close the bag, log the counts. Idempotent."""
-            w = self.writer
-            if not w.is_open:
-                return
-            try:
-                for name in list(self._pending):
-                    self.writer.add_topic(name, self._pending.pop(name), [default_offered_qos()])
-            finally:
-                w.close()
-            lines = [f"bag {w.path} closed: {sum(w.counts.values())} messages"]
-            lines += [f"  {name}: {count}" for name, count in sorted(w.counts.items())]
-            if self.received:
-                mean_us = self.write_s / self.received * 1e6
-                lines.append(
-                    f"  write(): {mean_us:.1f} us/msg mean ({self.received / self.write_s:.0f} msg/s), "
-                    f"max {self.max_write_s * 1e3:.2f} ms, {self.bytes / self.received:.0f} B/msg payload, "
-                    f"{w.flushes} flushes")
-            self.get_logger().info("\n".join(lines))
-            import json
-
-            print(REPORT_PREFIX + json.dumps(dict(node=NODE_NAME, bag=str(w.path), counts=dict(w.counts),
-                                                  messages=sum(w.counts.values()))), flush=True)
-
-    return RecorderNode
-
-
-def main(args=None) -> int:
-    """Entry point (``recorder_node``). Returns 0, or 1 on an error."""
-    _apply_dds_defaults()
-    import rclpy
-    from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from quad_gpebo_control.errors import QuadGpeboError
-
-    stop = {"signal": 0, "count": 0}
-
-    def on_signal(signum, _frame):
-        # never raise here: the handler may run in the middle of a write()
-        stop["signal"] = signum
-        stop["count"] += 1
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = executor = None
-    status = 0
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        node = _make_node_class()()
-        if node.executor_kind == "events":
-            from rclpy.experimental import EventsExecutor
-
-            executor = EventsExecutor()
         else:
-            executor = SingleThreadedExecutor()
-        executor.add_node(node)
+            self.get_logger().warning(f"no publisher after {self.params.gate_timeout:g} s on {', '.join(names)}")
+        self._gate_timer.cancel()
+        for name in list(self._pending):  # add the topics now, not on the first message mid-run
+            if self.count_publishers(name):
+                self._add_topic(name)
+        self._subscribe(*self._gate)
+
+    def _make_callback(self, name: str, msgtype: str):
+        writer = self.writer
+        # diagnostics are stamped with each node's own clock (wall time for the plant): like
+        # unstamped types, they take the latest loop stamp, so the bag keeps one time base
+        stamp_of = leading_stamp_reader(msgtype) if (self.time_source == "header"
+                                                      and msgtype != contract.DIAGNOSTICS.type) else None
+        clock = self.get_clock()
+        perf = time.perf_counter
+        newest = self._newest
+        ack_tracked = name in newest
+
+        def on_message(data: bytes) -> None:
+            if name in self._pending:
+                self._add_topic(name)
+            if self.time_source == "header":
+                # a stamp of 0 is step 0 of sim time, not a missing stamp: only unstamped types (and
+                # negative stamps, which a bag cannot hold) take the latest stamp seen
+                t = stamp_of(data) if stamp_of is not None else -1
+                if t >= 0:
+                    self._last_stamp = t
+                else:
+                    t = self._last_stamp
+            else:
+                t = clock.now().nanoseconds
+            t0 = perf()
+            writer.write(name, t, data)
+            dt = perf() - t0
+            self.write_s += dt
+            self.max_write_s = max(self.max_write_s, dt)
+            self.received += 1
+            self.bytes += len(data)
+            if ack_tracked and t > newest[name]:  # written: maybe a step is complete (lockstep ack)
+                newest[name] = t
+                self._maybe_ack()
+
+        return on_message
+
+    def _maybe_ack(self) -> None:
+        """Publish the newest step of which every per-step topic has been written, if it advanced."""
+        t = min(self._newest.values())
+        if t > self._acked:
+            self._acked = t
+            self._ack_msg.clock.sec, self._ack_msg.clock.nanosec = divmod(t, 1_000_000_000)
+            self._ack_pub.publish(self._ack_msg)
+
+    def _add_topic(self, name: str) -> None:
+        msgtype = self._pending.pop(name)
         try:
-            while not stop["signal"] and rclpy.ok():
+            infos = self.get_publishers_info_by_topic(name)
+            profiles = [qos_from_rclpy(i.qos_profile) for i in infos]
+        except Exception as exc:  # noqa: BLE001 - the graph query is best effort
+            self.get_logger().warning(f"{name}: cannot query publishers' QoS ({exc})")
+            profiles = []
+        self.writer.add_topic(name, msgtype, profiles or [default_offered_qos()])
+
+    def run(self) -> int:
+        """Spin until a signal, drain what was delivered before it, close the bag."""
+        executor = self.start_executor(count=False)
+        try:
+            while running():
                 executor.spin_once(timeout_sec=0.1)
-            # drain what was delivered before the signal
-            # (until nothing arrived for DRAIN_QUIET s, at most drain_timeout s)
+            # drain what was delivered before the signal (until nothing arrived for DRAIN_QUIET s,
+            # at most drain_timeout s; a second signal ends it at once)
             now = time.monotonic()
-            deadline, quiet_since, last = now + node.drain_timeout, now, node.received
-            while rclpy.ok() and now < deadline and stop["count"] < 2:
+            deadline, quiet_since, last = now + self.params.drain_timeout, now, self.received
+            while now < deadline and signal_count() < 2 and _rclpy_ok():
                 executor.spin_once(timeout_sec=0.02)
                 now = time.monotonic()
-                if node.received != last:
-                    last, quiet_since = node.received, now
+                if self.received != last:
+                    last, quiet_since = self.received, now
                 elif now - quiet_since >= DRAIN_QUIET:
                     break
         except (ExternalShutdownException, RCLError, KeyboardInterrupt):
             pass
-        if stop["signal"]:
-            node.get_logger().info(f"{signal.Signals(stop['signal']).name} received, closing the bag")
-    except QuadGpeboError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        status = 1
-    except KeyboardInterrupt:
-        pass
-    finally:
+        if stop_signal():
+            self.get_logger().info(f"{stop_signal()} received, closing the bag")
         try:
-            if node is not None:
-                node.close_bag()
+            self.close_bag()
         finally:
-            for s, h in old.items():
-                signal.signal(s, h)
-            if executor is not None:
-                with contextlib.suppress(Exception):
-                    executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return status
+            executor.shutdown(timeout_sec=1.0)
+        return 0
+
+    def destroy_node(self) -> None:
+        try:
+            self.close_bag()  # also after an error in setup or in a callback
+        finally:
+            super().destroy_node()
+
+    def close_bag(self) -> None:
+        """Add never-seen topics, close the bag, log the counts. Idempotent."""
+        w = getattr(self, "writer", None)
+        if w is None or not w.is_open:
+            return
+        try:
+            for name in list(self._pending):
+                w.add_topic(name, self._pending.pop(name), [default_offered_qos()])
+        finally:
+            w.close()
+        lines = [f"bag {w.path} closed: {sum(w.counts.values())} messages"]
+        lines += [f"  {name}: {count}" for name, count in sorted(w.counts.items())]
+        if self.received:
+            mean_us = self.write_s / self.received * 1e6
+            lines.append(
+                f"  write(): {mean_us:.1f} us/msg mean ({self.received / self.write_s:.0f} msg/s), "
+                f"max {self.max_write_s * 1e3:.2f} ms, {self.bytes / self.received:.0f} B/msg payload, "
+                f"{w.flushes} flushes")
+        self.get_logger().info("\n".join(lines))
+        print_report(dict(node=NODE_NAME, bag=str(w.path), counts=dict(w.counts), messages=sum(w.counts.values())),
+                     mark_stop=False)
+
+
+def _rclpy_ok() -> bool:
+    import rclpy
+
+    return rclpy.ok()
+
+
+def main(args=None) -> int:
+    """Entry point (``recorder_node``). Returns 0, or 1 on an error."""
+    return RecorderNode.main(args)
 
 
 if __name__ == "__main__":

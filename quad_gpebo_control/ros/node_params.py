@@ -64,7 +64,7 @@ import sys
 import time
 from typing import Any, Callable, Iterable, Sequence
 
-from quad_gpebo_control.errors import ConfigError, DivergedError
+from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 from quad_gpebo_control.params import (
     EXECUTORS,
     TIMINGS,
@@ -172,8 +172,9 @@ class SchemaParameters:
     Parameters
     ----------
     node : rclpy.node.Node
-    schema : type
-        PlantParams, ObserverParams or ControllerParams.
+    schema : type or None
+        PlantParams, ObserverParams or ControllerParams; None for a node whose parameters are all
+        node-local (recorder, player: ``params`` is then None).
     node_name : str
         Name of the node's section in a params file (``plant``, ...).
     extras : node-local parameters (:func:`extra_param`), read with :meth:`extra`.
@@ -193,14 +194,14 @@ class SchemaParameters:
         self.node = node
         self.schema = schema
         self.apply = apply
-        self.specs = {s.name: s for s in parameter_specs(schema)}
+        self.specs = {s.name: s for s in parameter_specs(schema)} if schema is not None else {}
         self.extra_specs = {s.name: s for s in extras}
         self._declaring = True
         self._declare_error: ConfigError | None = None
         node.add_on_set_parameters_callback(self._on_set)  # before declaring: see module docstring
 
         overrides = _check_files_and_overrides(node, node_name, args, set(self.specs) | set(self.extra_specs),
-                                               lambda values: build(schema, values))
+                                               None if schema is None else lambda values: build(schema, values))
 
         values: dict[str, Any] = {}
         extra_values: dict[str, Any] = {}
@@ -214,7 +215,7 @@ class SchemaParameters:
                 out[name] = check_value(spec, param.value)
         self.values = values
         self.extra_values = extra_values
-        self.params = build(schema, values)
+        self.params = build(schema, values) if schema is not None else None
         self._declaring = False
 
     def _explain(self, spec: ParamSpec, override, err) -> ConfigError:
@@ -420,6 +421,11 @@ def running() -> bool:
     return not _STOP["signal"] and rclpy.ok()
 
 
+def signal_count() -> int:
+    """How many SIGINT / SIGTERM the process received (a second one ends a drain at once)."""
+    return _STOP["count"]
+
+
 def stop_signal() -> str | None:
     """Name of the signal that stopped the node (``SIGINT``...), or None."""
     import signal
@@ -427,7 +433,7 @@ def stop_signal() -> str | None:
     return signal.Signals(_STOP["signal"]).name if _STOP["signal"] else None
 
 
-def print_report(report: dict) -> None:
+def print_report(report: dict, mark_stop: bool = True) -> None:
     """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
 
     Plain ``print`` (not the ROS logger), so it works in any state of the context;
@@ -435,7 +441,7 @@ def print_report(report: dict) -> None:
     """
     import json
 
-    if _STOP["signal"]:
+    if mark_stop and _STOP["signal"]:
         report = dict(report, stopped_by=stop_signal())
     print(REPORT_PREFIX + json.dumps(report, allow_nan=True), flush=True)
 
@@ -470,12 +476,14 @@ def _on_signal(signum, _frame) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, error_exit: int | None = None) -> int:
     """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
 
     ``factory()`` creates the node, ``node.configure(args)`` declares its
     parameters and builds the core objects (ConfigError -> one ``error:``
-    line, exit 2); ``node.run()`` spins it and returns the exit code.
+    line, exit 2; a DivergedError exit 3; with ``error_exit``, as the recorder and player have it, every
+    :class:`~quad_gpebo_control.errors.QuadGpeboError` exits with that code); ``node.run()`` spins it
+    and returns the exit code.
 
     Signals: rclpy's own SIGINT handler is not installed
     (``SignalHandlerOptions.NO``). It shut the context down at once, so a
@@ -525,12 +533,14 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
                 prof.dump_stats(f"{profile}.{node.get_name()}.prof")
         else:
             code = node.run()
-    except ConfigError as err:
+    except (ConfigError, DivergedError) as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
-        code = 2
-    except DivergedError as err:
+        code = error_exit or (2 if isinstance(err, ConfigError) else 3)
+    except QuadGpeboError as err:
+        if error_exit is None:
+            raise
         print(f"error: {err}", file=sys.stderr, flush=True)
-        code = 3
+        code = error_exit
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except RCLError:

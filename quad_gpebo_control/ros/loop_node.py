@@ -1,0 +1,170 @@
+"""The node skeleton every node of the project is built on: :class:`LoopNode`.
+
+A node module defines a subclass at module level and sets three class
+attributes; the skeleton does the rest, the same way for every node:
+
+* ``NODE_NAME`` (``plant``, ...), ``SCHEMA`` (the typed dataclass of
+  :mod:`quad_gpebo_control.params`, or None for the recorder and player, whose
+  parameters are all node-local) and ``COUNTS`` (the counter names, in report
+  order);
+* :meth:`LoopNode.configure` declares the schema's and the node-local
+  parameters (:class:`~.node_params.SchemaParameters`: descriptors, strict
+  params files, one-line errors), zeroes the counters and calls the
+  subclass's :meth:`setup` with the validated dataclass;
+* :meth:`reject` counts a refused message (``rejected`` and
+  ``rejected_by_reason``) with a throttled warning; :meth:`warn` is the
+  same throttled warning alone;
+* :meth:`refresh_diagnostics` publishes the counters on ``diagnostics`` at
+  most once a second (``diagnostics_warn`` / ``diagnostics_message``
+  describe the state);
+* :meth:`run` spins until SIGINT / SIGTERM and prints the report
+  (``QUAD_GPEBO_REPORT {json}``); the plant overrides it with its schedulers.
+
+``main`` of a node module is ``return NodeClass.main(args)``
+(:func:`~.node_params.run_node`: DDS defaults, signals, exit codes).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy.node import Node
+
+try:
+    from rclpy._rclpy_pybind11 import RCLError
+except ImportError:  # pragma: no cover - layout of other rclpy versions
+    RCLError = RuntimeError  # noqa: N816
+
+from quad_gpebo_control.params import node_local_specs
+
+from . import topics
+from .node_params import (
+    STOP_POLL,
+    Diagnostics,
+    SchemaParameters,
+    Throttle,
+    count_publications,
+    log_cpu,
+    make_executor,
+    print_report,
+    run_node,
+    running,
+    spin_for,
+)
+
+__all__ = ["LoopNode", "RCLError"]
+
+
+class LoopNode(Node):
+    """Parameters, counters, rejections, diagnostics and the spin loop of one node (module docstring)."""
+
+    NODE_NAME: str = ""
+    SCHEMA: type | None = None  # a dataclass of quad_gpebo_control.params (model, gains...), or None
+    LOCAL_SCHEMA: type | None = None  # without a SCHEMA: a frozen dataclass of the node-local parameters
+    NAMESPACE: str | None = topics.DEFAULT_NAMESPACE
+    COUNTS: tuple[str, ...] = ()
+    DIAGNOSTICS = True  # publish ``diagnostics`` (the recorder and player do not)
+    STEP_COUNT = ""  # the counter whose first increment starts the CPU clock (count_step), and log_cpu's unit
+    ERROR_EXIT: int | None = None  # exit code of any QuadGpeboError (run_node's error_exit); None: 2 / 3
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, namespace=self.NAMESPACE, **kwargs)
+        self.published: dict[str, int] = {}
+        self.cpu0 = 0.0  # process CPU time at the first step
+
+    @classmethod
+    def main(cls, args=None) -> int:
+        """The node's ``main()``: :func:`~.node_params.run_node` of this class."""
+        return run_node(cls, args, error_exit=cls.ERROR_EXIT)
+
+    # ------------------------------------------------------------ set-up
+    def configure(self, args=None) -> None:
+        """Declare and validate the parameters, then :meth:`setup` (ConfigError on a bad value)."""
+        self.cfg = SchemaParameters(self, self.SCHEMA, self.NODE_NAME, extras=node_local_specs(self.NODE_NAME),
+                                    apply=self.apply_params, args=args)
+        self._local = self.LOCAL_SCHEMA(**self.cfg.extra_values) if self.LOCAL_SCHEMA is not None else None
+        self.counts = dict.fromkeys(self.COUNTS, 0)
+        self.rejected_by_reason: dict[str, int] = {}
+        self.warn_throttle = Throttle(1.0)
+        self.diag = Diagnostics(self, self.NODE_NAME) if self.DIAGNOSTICS else None
+        self.setup(self.params)
+
+    @property
+    def params(self) -> Any:
+        """The current parameters: the SCHEMA dataclass (run-time changes included), else the LOCAL_SCHEMA one."""
+        return self.cfg.params if self.SCHEMA is not None else self._local
+
+    def setup(self, params: Any) -> None:
+        """Create publishers, subscriptions and the core objects (``params``: :attr:`params`)."""
+
+    def apply_params(self, new: Any, changed: set) -> None:
+        """An accepted run-time change of the schema parameters ``changed``; raise ConfigError to refuse it."""
+
+    def extra(self, name: str) -> Any:
+        """A node-local parameter's value."""
+        return self.cfg.extra(name)
+
+    # ------------------------------------------------------------ counters
+    def reject(self, reason: str, text: str) -> None:
+        """A message refused for ``reason``: counted, and ``rejected {text}`` warned (throttled)."""
+        self.counts["rejected"] += 1
+        self.rejected_by_reason[reason] = self.rejected_by_reason.get(reason, 0) + 1
+        self.warn(f"rejected {text}")
+
+    def warn(self, text: str) -> None:
+        """A warning, at most one a second (shared with :meth:`reject`)."""
+        if self.warn_throttle():
+            self.get_logger().warning(text)
+
+    def count_step(self) -> None:
+        """One more step done (the ``STEP_COUNT`` counter); the first starts the CPU clock of :meth:`run`."""
+        self.counts[self.STEP_COUNT] += 1
+        if self.counts[self.STEP_COUNT] == 1:
+            self.cpu0 = time.process_time()
+
+    # ------------------------------------------------------------ diagnostics
+    def diagnostics_warn(self) -> bool:
+        return bool(self.counts.get("rejected"))
+
+    def diagnostics_message(self) -> str:
+        return "running"
+
+    def refresh_diagnostics(self) -> None:
+        """Publish the counters if a period has passed since the last time."""
+        diag = self.diag
+        if diag is not None and diag.next <= time.monotonic():
+            diag.counters = dict(self.counts, **{f"rejected_{k}": v for k, v in self.rejected_by_reason.items()})
+            diag.warn = self.diagnostics_warn()
+            diag.message = self.diagnostics_message()
+            diag.publish()
+
+    # ------------------------------------------------------------ run
+    def start_executor(self, count: bool = True):
+        """The node's executor (node-local ``executor``); ``count``: the publications counted from now on."""
+        executor = make_executor(self.extra("executor"))
+        executor.add_node(self)
+        if count:
+            self.published = count_publications(self)
+        return executor
+
+    def run(self) -> int:
+        """Spin until stopped (SIGINT / SIGTERM, between callbacks); then log the CPU cost and print the report."""
+        executor = self.start_executor()
+        try:
+            while running():
+                spin_for(executor, STOP_POLL)
+                self.refresh_diagnostics()
+        finally:
+            log_cpu(self.get_logger(), self.counts[self.STEP_COUNT], self.STEP_COUNT, self.cpu0)
+            print_report(self.report())
+        return 0
+
+    def report_fields(self) -> dict:
+        """The node's own report entries (after ``node``, before the counters)."""
+        return {}
+
+    def report(self) -> dict:
+        """Counts so far (the node runs until stopped, so every report is a partial one)."""
+        return dict(node=self.NODE_NAME, **self.report_fields(), counts=dict(self.counts),
+                    rejected_by_reason=dict(self.rejected_by_reason), published=dict(self.published))

@@ -1,0 +1,192 @@
+"""Pairing messages by step stamp, and the stale-estimate fallback: plain classes, no ROS.
+
+The observer and controller nodes decode a message into ``(k, values)``
+(:mod:`.conversions`) and hand it here; these classes decide what to compute
+for which step and count what they did, exactly as the nodes' callbacks did
+when the logic lived in them. They know neither rclpy nor the core: the node
+passes callables for the work (``estimate``, ``repeat``, ``reject``, ``warn``).
+
+* :class:`PoseCommandPairing` (observer): the estimate at pose ``k`` needs the
+  command stamped ``k - 1``; poses wait for it (lockstep) or take the newest
+  older one (realtime, or a lost command).
+* :class:`EstimatePairing` (controller): ``estimate/odometry`` and
+  ``estimate/disturbance`` of the same step make one control step; with a pose
+  time base (realtime) estimates older than ``timeout`` are stale.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Callable
+
+__all__ = ["PoseCommandPairing", "EstimatePairing", "NEW", "DUPLICATE", "OLD", "classify"]
+
+NEW, DUPLICATE, OLD = "new", "duplicate", "old"
+
+
+def classify(k: int, last: int | None) -> str:
+    """``k`` against the last step handled: :data:`NEW`, :data:`DUPLICATE` (the same) or :data:`OLD`."""
+    if last is None or k > last:
+        return NEW
+    return DUPLICATE if k == last else OLD
+
+
+class PoseCommandPairing:
+    """The observer's pairing of pose ``k`` with the command held before it (stamped ``k - 1``).
+
+    Parameters
+    ----------
+    lockstep : wait for the exact command (else: process at once with the newest older one).
+    estimate : ``estimate(k, y, omega)``: run the observer on pose ``k`` (``omega`` None resets it).
+    repeat : called for a repeat of the last processed pose (answer with the cached estimate).
+    reject : ``reject(reason, text)`` for an out-of-order pose.
+    warn : ``warn(text)`` for a lost command in lockstep (the caller throttles it).
+    counts : the node's counters; ``duplicates``, ``held_commands``, ``gaps`` are counted here.
+    command_memory : commands kept; max_pending : poses waiting before the oldest one's command is taken as lost.
+    """
+
+    def __init__(self, lockstep: bool, estimate: Callable, repeat: Callable[[], None],
+                 reject: Callable[[str, str], None], warn: Callable[[str], None], counts: dict, *,
+                 command_memory: int = 64, max_pending: int = 32):
+        self.lockstep = lockstep
+        self.estimate, self.repeat, self.reject, self.warn = estimate, repeat, reject, warn
+        self.counts = counts
+        self.command_memory = command_memory
+        self.max_pending = max_pending
+        self.last_k: int | None = None  # last pose processed
+        # lockstep: poses waiting for the command held before them, oldest first. With the plant
+        # at most one waits; a replayed bag may deliver pose k+1 before command k-1 arrives
+        self.pending: deque[tuple[int, list]] = deque()
+        self.commands: dict[int, list] = {}
+
+    def on_pose(self, k: int, y: list, unwrap: Callable[[list], None]) -> None:
+        """Pose ``k`` (already decoded); ``unwrap(y)`` makes its yaw continuous once it is accepted."""
+        last = self.last_k
+        kind = classify(k, last)
+        if kind == DUPLICATE:
+            self.counts["duplicates"] += 1
+            self.repeat()
+            return
+        if kind == OLD:
+            self.reject("out_of_order", f"pose {k}: already at {last}")
+            return
+        pending = self.pending
+        if pending and k == pending[-1][0]:  # the plant republished: the command we wait for was lost
+            while pending:
+                self._process(*pending.popleft(), hold=True)
+            return
+        if pending and k < pending[-1][0]:
+            self.reject("out_of_order", f"pose {k}: pose {pending[-1][0]} is waiting")
+            return
+        unwrap(y)
+        if self.last_k is None and not pending:
+            self._process(k, y, hold=False)
+        elif not self.lockstep:
+            self._process(k, y, hold=True)
+        else:
+            pending.append((k, y))
+            self._drain()
+            while len(pending) > self.max_pending:  # the oldest pose's command was lost
+                self._process(*pending.popleft(), hold=True)
+                self._drain()
+
+    def on_command(self, j: int, omega: list) -> None:
+        """Command ``j`` (already decoded): remember it, estimate the poses it completes."""
+        commands = self.commands
+        commands[j] = omega
+        if len(commands) > self.command_memory:
+            for old in sorted(commands)[:-self.command_memory // 2]:
+                del commands[old]
+        self._drain()
+
+    def _drain(self) -> None:
+        """Estimate, in order, every waiting pose whose held command has arrived."""
+        pending = self.pending
+        while pending:
+            omega = self.commands.get(pending[0][0] - 1)
+            if omega is None:
+                return
+            k, y = pending.popleft()
+            self._process(k, y, omega=omega)
+
+    def _held(self, k: int):
+        older = [j for j in self.commands if j < k]
+        return self.commands[max(older)] if older else None
+
+    def _process(self, k: int, y: list, *, omega=None, hold: bool = False) -> None:
+        if hold and self.last_k is not None:
+            omega = self.commands.get(k - 1)
+            if omega is None:
+                omega = self._held(k)
+                self.counts["held_commands"] += 1
+                if self.lockstep:  # in realtime a late command is routine
+                    self.warn(f"no command for step {k - 1}: using the newest older one"
+                              if omega is not None else f"no command before step {k}: observer reset")
+        if self.last_k is not None and k != self.last_k + 1:
+            self.counts["gaps"] += 1
+        self.estimate(k, y, omega)
+        self.commands.pop(k - 2, None)
+        self.last_k = k
+
+
+class EstimatePairing:
+    """The controller's pairing of odometry and disturbance estimates by step, and the stale check.
+
+    Parameters
+    ----------
+    period : control period [s] (sim time of one step).
+    timeout : ``estimate_timeout`` [s] (read on every check: a run-time change applies at once).
+    counts : the node's counters; ``stale_steps`` and ``stale_estimates`` are counted here.
+
+    The node asks :meth:`stamp` about every estimate's step, stores the decoded values with
+    :meth:`odometry` / :meth:`disturbance` (None if unusable): each returns the step to compute
+    when the pair is complete. :meth:`pose` (realtime only) is the stale-estimate time base.
+    """
+
+    def __init__(self, period: float, timeout: Callable[[], float], counts: dict):
+        self.h = period
+        self.timeout = timeout
+        self.counts = counts
+        self.last_k: int | None = None  # last step a command was computed for
+        self.odom_k, self.odom = -1, None  # (y, velocity) or None if unusable
+        self.dist_k, self.dist = -1, None
+        self.first_pose_k: int | None = None
+        self.latest_pose_k = -1
+        self.stale = False
+        self.stale_k = -1
+
+    def stamp(self, k: int) -> str:
+        """:func:`classify` of an estimate's step against the last computed one."""
+        return classify(k, self.last_k)
+
+    def odometry(self, k: int, value) -> int | None:
+        self.odom_k, self.odom = k, value
+        return k if self.dist_k == k else None
+
+    def disturbance(self, k: int, value) -> int | None:
+        self.dist_k, self.dist = k, value
+        return k if self.odom_k == k else None
+
+    def pose(self, k: int) -> bool:
+        """A valid pose ``k`` arrived: True if the estimates are stale at it (send the hover speed for ``k``)."""
+        if self.first_pose_k is None:
+            self.first_pose_k = k
+        self.latest_pose_k = max(self.latest_pose_k, k)
+        since = self.last_k if self.last_k is not None else self.first_pose_k
+        if (k - since) * self.h > self.timeout() and k > self.stale_k:
+            self.stale_k = k
+            self.counts["stale_steps"] += 1
+            return True
+        return False
+
+    def too_old(self, k: int) -> bool:
+        """Realtime: the estimates of step ``k`` are a backlog after a stall, too old to act on (counted)."""
+        if (self.latest_pose_k - k) * self.h > self.timeout():
+            self.counts["stale_estimates"] += 1
+            return True
+        return False
+
+    def computed(self, k: int) -> bool:
+        """The command of step ``k`` was computed: True if it is to be sent (no hover sent for ``k`` yet)."""
+        self.last_k = k
+        return k > self.stale_k

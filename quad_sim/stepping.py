@@ -1,0 +1,183 @@
+"""When the plant integrates which command: the lockstep and real-time schedulers and the watchdog.
+
+Plain classes, no ROS and no clock of their own (the caller passes the times),
+used by the plant node (``quad_gpebo_control/ros/plant_node.py``, whose
+docstring describes the two timings) and testable alone. Each counts what it
+did into the ``counts`` dict it is given (the node's report and diagnostics).
+
+* :class:`Lockstep`: integrate step k with the command stamped k, optionally
+  only once the recorder has acknowledged step k (lossless recording).
+* :class:`Realtime`: remember the newest command; a wall-clock schedule of
+  ticks integrates whatever is held (:meth:`Realtime.tick`).
+* :class:`Watchdog`: no fresh command for ``timeout`` s -> ``hold``, ``hover`` or ``cut``.
+"""
+
+from __future__ import annotations
+
+from array import array
+from typing import Sequence
+
+__all__ = ["Lockstep", "Realtime", "Watchdog", "COUNTS"]
+
+COUNTS = (  # the plant's counters, in report order (one layout for both timings)
+    "steps", "republished", "duplicate_commands", "future_commands", "rejected", "late", "missing",
+    "stale_ticks", "out_of_order", "missed_deadlines", "watchdog_ticks", "recorder_waits",
+    "recorder_lost")
+
+
+class Lockstep:
+    """Lockstep: step ``k`` is integrated with the command stamped ``k``, nothing else.
+
+    Parameters
+    ----------
+    steps : steps of the run (it ends after integrating step ``steps - 1``).
+    gate_recorder : integrate past step k only once the recorder acknowledged k (:meth:`on_ack`).
+    counts : the node's counters.
+
+    Attributes
+    ----------
+    k : the step whose pose was published last (whose command is awaited).
+    finished : the last step was integrated (or the run was stopped).
+    held : a command of step k accepted but waiting for the recorder's ack of k.
+    acked : the newest step the recorder confirmed.
+    """
+
+    def __init__(self, steps: int, gate_recorder: bool, counts: dict):
+        self.steps = steps
+        self.gate_recorder = gate_recorder
+        self.counts = counts
+        self.k = 0
+        self.finished = False
+        self.held: list | None = None
+        self.acked = -1
+
+    def on_command(self, j: int, omega: list) -> tuple[bool, list | None]:
+        """Command ``j``: ``(accepted, omega to integrate now or None)`` (held for the recorder: None)."""
+        if self.finished and j == self.k:  # the answer to the final pose: nothing left to integrate
+            return False, None
+        if j != self.k or self.finished or self.held is not None:
+            self.counts["duplicate_commands" if j <= self.k else "future_commands"] += 1
+            return False, None
+        if self.gate_recorder and self.acked < j:  # the recorder has not written step k yet
+            self.held = omega
+            self.counts["recorder_waits"] += 1
+            return True, None
+        return True, omega
+
+    def on_ack(self, j: int) -> list | None:
+        """The recorder acknowledged step ``j``: the held command, if it may be integrated now."""
+        if j > self.acked:
+            self.acked = j
+        if self.held is not None and self.acked >= self.k:
+            omega, self.held = self.held, None
+            return omega
+        return None
+
+    def recorder_lost(self) -> list | None:
+        """The recorder is gone: stop gating (counted); the held command, to integrate now."""
+        self.counts["recorder_lost"] += 1
+        self.gate_recorder = False
+        omega, self.held = self.held, None
+        return omega
+
+    def advanced(self) -> bool:
+        """Step k was integrated and step k + 1 published: True if that was the last step."""
+        self.k += 1
+        if self.k >= self.steps:
+            self.finished = True
+        return self.finished
+
+
+class Realtime:
+    """Real time: commands are remembered as they come; :meth:`tick` integrates the held one.
+
+    Parameters
+    ----------
+    steps : steps of the run; period : the control period [s]; hover : the hover speeds (4).
+    counts : the node's counters.
+
+    Attributes
+    ----------
+    k : the step whose pose was published last; cmd, cmd_k, cmd_wall : the newest command, its
+    step and its arrival (monotonic s, None before the first); received : per step, 1 once its
+    command arrived; published_at : per step, when its pose was published (perf_counter s);
+    lateness : per tick, how late it ran [s].
+    """
+
+    def __init__(self, steps: int, period: float, hover: Sequence[float], counts: dict):
+        self.steps = steps
+        self.h = period
+        self.counts = counts
+        self.k = 0
+        self.cmd = list(hover)
+        self.cmd_k = -1
+        self.cmd_wall: float | None = None
+        self.received = bytearray(steps + 1)
+        self.published_at = array("d", bytes(8 * (steps + 1)))
+        self.lateness: list[float] = []
+
+    def on_command(self, j: int, omega: list, now: float) -> int | None:
+        """Command ``j`` at monotonic time ``now``. Returns ``j`` if it is the first answer to an
+        already published pose (the caller measures its latency from ``published_at[j]``), else None."""
+        first = None
+        if 0 <= j < len(self.received):
+            if not self.received[j] and j <= self.k:
+                first = j
+            self.received[j] = 1
+        if j <= self.cmd_k:
+            self.counts["out_of_order" if j < self.cmd_k else "duplicate_commands"] += 1
+            return first
+        if j < self.k:
+            self.counts["late"] += 1
+        elif j > self.k:
+            self.counts["future_commands"] += 1
+            return first
+        self.cmd, self.cmd_k, self.cmd_wall = omega, j, now
+        return first
+
+    def deadline(self, start: float) -> float:
+        """Monotonic time of the tick that integrates step k (schedule started at ``start``)."""
+        return start + (self.k + 1) * self.h
+
+    def tick(self, late_by: float) -> list:
+        """A tick ran ``late_by`` s after its deadline: counts it, returns the held command."""
+        self.lateness.append(late_by)
+        if late_by > self.h:
+            self.counts["missed_deadlines"] += 1
+        if self.cmd_k != self.k:
+            self.counts["stale_ticks"] += 1
+        return self.cmd
+
+    def missing(self, upto: int) -> int:
+        """Steps before ``upto`` whose command never arrived."""
+        return sum(1 for b in self.received[:upto] if not b)
+
+
+class Watchdog:
+    """No fresh command for ``timeout`` s: ``hold`` the last one, ``hover`` speed on all rotors, or ``cut``.
+
+    :meth:`select` returns the speeds to integrate and an event for the log: ``"tripped"`` on the
+    first tick without commands, ``"recovered"`` on the first tick with them again, else None.
+    """
+
+    def __init__(self, hover: Sequence[float], counts: dict):
+        self.hover = list(hover)
+        self.counts = counts
+        self.active = False
+
+    def select(self, omega: list, since_command: float, timeout: float, action: str) -> tuple[list, str | None]:
+        if since_command > timeout:
+            self.counts["watchdog_ticks"] += 1
+            event = None
+            if not self.active:
+                self.active = True
+                event = "tripped"
+            if action == "hover":
+                omega = self.hover
+            elif action == "cut":
+                omega = [0.0] * 4
+            return omega, event
+        if self.active:
+            self.active = False
+            return omega, "recovered"
+        return omega, None

@@ -1,0 +1,178 @@
+"""The plant's schedulers and watchdog (quad_sim/stepping.py) and the nodes' pairing (ros/sync.py), without ROS."""
+
+import subprocess
+import sys
+
+import pytest
+
+from quad_gpebo_control.ros.sync import DUPLICATE, NEW, OLD, EstimatePairing, PoseCommandPairing, classify
+from quad_sim.stepping import COUNTS, Lockstep, Realtime, Watchdog
+
+
+def _counts():
+    return dict.fromkeys(COUNTS, 0)
+
+
+# ----------------------------------------------------------------------------- lockstep
+def test_lockstep_integrates_only_the_command_of_the_current_step():
+    c = _counts()
+    lock = Lockstep(steps=2, gate_recorder=False, counts=c)
+    assert lock.on_command(1, [1.0] * 4) == (False, None) and c["future_commands"] == 1
+    assert lock.on_command(0, [2.0] * 4) == (True, [2.0] * 4)
+    assert not lock.advanced() and lock.k == 1
+    assert lock.on_command(0, [2.0] * 4) == (False, None) and c["duplicate_commands"] == 1
+    assert lock.on_command(1, [3.0] * 4) == (True, [3.0] * 4)
+    assert lock.advanced() and lock.finished
+    assert lock.on_command(2, [4.0] * 4) == (False, None)  # the answer to the final pose: not counted
+    assert c["duplicate_commands"] == 1 and c["future_commands"] == 1
+
+
+def test_lockstep_holds_the_command_until_the_recorder_acknowledged_the_step():
+    c = _counts()
+    lock = Lockstep(steps=5, gate_recorder=True, counts=c)
+    assert lock.on_command(0, [1.0] * 4) == (True, None) and c["recorder_waits"] == 1
+    assert lock.on_command(0, [1.0] * 4) == (False, None)  # one is held: the repeat is a duplicate
+    assert lock.on_ack(0) == [1.0] * 4 and lock.held is None and lock.acked == 0
+    lock.advanced()
+    assert lock.on_ack(1) is None and lock.acked == 1  # acked before the command: it passes at once
+    assert lock.on_command(1, [2.0] * 4) == (True, [2.0] * 4)
+    lock.advanced()
+    assert lock.on_command(2, [3.0] * 4) == (True, None)
+    assert lock.recorder_lost() == [3.0] * 4 and not lock.gate_recorder and c["recorder_lost"] == 1
+
+
+# ----------------------------------------------------------------------------- realtime and watchdog
+def test_realtime_keeps_the_newest_command_and_counts_late_future_and_out_of_order():
+    c = _counts()
+    rt = Realtime(steps=10, period=0.01, hover=[5.0] * 4, counts=c)
+    assert rt.cmd == [5.0] * 4 and rt.cmd_k == -1
+    assert rt.on_command(0, [1.0] * 4, now=1.0) == 0 and (rt.cmd_k, rt.cmd_wall) == (0, 1.0)
+    assert rt.on_command(0, [1.0] * 4, now=1.1) is None and c["duplicate_commands"] == 1
+    assert rt.on_command(3, [3.0] * 4, now=1.2) is None and c["future_commands"] == 1  # not published yet
+    rt.k = 2
+    assert rt.on_command(1, [2.0] * 4, now=1.3) == 1 and c["late"] == 1 and rt.cmd_k == 1
+    assert rt.on_command(0, [9.0] * 4, now=1.4) is None and c["out_of_order"] == 1 and rt.cmd == [2.0] * 4
+    assert rt.deadline(start=100.0) == pytest.approx(100.03)
+    assert rt.tick(0.005) == [2.0] * 4 and c["stale_ticks"] == 1 and c["missed_deadlines"] == 0
+    rt.tick(0.02)
+    assert c["missed_deadlines"] == 1 and rt.lateness == [0.005, 0.02]
+    assert rt.missing(upto=3) == 1  # step 2's command never came (3 arrived early but counts as received)
+
+
+@pytest.mark.parametrize(("action", "expected"), [("hold", [1.0] * 4), ("hover", [5.0] * 4), ("cut", [0.0] * 4)])
+def test_watchdog_trips_once_and_recovers(action, expected):
+    c = _counts()
+    wd = Watchdog(hover=[5.0] * 4, counts=c)
+    assert wd.select([1.0] * 4, since_command=0.05, timeout=0.1, action=action) == ([1.0] * 4, None)
+    assert wd.select([1.0] * 4, since_command=0.2, timeout=0.1, action=action) == (expected, "tripped")
+    assert wd.select([1.0] * 4, since_command=0.3, timeout=0.1, action=action) == (expected, None)
+    assert c["watchdog_ticks"] == 2
+    assert wd.select([2.0] * 4, since_command=0.0, timeout=0.1, action=action) == ([2.0] * 4, "recovered")
+    assert wd.select([2.0] * 4, since_command=0.0, timeout=0.1, action=action) == ([2.0] * 4, None)
+
+
+# ----------------------------------------------------------------------------- observer pairing
+class _Observer:
+    def __init__(self, lockstep: bool):
+        self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
+        self.calls, self.repeats, self.rejects, self.warnings = [], 0, [], []
+        self.pairing = PoseCommandPairing(lockstep, self.estimate, self.repeat, self.reject, self.warnings.append,
+                                          self.counts, command_memory=8, max_pending=3)
+
+    def estimate(self, k, y, omega):
+        self.calls.append((k, omega))
+
+    def repeat(self):
+        self.repeats += 1
+
+    def reject(self, reason, text):
+        self.rejects.append(reason)
+
+    def pose(self, k):
+        self.pairing.on_pose(k, [0.0] * 6, lambda y: None)
+
+
+def test_lockstep_pose_waits_for_the_command_held_before_it():
+    o = _Observer(lockstep=True)
+    o.pose(0)
+    assert o.calls == [(0, None)]  # the first pose resets the observer
+    o.pose(1)
+    assert o.calls == [(0, None)]  # waits for command 0
+    o.pairing.on_command(0, "w0")
+    assert o.calls[-1] == (1, "w0")
+    o.pose(1)
+    assert o.repeats == 1 and o.counts["duplicates"] == 1
+    o.pose(0)
+    assert o.rejects == ["out_of_order"]
+    o.pose(2)
+    o.pose(2)  # the plant resends: command 1 was lost -> the newest older one
+    assert o.calls[-1] == (2, "w0") and o.counts["held_commands"] == 1 and len(o.warnings) == 1
+
+
+def test_lockstep_replayed_poses_are_estimated_in_order_and_a_backlog_is_bounded():
+    o = _Observer(lockstep=True)
+    o.pose(0)
+    o.pose(1)
+    o.pose(2)  # a bag delivers pose 2 before command 0
+    o.pairing.on_command(1, "w1")
+    assert o.calls == [(0, None)]
+    o.pairing.on_command(0, "w0")
+    assert o.calls == [(0, None), (1, "w0"), (2, "w1")]
+    for k in (3, 4, 5, 6):  # no command arrives: at most max_pending wait
+        o.pose(k)
+    assert [k for k, _ in o.calls] == [0, 1, 2, 3] and o.counts["held_commands"] == 1
+
+
+def test_realtime_pose_is_estimated_at_once_with_the_newest_older_command():
+    o = _Observer(lockstep=False)
+    o.pose(0)
+    o.pairing.on_command(0, "w0")
+    o.pose(2)  # pose 1 lost, command 1 not there
+    assert o.calls == [(0, None), (2, "w0")]
+    assert o.counts["gaps"] == 1 and o.counts["held_commands"] == 1 and not o.warnings  # routine in realtime
+
+
+# ----------------------------------------------------------------------------- controller pairing
+def test_recorder_and_player_schemas_are_their_node_local_parameters():
+    from dataclasses import fields
+
+    from quad_gpebo_control.bag.player_node import PlayerParams
+    from quad_gpebo_control.bag.recorder_node import RecorderParams
+    from quad_gpebo_control.params import node_local_specs
+
+    for node, schema in (("recorder", RecorderParams), ("player", PlayerParams)):
+        assert [f.name for f in fields(schema)] == [s.name for s in node_local_specs(node)]
+
+
+def test_classify():
+    assert (classify(3, None), classify(3, 2), classify(3, 3), classify(2, 3)) == (NEW, NEW, DUPLICATE, OLD)
+
+
+def test_estimates_pair_by_step_and_go_stale_against_the_pose_time_base():
+    counts = dict(stale_steps=0, stale_estimates=0)
+    timeout = [0.05]
+    s = EstimatePairing(period=0.01, timeout=lambda: timeout[0], counts=counts)
+    assert s.odometry(0, "odom") is None and s.disturbance(0, "dist") == 0  # the pair is complete
+    assert s.computed(0) and s.stamp(0) == DUPLICATE and s.stamp(1) == NEW
+    assert not s.pose(5)  # 0.05 s: not more than the timeout
+    assert s.pose(6) and counts["stale_steps"] == 1
+    assert not s.pose(6)  # one hover per pose step
+    assert s.disturbance(7, "d") is None and s.odometry(7, "o") == 7
+    assert s.computed(7)
+    s.pose(20)
+    assert s.too_old(9) and counts["stale_estimates"] == 1 and not s.too_old(16)
+    timeout[0] = 1.0  # estimate_timeout is changeable while running
+    assert not s.too_old(9)
+
+
+def test_a_step_already_answered_with_hover_is_not_sent_again():
+    s = EstimatePairing(period=0.01, timeout=lambda: 0.0, counts=dict(stale_steps=0, stale_estimates=0))
+    s.pose(0)
+    assert s.pose(1)  # hover sent for step 1
+    assert not s.computed(1) and s.computed(2)
+
+
+def test_no_rclpy_needed():
+    code = ("import sys, quad_sim.stepping, quad_gpebo_control.ros.sync; "
+            "sys.exit('rclpy' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
