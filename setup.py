@@ -32,7 +32,7 @@ setup(
     entry_points={
         "console_scripts": [
             "quad-gpebo = quad_gpebo_control.cli:main",
-            "plant_node = quad_sim.plant_node:main",
+            "plant_node = quad_gpebo_control.ros.plant_node:main",
             "observer_node = quad_gpebo_control.ros.observer_node:main",
             "controller_node = quad_gpebo_control.ros.controller_node:main",
             "recorder_node = quad_gpebo_control.bag.recorder_node:main",

@@ -36,8 +36,8 @@ class Lockstep:
 
     Attributes
     ----------
-    k : the step whose pose was published last (whose command is awaited).
-    finished : the last step was integrated (or the run was stopped).
+    k : the step whose pose was published last (whose command is awaited); the caller advances it.
+    finished : the last step was integrated (or the run was stopped); set by the caller.
     held : a command of step k accepted but waiting for the recorder's ack of k.
     acked : the newest step the recorder confirmed.
     """
@@ -79,14 +79,6 @@ class Lockstep:
         self.gate_recorder = False
         omega, self.held = self.held, None
         return omega
-
-    def advanced(self) -> bool:
-        """Step k was integrated and step k + 1 published: True if that was the last step."""
-        self.k += 1
-        if self.k >= self.steps:
-            self.finished = True
-        return self.finished
-
 
 class Realtime:
     """Real time: commands are remembered as they come; :meth:`tick` integrates the held one.

@@ -186,7 +186,7 @@ BAD = [  # node module, parameters, expected error line start, exit code
      "error: parameter 'timing': got 'fast'; allowed: a string, one of 'lockstep', 'realtime'", 2),
     ("quad_gpebo_control.ros.controller_node", "controller", {"executor": "multi"},
      "error: parameter 'executor': got 'multi'; allowed: a string, one of 'events', 'single'", 2),
-    ("quad_sim.plant_node", "plant", {"wait_for_subscriber": 2},
+    ("quad_gpebo_control.ros.plant_node", "plant", {"wait_for_subscriber": 2},
      "error: parameter 'wait_for_subscriber': unknown parameter in section '/quad/plant'; "
      "did you mean 'wait_for_subscribers'?", 2),
     ("quad_gpebo_control.bag.recorder_node", "recorder", {"storage": "zip"},

@@ -148,7 +148,7 @@ def _run_node(module: str, ros_env, *params: str, timeout: float = 30.0) -> subp
     return subprocess.run(argv, env=ros_env.env, cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize("module", ["quad_sim.plant_node", "quad_gpebo_control.ros.observer_node",
+@pytest.mark.parametrize("module", ["quad_gpebo_control.ros.plant_node", "quad_gpebo_control.ros.observer_node",
                                     "quad_gpebo_control.ros.controller_node"])
 def test_bad_parameter_exits_2_with_one_error_line(ros_env, module):
     proc = _run_node(module, ros_env, "model.mass:=-1.0")

@@ -19,10 +19,10 @@ def test_lockstep_integrates_only_the_command_of_the_current_step():
     lock = Lockstep(steps=2, gate_recorder=False, counts=c)
     assert lock.on_command(1, [1.0] * 4) == (False, None) and c["future_commands"] == 1
     assert lock.on_command(0, [2.0] * 4) == (True, [2.0] * 4)
-    assert not lock.advanced() and lock.k == 1
+    lock.k = 1
     assert lock.on_command(0, [2.0] * 4) == (False, None) and c["duplicate_commands"] == 1
     assert lock.on_command(1, [3.0] * 4) == (True, [3.0] * 4)
-    assert lock.advanced() and lock.finished
+    lock.k, lock.finished = 2, True
     assert lock.on_command(2, [4.0] * 4) == (False, None)  # the answer to the final pose: not counted
     assert c["duplicate_commands"] == 1 and c["future_commands"] == 1
 
@@ -33,10 +33,10 @@ def test_lockstep_holds_the_command_until_the_recorder_acknowledged_the_step():
     assert lock.on_command(0, [1.0] * 4) == (True, None) and c["recorder_waits"] == 1
     assert lock.on_command(0, [1.0] * 4) == (False, None)  # one is held: the repeat is a duplicate
     assert lock.on_ack(0) == [1.0] * 4 and lock.held is None and lock.acked == 0
-    lock.advanced()
+    lock.k = 1
     assert lock.on_ack(1) is None and lock.acked == 1  # acked before the command: it passes at once
     assert lock.on_command(1, [2.0] * 4) == (True, [2.0] * 4)
-    lock.advanced()
+    lock.k = 2
     assert lock.on_command(2, [3.0] * 4) == (True, None)
     assert lock.recorder_lost() == [3.0] * 4 and not lock.gate_recorder and c["recorder_lost"] == 1
 

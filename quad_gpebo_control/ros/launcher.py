@@ -34,7 +34,7 @@ passed with ``-p``.
 
 Evaluation without bags (:func:`run_via_nodes`): the plant writes a trace
 (``trace_path``: true state per step and the ``reference`` messages it
-received, see :mod:`quad_sim.plant_node`), from which the tracking metrics
+received, see :mod:`quad_gpebo_control.ros.plant_node`), from which the tracking metrics
 are computed exactly as the offline runner does.
 """
 
@@ -67,7 +67,7 @@ __all__ = ["LaunchResult", "launch", "run_via_nodes", "bench_nodes", "add_launch
            "main_launch", "environment_domain", "NODE_MODULES", "REPORT_PREFIX", "SCHEME_KINDS"]
 
 NODE_MODULES = {
-    "plant": "quad_sim.plant_node",
+    "plant": "quad_gpebo_control.ros.plant_node",
     "observer": "quad_gpebo_control.ros.observer_node",
     "controller": "quad_gpebo_control.ros.controller_node",
 }
@@ -246,7 +246,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         (dotted names), written to the overrides params file.
     node_params : node-local ``-p`` parameters per node (same keys), e.g. ``{'plant': {'executor': 'single'}}``.
     duration : shortcut for ``extra_params={'plant': {'duration': ...}}``.
-    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_sim.plant_node`).
+    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_gpebo_control.ros.plant_node`).
     timeout : wall-clock limit for the whole run (None: none).
     ready_timeout : the plant must report "all topics matched" within this many seconds.
     stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its

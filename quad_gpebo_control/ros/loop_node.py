@@ -87,8 +87,10 @@ class LoopNode(Node):
         self.counts = dict.fromkeys(self.COUNTS, 0)
         self.rejected_by_reason: dict[str, int] = {}
         self.warn_throttle = Throttle(1.0)
-        self.diag = Diagnostics(self, self.NODE_NAME) if self.DIAGNOSTICS else None
+        self.diag = None
         self.setup(self.params)
+        if self.DIAGNOSTICS:  # (after the node's own publishers, as before the skeleton: the report's order)
+            self.diag = Diagnostics(self, self.NODE_NAME)
 
     @property
     def params(self) -> Any:
