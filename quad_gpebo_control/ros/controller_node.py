@@ -111,10 +111,8 @@ class ControllerNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _stamp(self, msg, topic: str) -> tuple[int | None, str]:
-        try:
-            k = step_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a {topic} message: {err}")
+        k = self.decode(step_from_bytes, msg, f"a {topic} message")
+        if k is None:
             return None, OLD
         kind = self.sync.stamp(k)
         if kind == OLD:
@@ -131,13 +129,11 @@ class ControllerNode(LoopNode):
                 self.ref_pub.publish(self.ref_data)
         if k is None or kind == DUPLICATE:
             return
-        try:
-            _, y, velocity = odometry_from_bytes(msg, self.pns)
+        odom = self.decode(odometry_from_bytes, msg, "an estimate/odometry message")  # (k, y, velocity)
+        if odom is not None:
+            _, y, velocity = odom
             y[5] = unwrap(y[5], self.prev_psi)
             odom = (y, velocity)
-        except MessageError as err:
-            self.reject(err.reason, f"an estimate/odometry message: {err}")
-            odom = None
         if self.sync.odometry(k, odom) is not None:
             self._compute(k)
 
@@ -145,12 +141,8 @@ class ControllerNode(LoopNode):
         k, kind = self._stamp(msg, "estimate/disturbance")
         if k is None or kind == DUPLICATE:
             return
-        try:
-            dist = accel_from_bytes(msg, self.pns)[1]
-        except MessageError as err:
-            self.reject(err.reason, f"an estimate/disturbance message: {err}")
-            dist = None
-        if self.sync.disturbance(k, dist) is not None:
+        dist = self.decode(accel_from_bytes, msg, "an estimate/disturbance message")
+        if self.sync.disturbance(k, dist if dist is None else dist[1]) is not None:
             self._compute(k)
 
     def _on_pose(self, msg) -> None:

@@ -20,7 +20,7 @@ Conventions (REP-103, REP-105)
 
   whose third column ``[c_phi s_theta c_psi + s_psi s_phi,
   c_phi s_theta s_psi - c_psi s_phi, c_phi c_theta]`` is the paper's thrust
-  direction (:func:`quad_sim.dynamics.thrust_direction`). Carried as the unit
+  direction (:func:`quad_gpebo_control.frames.thrust_direction`). Carried as the unit
   quaternion ``(x, y, z, w)`` of R. Quaternion -> Euler uses the standard ZYX
   formulas (``theta = atan2(-R31, sqrt(R32^2 + R33^2))``, accurate near +-90 deg),
   giving ``phi, psi`` in (-pi, pi]; the caller unwraps yaw against its
@@ -65,6 +65,16 @@ import math
 from typing import Any, Sequence
 
 from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control.frames import (  # the convention, written once; re-exported for the message users
+    body_rates_to_euler,
+    body_twist,
+    euler_rates_to_body,
+    euler_to_quaternion,
+    quaternion_to_euler,
+    rotation_matrix,
+    unwrap,
+    world_velocity,
+)
 
 from . import cdr
 from .topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
@@ -83,8 +93,6 @@ __all__ = [
 ]
 
 _isfinite = math.isfinite
-_sin, _cos, _atan2, _sqrt = math.sin, math.cos, math.atan2, math.sqrt
-_TWO_PI = 2.0 * math.pi
 _QUAT_TOLERANCE = 1e-3  # |q| must be 1 within this (then it is normalised)
 
 
@@ -130,65 +138,6 @@ def fill_clock(msg: Any, k: int, period: int) -> None:
     sec, nanosec = divmod(k * period, 1_000_000_000)
     msg.clock.sec = sec
     msg.clock.nanosec = nanosec
-
-
-# --------------------------------------------------------------------------
-# Attitude
-# --------------------------------------------------------------------------
-
-def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """Quaternion ``(x, y, z, w)`` of ``R = Rz(psi) Ry(theta) Rx(phi)``."""
-    cr, sr = _cos(0.5 * phi), _sin(0.5 * phi)
-    cp, sp = _cos(0.5 * theta), _sin(0.5 * theta)
-    cy, sy = _cos(0.5 * psi), _sin(0.5 * psi)
-    return (sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy)
-
-
-def quaternion_to_euler(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
-    """Z-Y-X Euler angles ``(phi, theta, psi)`` of a unit quaternion; phi, psi in (-pi, pi]."""
-    r32 = 2.0 * (w * x + y * z)
-    r33 = 1.0 - 2.0 * (x * x + y * y)
-    r31 = 2.0 * (x * z - w * y)
-    r21 = 2.0 * (w * z + x * y)
-    r11 = 1.0 - 2.0 * (y * y + z * z)
-    # sqrt of the sum (|r3j| <= 1: no overflow), not math.hypot: CPython's hypot is its own algorithm, and
-    # the compiled loop (quad_gpebo_control.kernels) must read the attitude bit for bit as the nodes do
-    return _atan2(r32, r33), _atan2(-r31, _sqrt(r32 * r32 + r33 * r33)), _atan2(r21, r11)
-
-
-def unwrap(angle: float, previous: float | None) -> float:
-    """``angle + 2 pi n`` closest to ``previous`` (``angle`` itself if previous is None)."""
-    if previous is None:
-        return angle
-    return angle + _TWO_PI * round((previous - angle) / _TWO_PI)
-
-
-def rotation_matrix(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
-    """Rows of ``R = Rz(psi) Ry(theta) Rx(phi)`` (body -> world)."""
-    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
-    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
-            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
-            (-st, ct * sf, ct * cf))
-
-
-def euler_rates_to_body(angles: Sequence[float], rates: Sequence[float]) -> tuple[float, float, float]:
-    """Body rates ``(p, q, r)`` from Euler angles and their rates (see module docstring)."""
-    phi, theta = angles[0], angles[1]
-    dphi, dtheta, dpsi = rates[0], rates[1], rates[2]
-    sf, cf, st, ct = _sin(phi), _cos(phi), _sin(theta), _cos(theta)
-    return dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi
-
-
-def body_rates_to_euler(angles: Sequence[float], pqr: Sequence[float]) -> tuple[float, float, float]:
-    """Euler-angle rates from body rates ``(p, q, r)`` (inverse of :func:`euler_rates_to_body`)."""
-    phi, theta = angles[0], angles[1]
-    p, q, r = pqr[0], pqr[1], pqr[2]
-    sf, cf, st, ct = _sin(phi), _cos(phi), _sin(theta), _cos(theta)
-    a = sf * q + cf * r  # = c_theta psi'
-    return p + st * a / ct, cf * q - sf * r, a / ct
 
 
 # --------------------------------------------------------------------------
@@ -290,16 +239,8 @@ def fill_odometry(msg: Any, k: int, period: int, pose: Sequence[float], velocity
 
 
 def _body_twist(pose: Sequence[float], velocity: Sequence[float]) -> tuple[float, ...]:
-    """``(R^T v, p, q, r)`` from the core's velocity (see the module docstring)."""
-    phi, theta, psi = pose[3], pose[4], pose[5]
-    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
-    vx, vy, vz = velocity[0], velocity[1], velocity[2]
-    dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
-    a, b = cp * st, sp * st  # R^T v: the columns of R dotted with v
-    return (float(cp * ct * vx + sp * ct * vy - st * vz),
-            float((a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz),
-            float((a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz),
-            float(dphi - st * dpsi), float(cf * dtheta + sf * ct * dpsi), float(-sf * dtheta + cf * ct * dpsi))
+    """``(R^T v, p, q, r)`` from the core's velocity (:func:`quad_gpebo_control.frames.body_twist`)."""
+    return tuple(map(float, body_twist(pose[3:6], velocity)))
 
 
 def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
@@ -317,17 +258,11 @@ def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
 
 
 def _core_velocity(pose: Sequence[float], twist: Sequence[float]) -> list[float]:
-    """World velocity + Euler rates from a body twist ``(u, v, w, p, q, r)`` at ``pose``."""
-    u, v, w, p, q, r = (float(a) for a in twist)
-    _finite((u, v, w, p, q, r), "twist")
-    phi, theta, psi = pose[3], pose[4], pose[5]
-    sf, cf, st, ct, sp, cp = _sin(phi), _cos(phi), _sin(theta), _cos(theta), _sin(psi), _cos(psi)
-    a, b = cp * st, sp * st
-    vx = cp * ct * u + (a * sf - sp * cf) * v + (a * cf + sp * sf) * w
-    vy = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
-    vz = -st * u + ct * sf * v + ct * cf * w
-    c = sf * q + cf * r
-    out = [vx, vy, vz, p + st * c / ct, cf * q - sf * r, c / ct]
+    """World velocity + Euler rates from a body twist ``(u, v, w, p, q, r)`` at ``pose``
+    (:func:`quad_gpebo_control.frames.world_velocity`), validated."""
+    twist = [float(a) for a in twist]
+    _finite(twist, "twist")
+    out = list(world_velocity(pose[3:6], twist))
     _finite(out, "velocity (from the twist)")  # a huge finite twist can overflow (or theta = +-90 deg)
     return out
 

@@ -36,6 +36,7 @@ try:
 except ImportError:  # pragma: no cover - layout of other rclpy versions
     RCLError = RuntimeError  # noqa: N816
 
+from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import node_local_specs
 
 from . import topics
@@ -70,6 +71,7 @@ class LoopNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, namespace=self.NAMESPACE, **kwargs)
+        self.pns = 0  # the control period in ns (set by setup): the stamps' unit, for decode
         self.published: dict[str, int] = {}
         self.cpu0 = 0.0  # process CPU time at the first step
 
@@ -113,6 +115,15 @@ class LoopNode(Node):
         self.counts["rejected"] += 1
         self.rejected_by_reason[reason] = self.rejected_by_reason.get(reason, 0) + 1
         self.warn(f"rejected {text}")
+
+    def decode(self, decoder, msg, what: str):
+        """``decoder(msg, self.pns)`` (a ``*_from_bytes`` of :mod:`.conversions`), or None after a
+        :meth:`reject` of the message (``rejected {what}: {error}``)."""
+        try:
+            return decoder(msg, self.pns)
+        except MessageError as err:
+            self.reject(err.reason, f"{what}: {err}")
+            return None
 
     def warn(self, text: str) -> None:
         """A warning, at most one a second (shared with :meth:`reject`)."""

@@ -40,7 +40,6 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
 from quad_gpebo_control.observers.stage import ObserverStage
@@ -92,24 +91,18 @@ class ObserverNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_pose(self, msg) -> None:
-        try:
-            k, y = pose_stamped_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a pose message: {err}")
-            return
-        self.pairing.on_pose(k, y, self._unwrap)
+        decoded = self.decode(pose_stamped_from_bytes, msg, "a pose message")
+        if decoded is not None:
+            self.pairing.on_pose(*decoded, self._unwrap)
 
     def _unwrap(self, y: list) -> None:
         y[5] = unwrap(y[5], self.prev_psi)
         self.prev_psi = y[5]
 
     def _on_command(self, msg) -> None:
-        try:
-            j, omega = rotor_speeds_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a rotor_speeds message: {err}")
-            return
-        self.pairing.on_command(j, omega)
+        decoded = self.decode(rotor_speeds_from_bytes, msg, "a rotor_speeds message")
+        if decoded is not None:
+            self.pairing.on_command(*decoded)
 
     # ------------------------------------------------------------ core -> messages
     def _estimate(self, k: int, y: list, omega) -> None:

@@ -85,7 +85,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from quad_gpebo_control.errors import DivergedError, MessageError
+from quad_gpebo_control.errors import DivergedError
 from quad_gpebo_control.params import PlantParams
 from quad_gpebo_control.simulation import build_plant
 from quad_sim.disturbances import external_disturbance
@@ -199,11 +199,10 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
-        try:
-            j, omega = rotor_speeds_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a rotor_speeds message: {err}")
+        decoded = self.decode(rotor_speeds_from_bytes, msg, "a rotor_speeds message")
+        if decoded is None:
             return
+        j, omega = decoded
         if self.lockstep:
             accepted, omega = self.sched.on_command(j, omega)
             if accepted:
@@ -233,12 +232,8 @@ class PlantNode(LoopNode):
             self.done.set_result(True)
 
     def _on_ack(self, msg) -> None:
-        try:
-            j = step_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a {RECORDER_ACK} message: {err}")
-            return
-        omega = self.sched.on_ack(j)
+        j = self.decode(step_from_bytes, msg, f"a {RECORDER_ACK} message")
+        omega = self.sched.on_ack(j) if j is not None else None
         if omega is not None:
             self._advance(omega)
 
@@ -255,13 +250,9 @@ class PlantNode(LoopNode):
         return True
 
     def _on_reference(self, msg) -> None:
-        try:
-            j, ref, _ = reference_from_bytes(msg, self.pns)
-        except MessageError as err:
-            self.reject(err.reason, f"a reference message: {err}")
-            return
-        if 0 <= j < self.steps:
-            self.trace_ref[j] = ref
+        decoded = self.decode(reference_from_bytes, msg, "a reference message")
+        if decoded is not None and 0 <= decoded[0] < self.steps:
+            self.trace_ref[decoded[0]] = decoded[1]
 
     # ------------------------------------------------------------ run
     def _graph_ready(self) -> bool:

@@ -42,7 +42,7 @@ from collections import deque
 from typing import Sequence
 
 from .cdr import ENCAPSULATION
-from .conversions import euler_to_quaternion
+from quad_gpebo_control.frames import euler_to_quaternion
 from .topics import WORLD_FRAME
 
 __all__ = ["View", "PathView", "VehicleView", "path_element", "path_bytes", "rotor_color", "rotor_positions",
@@ -169,7 +169,7 @@ class VehicleView(View):
         """Publish the vehicle at step ``k``: pose in ``world``, rotor discs coloured by ``rotor_speeds`` [rad/s]."""
         if not all(math.isfinite(v) for v in (*position, *euler)):
             return
-        from quad_gpebo_control.ros.conversions import rotation_matrix
+        from quad_gpebo_control.frames import rotation_matrix
 
         sec, nanosec = _stamp(k, self.period_ns)
         px, py, pz = (float(v) for v in position)
