@@ -240,7 +240,7 @@ def fill_odometry(msg: Any, k: int, period: int, pose: Sequence[float], velocity
 
 def _body_twist(pose: Sequence[float], velocity: Sequence[float]) -> tuple[float, ...]:
     """``(R^T v, p, q, r)`` from the core's velocity (:func:`quad_gpebo_control.frames.body_twist`)."""
-    return tuple(map(float, body_twist(pose[3:6], velocity)))
+    return body_twist(pose[3:6], velocity)
 
 
 def read_odometry(msg: Any) -> tuple[list[float], list[float]]:
