@@ -1,8 +1,8 @@
 """When the plant integrates which command: the lockstep and real-time schedulers and the watchdog.
 
 Plain classes, no ROS and no clock of their own (the caller passes the times),
-used by the plant node (``quad_gpebo_control/ros/plant_node.py``, whose
-docstring describes the two timings) and testable alone. Each counts what it
+used by the plant node (``quad_gpebo_control/ros/plant_node.py``: the lockstep run
+and its start; below: the rest) and testable alone. Each counts what it
 did into the ``counts`` dict it is given (the node's report and diagnostics).
 
 * :class:`Lockstep`: integrate step k with the command stamped k, optionally
@@ -10,6 +10,32 @@ did into the ``counts`` dict it is given (the node's report and diagnostics).
 * :class:`Realtime`: remember the newest command; a wall-clock schedule of
   ticks integrates whatever is held (:meth:`Realtime.tick`).
 * :class:`Watchdog`: no fresh command for ``timeout`` s -> ``hold``, ``hover`` or ``cut``.
+* :class:`Trace`: the run as the plant integrated it, written to a ``.npz`` for evaluation without a bag.
+
+Lossless recording (``wait_for_recorder``): the recorder publishes
+``recorder/ack`` (``rosgraph_msgs/Clock``, the stamp t_k of the newest step
+of which it has written pose, ground truth, estimates and rotor speeds, see
+``quad_gpebo_control/bag/recorder_node.py``). The plant then also waits for the ack publisher
+before it starts, and integrates past step k only once the ack of step k is
+there (the command of step k is held meanwhile: ``recorder_waits`` counts
+those steps); at the end it waits for the ack of step N. So no writer ever
+has more than a step or two unacknowledged by the recorder, and no sample can
+be pushed out of a publisher's history (``publisher_qos``, depth 1000),
+whatever the load. If the ack publisher disappears (the recorder died), the
+plant stops waiting for it (warning, ``recorder_lost``).
+
+``realtime``: after an arming handshake (pose 0 is answered by command 0
+before the clock starts: the first message over a new connection can take
+tens of milliseconds), a wall-clock schedule at ``control_rate`` (tick k+1
+at ``start + (k+1)/control_rate``; a late tick runs at once, so sim time
+never slips against the schedule); at each tick the last received command
+is held over the period. Counted: ``missed_deadlines`` (ticks run more than one period
+late), ``late`` (commands that arrived after their period had been
+integrated), ``missing`` (steps whose command never arrived), ``stale_ticks``
+(periods integrated with an older command), ``out_of_order``. Watchdog: no
+fresh command for ``watchdog.timeout`` s -> ``watchdog.action`` (``hold`` the
+last command, ``hover`` speed on all rotors, or ``cut`` = zero) until
+commands return.
 """
 
 from __future__ import annotations
@@ -17,7 +43,9 @@ from __future__ import annotations
 from array import array
 from typing import Sequence
 
-__all__ = ["Lockstep", "Realtime", "Watchdog", "COUNTS"]
+import numpy as np
+
+__all__ = ["Lockstep", "Realtime", "Watchdog", "Trace", "COUNTS"]
 
 COUNTS = (  # the plant's counters, in report order (one layout for both timings)
     "steps", "republished", "duplicate_commands", "future_commands", "rejected", "late", "missing",
@@ -173,3 +201,44 @@ class Watchdog:
             self.active = False
             return omega, "recovered"
         return omega, None
+
+
+class Trace:
+    """The run for evaluation without a bag (the plant's ``trace_path``), written by :meth:`write`.
+
+    Arrays: ``t`` (N), ``state`` (N+1, 12), ``reference`` (N, 6; NaN where none arrived), ``omega``
+    (N, 4, the speeds integrated), ``disturbance`` (N+1, 6, true eta_2), ``latency`` (N, s; lockstep
+    only, NaN in real time) and ``rate``.
+    """
+
+    def __init__(self, steps: int, state: Sequence[float], disturbance: Sequence[float]):
+        self.steps = steps
+        self.states = [list(state)]
+        self.disturbances = [disturbance]
+        self.omega: list = []
+        self.reference = np.full((steps, 6), np.nan)
+
+    def step(self, state: Sequence[float], disturbance: Sequence[float]) -> None:
+        """The state and true disturbance of the next step."""
+        self.states.append(state)
+        self.disturbances.append(disturbance)
+
+    def add_reference(self, j: int, reference: Sequence[float]) -> None:
+        if 0 <= j < self.steps:
+            self.reference[j] = reference
+
+    def complete(self) -> bool:
+        """The reference of the last step has arrived."""
+        return not np.isnan(self.reference[-1, 0]) if self.steps else True
+
+    def write(self, path, rate: float, latency: Sequence[float] = ()) -> None:
+        n = self.steps
+        omega = np.full((n, 4), np.nan)
+        if self.omega:
+            omega[:len(self.omega)] = self.omega
+        lat = np.full(n, np.nan)
+        if len(latency):
+            lat[:len(latency)] = latency
+        np.savez(path, t=np.arange(n) / rate, state=np.asarray(self.states, dtype=float), reference=self.reference,
+                 omega=omega, disturbance=np.asarray(self.disturbances, dtype=float), latency=lat,
+                 rate=np.float64(rate))

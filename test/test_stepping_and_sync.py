@@ -176,3 +176,23 @@ def test_no_rclpy_needed():
     code = ("import sys, quad_sim.stepping, quad_gpebo_control.ros.sync; "
             "sys.exit('rclpy' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+
+
+def test_trace_writes_what_the_plant_integrated(tmp_path):
+    import numpy as np
+
+    from quad_sim.stepping import Trace
+
+    tr = Trace(steps=2, state=[0.0] * 12, disturbance=[0.0] * 6)
+    assert not tr.complete()
+    tr.omega.append([1.0] * 4)
+    tr.step([1.0] * 12, [0.5] * 6)
+    tr.add_reference(1, [2.0] * 6)
+    tr.add_reference(5, [9.0] * 6)  # beyond the run: ignored
+    assert tr.complete()
+    tr.write(tmp_path / "t.npz", rate=100.0, latency=[1e-3])
+    z = np.load(tmp_path / "t.npz")
+    assert z["t"].tolist() == [0.0, 0.01] and z["state"].shape == (2, 12) and z["disturbance"].shape == (2, 6)
+    assert np.isnan(z["reference"][0]).all() and z["reference"][1].tolist() == [2.0] * 6
+    assert z["omega"][0].tolist() == [1.0] * 4 and np.isnan(z["omega"][1]).all()
+    assert z["latency"][0] == 1e-3 and np.isnan(z["latency"][1]) and float(z["rate"]) == 100.0

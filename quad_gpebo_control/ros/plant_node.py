@@ -28,30 +28,10 @@ pose is published again (the other nodes answer a duplicate stamp with
 their cached output). The run ends after ``duration``: the final state
 (step N) is published, a summary logged, exit 0.
 
-Lossless recording (``wait_for_recorder``): the recorder publishes
-``recorder/ack`` (``rosgraph_msgs/Clock``, the stamp t_k of the newest step
-of which it has written pose, ground truth, estimates and rotor speeds, see
-``bag/recorder_node.py``). The plant then also waits for the ack publisher
-before it starts, and integrates past step k only once the ack of step k is
-there (the command of step k is held meanwhile: ``recorder_waits`` counts
-those steps); at the end it waits for the ack of step N. So no writer ever
-has more than a step or two unacknowledged by the recorder, and no sample can
-be pushed out of a publisher's history (``publisher_qos``, depth 1000),
-whatever the load. If the ack publisher disappears (the recorder died), the
-plant stops waiting for it (warning, ``recorder_lost``).
-
-``realtime``: after an arming handshake (pose 0 is answered by command 0
-before the clock starts: the first message over a new connection can take
-tens of milliseconds), a wall-clock schedule at ``control_rate`` (tick k+1
-at ``start + (k+1)/control_rate``; a late tick runs at once, so sim time
-never slips against the schedule); at each tick the last received command
-is held over the period. Counted: ``missed_deadlines`` (ticks run more than one period
-late), ``late`` (commands that arrived after their period had been
-integrated), ``missing`` (steps whose command never arrived), ``stale_ticks``
-(periods integrated with an older command), ``out_of_order``. Watchdog: no
-fresh command for ``watchdog.timeout`` s -> ``watchdog.action`` (``hold`` the
-last command, ``hover`` speed on all rotors, or ``cut`` = zero) until
-commands return.
+Lossless recording (``wait_for_recorder``: step k is integrated only once the
+recorder's ``recorder/ack`` confirms it wrote step k) and ``realtime`` (a
+wall-clock schedule, commands held, the watchdog) are described where they
+are implemented: :mod:`quad_sim.stepping`.
 
 In both modes the last line on stdout is ``QUAD_GPEBO_REPORT {json}`` with
 the counts, wall time, cycles/s and the pose -> rotor-speed latency (wall
@@ -63,10 +43,7 @@ line, and exits 0.
 Trace (``trace_path``)
 ----------------------
 For evaluation without a bag: the node also subscribes to ``reference``
-(only then) and at the end writes ``t`` (N), ``state`` (N+1, 12),
-``reference`` (N, 6; NaN where none arrived), ``omega`` (N, 4, the speeds
-integrated), ``disturbance`` (N+1, 6, true eta_2) and ``latency`` (N, s)
-with :func:`numpy.savez`.
+(only then) and at the end writes :class:`quad_sim.stepping.Trace`.
 """
 
 from __future__ import annotations
@@ -89,7 +66,7 @@ from quad_gpebo_control.errors import DivergedError
 from quad_gpebo_control.params import PlantParams
 from quad_gpebo_control.simulation import build_plant
 from quad_sim.disturbances import external_disturbance
-from quad_sim.stepping import COUNTS, Lockstep, Realtime, Watchdog
+from quad_sim.stepping import COUNTS, Lockstep, Realtime, Trace, Watchdog
 
 from . import topics
 from .conversions import accel_bytes, clock_bytes, odometry_bytes, period_ns, pose_stamped_bytes, \
@@ -125,7 +102,6 @@ class PlantNode(LoopNode):
         self.lockstep = p.timing == "lockstep"
         self.plant = build_plant(SimpleNamespace(plant=p))
         self.hover = [float(self.plant.body.hover_speed())] * 4
-        self.trace_path = self.extra("trace_path")
         self.viz = plant_views(self, self.cfg, self.plant)  # live views (ros/viz.py); None when off
         self.pose_data = b""
         self.clock_every = max(1, int(round(self.rate / self.extra("clock_rate"))))
@@ -149,11 +125,9 @@ class PlantNode(LoopNode):
         self.t_pub = 0.0
         self.last_pub_wall = time.monotonic()
         self.latency: list[float] = []
-        self.trace_states = [list(self.plant.state)]
-        self.trace_dist = [self.plant.lumped_disturbance()]
-        self.trace_omega: list[list[float]] = []
-        if self.trace_path:
-            self.trace_ref = np.full((n, 6), np.nan)
+        self.trace = None
+        if self.extra("trace_path"):
+            self.trace = Trace(n, self.plant.state, self.plant.lumped_disturbance())
             self.ref_sub = self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE.name,
                                                     self._on_reference, loop_qos(100), raw=True)
 
@@ -180,14 +154,13 @@ class PlantNode(LoopNode):
         self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
         if self.viz is not None and self.viz.due(k):
             self.viz.publish(k, st)
-        if k and self.trace_path:
-            self.trace_states.append(st)
-            self.trace_dist.append(eta)
+        if k and self.trace is not None:
+            self.trace.step(st, eta)
         self.last_pub_wall = time.monotonic()
 
     def _step(self, omega) -> None:
-        if self.trace_path:
-            self.trace_omega.append(omega)
+        if self.trace is not None:
+            self.trace.omega.append(omega)
         self.plant.step(omega)
         self.sched.k += 1
         self._publish_step()
@@ -251,8 +224,8 @@ class PlantNode(LoopNode):
 
     def _on_reference(self, msg) -> None:
         decoded = self.decode(reference_from_bytes, msg, "a reference message")
-        if decoded is not None and 0 <= decoded[0] < self.steps:
-            self.trace_ref[decoded[0]] = decoded[1]
+        if decoded is not None:
+            self.trace.add_reference(decoded[0], decoded[1])
 
     # ------------------------------------------------------------ run
     def _graph_ready(self) -> bool:
@@ -372,9 +345,8 @@ class PlantNode(LoopNode):
 
     def _finish(self, executor) -> None:
         # let the final messages (and the last reference) reach their readers
-        if self.trace_path:
-            spin_until(executor, lambda: not np.isnan(self.trace_ref[-1, 0]) if self.steps else True, 0.05,
-                       time.monotonic() + 1.0)
+        if self.trace is not None:
+            spin_until(executor, self.trace.complete, 0.05, time.monotonic() + 1.0)
         if self.lockstep and self.sched.gate_recorder:  # the recorder's ack of the final step (its command too)
             spin_until(executor, lambda: self.sched.acked >= self.steps or self._recorder_gone(), 0.05,
                        time.monotonic() + RECORDER_FINAL_WAIT)
@@ -386,8 +358,8 @@ class PlantNode(LoopNode):
         self.diag.counters = dict(c)
         self.diag.message = "finished"
         self.diag.publish()
-        if self.trace_path:
-            self._write_trace()
+        if self.trace is not None:
+            self.trace.write(self.extra("trace_path"), self.rate, self.latency if self.lockstep else ())
         lat = rep["latency_ms"]
         extra = f"; watchdog ticks {c['watchdog_ticks']}"
         if not self.lockstep:
@@ -399,18 +371,6 @@ class PlantNode(LoopNode):
             f"done: {rep['steps']} steps in {rep['wall_s']:.2f} s wall, {rep['cycles_per_s']:.0f} cycles/s; "
             f"pose->rotor_speeds latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms{extra}")
         print_report(rep)
-
-    def _write_trace(self) -> None:
-        n = self.steps
-        omega = np.full((n, 4), np.nan)
-        if self.trace_omega:
-            omega[:len(self.trace_omega)] = self.trace_omega
-        lat = np.full(n, np.nan)
-        if self.lockstep and self.latency:
-            lat[:len(self.latency)] = self.latency
-        np.savez(self.trace_path, t=np.arange(n) / self.rate, state=np.asarray(self.trace_states, dtype=float),
-                 reference=self.trace_ref, omega=omega, disturbance=np.asarray(self.trace_dist, dtype=float),
-                 latency=lat, rate=np.float64(self.rate))
 
 
 def main(args=None) -> int:
