@@ -233,12 +233,17 @@ def _string(buf: bytes, off: int) -> tuple[str, int]:
     return bytes(buf[off:end - 1]).decode(errors="replace"), end
 
 
-def _strings(buf: bytes, off: int) -> tuple[list[str], int]:
+def _count(buf: bytes, off: int) -> tuple[int, int]:
+    """A sequence's element count (checked against the buffer's size) and the offset after it."""
     off = _align(off, 4)
     (n,) = _U32.unpack_from(buf, off)
     if n > len(buf):
         raise MessageError("malformed", "bad sequence length")
-    off += 4
+    return n, off + 4
+
+
+def _strings(buf: bytes, off: int) -> tuple[list[str], int]:
+    n, off = _count(buf, off)
     out = []
     for _ in range(n):
         s, off = _string(buf, off)
@@ -253,13 +258,10 @@ def _doubles(buf: bytes, off: int, n: int) -> tuple[tuple, int]:
 
 
 def _double_seq(buf: bytes, off: int) -> tuple[tuple, int]:
-    off = _align(off, 4)
-    (n,) = _U32.unpack_from(buf, off)
-    if n > len(buf):
-        raise MessageError("malformed", "bad sequence length")
+    n, off = _count(buf, off)
     if n == 0:
-        return (), off + 4
-    return _doubles(buf, off + 4, n)
+        return (), off
+    return _doubles(buf, off, n)
 
 
 def _header(buf: bytes) -> tuple[int, int, str, int]:
@@ -287,12 +289,20 @@ def decode_stamp(buf: bytes) -> tuple[int, int]:
     return _STAMP.unpack_from(buf, 4)
 
 
-@_guard
-def decode_pose_stamped(buf: bytes) -> tuple[int, int, str, tuple]:
-    """``(sec, nanosec, frame_id, (x, y, z, qx, qy, qz, qw))``."""
-    sec, nanosec, frame, off = _header(buf)
-    pose, _ = _doubles(buf, off, 7)
-    return sec, nanosec, frame, pose
+def _header_and_doubles(n: int, name: str, doc: str):
+    """A decoder of a Header followed by ``n`` doubles: ``(sec, nanosec, frame_id, values)``."""
+    def decode(buf: bytes) -> tuple[int, int, str, tuple]:
+        sec, nanosec, frame, off = _header(buf)
+        values, _ = _doubles(buf, off, n)
+        return sec, nanosec, frame, values
+    decode.__doc__, decode.__name__ = doc, name
+    return _guard(decode)
+
+
+decode_pose_stamped = _header_and_doubles(7, "decode_pose_stamped",
+                                          "``(sec, nanosec, frame_id, (x, y, z, qx, qy, qz, qw))``.")
+decode_accel_stamped = _header_and_doubles(6, "decode_accel_stamped",
+                                           "``(sec, nanosec, frame_id, (linear xyz, angular xyz))``.")
 
 
 @_guard
@@ -304,14 +314,6 @@ def decode_odometry(buf: bytes) -> tuple[int, int, str, str, tuple, tuple]:
     off = _align(off, 8) + 8 * 36
     twist, _ = _doubles(buf, off, 6)
     return sec, nanosec, frame, child, pose, twist
-
-
-@_guard
-def decode_accel_stamped(buf: bytes) -> tuple[int, int, str, tuple]:
-    """``(sec, nanosec, frame_id, (linear xyz, angular xyz))``."""
-    sec, nanosec, frame, off = _header(buf)
-    accel, _ = _doubles(buf, off, 6)
-    return sec, nanosec, frame, accel
 
 
 @_guard
@@ -338,11 +340,7 @@ def decode_reference(buf: bytes) -> tuple[int, int, str, list, list]:
     for _ in range(min(npoints, len(buf))):
         groups = []
         for size in (7, 6, 6):
-            off = _align(off, 4)
-            (n,) = _U32.unpack_from(buf, off)
-            if n > len(buf):
-                raise MessageError("malformed", "bad sequence length")
-            off += 4
+            n, off = _count(buf, off)
             items = []
             for _ in range(n):
                 values, off = _doubles(buf, off, size)

@@ -426,14 +426,29 @@ def pose_stamped_bytes(k: int, period: int, pose: Sequence[float]) -> bytes:
                            *euler_to_quaternion(pose[3], pose[4], pose[5])))
 
 
+def _fields(template: cdr.Template, general, data: bytes) -> tuple:
+    """``(sec, nanosec, *groups)`` of ``data``: the template's fast path, else the general decoder ``general``
+    (which checks what the template holds fixed: frames, names, sizes) in the same shape."""
+    fast = template.decode_fast(data)
+    return fast if fast is not None else general(data)
+
+
+def _in_world(decoder):
+    """The general decoder of a Header + doubles message in frame ``world``: ``(sec, nanosec, values)``."""
+    def general(data: bytes) -> tuple:
+        sec, nanosec, frame, values = decoder(data)
+        _frame_is(frame, WORLD_FRAME)
+        return sec, nanosec, values
+    return general
+
+
+_general_pose = _in_world(cdr.decode_pose_stamped)
+_general_accel = _in_world(cdr.decode_accel_stamped)
+
+
 def pose_stamped_from_bytes(data: bytes, period: int) -> tuple[int, list[float]]:
     """As :func:`read_pose_stamped`: ``(k, pose)``."""
-    fast = _POSE_T.decode_fast(data)
-    if fast is not None:
-        sec, nanosec, values = fast
-    else:
-        sec, nanosec, frame, values = cdr.decode_pose_stamped(data)
-        _frame_is(frame, WORLD_FRAME)
+    sec, nanosec, values = _fields(_POSE_T, _general_pose, data)
     return _step_of(sec, nanosec, period), _pose_values(values)
 
 
@@ -445,15 +460,16 @@ def odometry_bytes(k: int, period: int, pose: Sequence[float], velocity: Sequenc
                           _body_twist(pose, velocity))
 
 
+def _general_odometry(data: bytes) -> tuple:
+    sec, nanosec, frame, child, pose7, twist = cdr.decode_odometry(data)
+    _frame_is(frame, WORLD_FRAME)
+    _frame_is(child, BODY_FRAME, "child_frame_id")
+    return sec, nanosec, pose7, twist
+
+
 def odometry_from_bytes(data: bytes, period: int) -> tuple[int, list[float], list[float]]:
     """As :func:`read_odometry`: ``(k, pose, velocity)``."""
-    fast = _ODOM_T.decode_fast(data)
-    if fast is not None:
-        sec, nanosec, pose7, twist = fast
-    else:
-        sec, nanosec, frame, child, pose7, twist = cdr.decode_odometry(data)
-        _frame_is(frame, WORLD_FRAME)
-        _frame_is(child, BODY_FRAME, "child_frame_id")
+    sec, nanosec, pose7, twist = _fields(_ODOM_T, _general_odometry, data)
     pose = _pose_values(pose7)
     return _step_of(sec, nanosec, period), pose, _core_velocity(pose, twist)
 
@@ -465,12 +481,7 @@ def accel_bytes(k: int, period: int, eta: Sequence[float]) -> bytes:
 
 def accel_from_bytes(data: bytes, period: int) -> tuple[int, list[float]]:
     """As :func:`read_accel`: ``(k, eta)``."""
-    fast = _ACCEL_T.decode_fast(data)
-    if fast is not None:
-        sec, nanosec, values = fast
-    else:
-        sec, nanosec, frame, values = cdr.decode_accel_stamped(data)
-        _frame_is(frame, WORLD_FRAME)
+    sec, nanosec, values = _fields(_ACCEL_T, _general_accel, data)
     return _step_of(sec, nanosec, period), _values6(values, "accel")
 
 
@@ -499,12 +510,7 @@ def reference_bytes(k: int, period: int, reference: Sequence[float], rate: Seque
                          [float(v) for v in rate[:6]])
 
 
-def reference_from_bytes(data: bytes, period: int) -> tuple[int, list[float], list[float]]:
-    """As :func:`read_reference`: ``(k, reference, reference_rate)``."""
-    fast = _REF_T.decode_fast(data)
-    if fast is not None:
-        sec, nanosec, transform, velocity = fast
-        return _step_of(sec, nanosec, period), _pose_values(transform), _values6(velocity, "velocities[0]")
+def _general_reference(data: bytes) -> tuple:
     sec, nanosec, frame, names, points = cdr.decode_reference(data)
     _frame_is(frame, WORLD_FRAME)
     _reference_names(names)
@@ -512,5 +518,10 @@ def reference_from_bytes(data: bytes, period: int) -> tuple[int, list[float], li
     transforms, velocities, _acc = points[0]
     _length(transforms, 1, "points[0].transforms")
     _length(velocities, 1, "points[0].velocities")
-    return (_step_of(sec, nanosec, period), _pose_values(transforms[0]),
-            _values6(velocities[0], "velocities[0]"))
+    return sec, nanosec, transforms[0], velocities[0]
+
+
+def reference_from_bytes(data: bytes, period: int) -> tuple[int, list[float], list[float]]:
+    """As :func:`read_reference`: ``(k, reference, reference_rate)``."""
+    sec, nanosec, transform, velocity = _fields(_REF_T, _general_reference, data)
+    return _step_of(sec, nanosec, period), _pose_values(transform), _values6(velocity, "velocities[0]")
