@@ -500,7 +500,7 @@ def print_report(report: dict, mark_stop: bool = True) -> None:
     """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
 
     Plain ``print`` (not the ROS logger), so it works in any state of the context;
-    the launcher collects one per node (:attr:`~quad_gpebo_control.ros.launcher.LaunchResult.reports`).
+    the launcher collects one per node (:attr:`~quad_gpebo_control.launch.supervisor.LaunchResult.reports`).
     """
     import json
 
