@@ -72,8 +72,6 @@ from quad_gpebo_control.params import (
     all_parameter_names,
     build,
     check_value,
-    local_param,
-    node_local_specs,
     node_parameters,
     parameter_specs,
     read_params_file,
@@ -82,7 +80,7 @@ from quad_gpebo_control.params import (
 
 from . import dds
 
-__all__ = ["SchemaParameters", "extra_param", "check_local_parameters", "loop_qos", "publisher_qos", "clock_qos",
+__all__ = ["SchemaParameters", "loop_qos", "publisher_qos", "clock_qos",
            "params_files_in", "run_node", "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS",
            "TIMINGS", "Throttle", "log_cpu", "running", "stop_signal", "print_report", "count_publications",
            "REPORT_PREFIX", "STOP_POLL", "InputGate", "publisher_matched"]
@@ -92,13 +90,6 @@ STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notic
 
 _FLOAT_MAX = sys.float_info.max
 _INT_MAX = 2**63 - 1
-
-
-def extra_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
-                low: float | None = None, read_only: bool = True, unit: str = "") -> ParamSpec:
-    """A node-local parameter (:func:`quad_gpebo_control.params.local_param`); the nodes' own are in
-    :data:`quad_gpebo_control.params.NODE_LOCAL`, accepted from params files as from ``-p``."""
-    return local_param(name, default, doc, choices=choices, low=low, read_only=read_only, unit=unit)
 
 
 PUBLISHER_DEPTH = 1000
@@ -177,7 +168,7 @@ class SchemaParameters:
         node-local (recorder, player: ``params`` is then None).
     node_name : str
         Name of the node's section in a params file (``plant``, ...).
-    extras : node-local parameters (:func:`extra_param`), read with :meth:`extra`.
+    extras : node-local parameters (:func:`quad_gpebo_control.params.node_local_specs`), read with :meth:`extra`.
     apply : ``apply(new_params, changed_names)`` called for an accepted
         run-time change; it raises ConfigError to refuse it.
     args : the process arguments (for ``--params-file``; ``sys.argv`` if None).
@@ -280,25 +271,6 @@ def _check_files_and_overrides(node, node_name: str, args, own: set, build_schem
         if name not in known and not name.startswith("qos_overrides."):
             raise ConfigError(name, f"unknown parameter for node '{node_name}'")
     return overrides
-
-
-def check_local_parameters(node, node_name: str, args: Sequence[str] | None = None) -> None:
-    """For nodes without a schema (recorder, player): validate their parameters before they declare them.
-
-    Params files (strictly, as :class:`SchemaParameters` does) and every override of one of the node's
-    :data:`~quad_gpebo_control.params.NODE_LOCAL` parameters go through check_value; an integer given
-    for a float parameter (``rate: 2`` in a launch file) is turned into a float, so that declaring it
-    with a float default works. Raises ConfigError.
-    """
-    from rclpy.parameter import Parameter
-
-    specs = {s.name: s for s in node_local_specs(node_name)}
-    overrides = _check_files_and_overrides(node, node_name, args, set(specs))
-    for name, spec in specs.items():
-        if name in overrides:
-            value = check_value(spec, overrides[name].value)
-            if spec.kind == "float" and not isinstance(overrides[name].value, float):
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, value)
 
 
 def make_executor(kind: str):
