@@ -6,7 +6,7 @@ From the bottom up::
     compiled   kernels/ (numba: the core's arithmetic, compiled), numba_cache, observers/stage.py
     quad_sim   plant, disturbances (the simulated vehicle)
     offline    simulation, continuous, experiment, metrics, plots, montecarlo/, kernels/__main__ (warm-up)
-    ros        ros/ (messages, nodes), quad_sim/plant_node.py (until it moves to ros/)
+    ros        ros/ (messages, the node skeleton, the nodes)
     tools      launch/ (supervision, runs through the nodes), bag/
     cli        cli.py
 
@@ -36,13 +36,13 @@ LAYERS = (
     ("offline", ("quad_gpebo_control.simulation", "quad_gpebo_control.continuous", "quad_gpebo_control.experiment",
                  "quad_gpebo_control.metrics", "quad_gpebo_control.plots", "quad_gpebo_control.montecarlo",
                  "quad_gpebo_control.kernels.__main__")),
-    ("ros", ("quad_gpebo_control.ros", "quad_sim.plant_node")),
+    ("ros", ("quad_gpebo_control.ros",)),
     ("tools", ("quad_gpebo_control.launch", "quad_gpebo_control.bag")),
     ("cli", ("quad_gpebo_control.cli",)),
 )
 RANK = {name: i for i, (name, _) in enumerate(LAYERS)}
 # a module of quad_sim/ that still sits in a higher layer, and why (none may be added)
-PENDING = {"quad_sim.plant_node": "the plant node: moves to quad_gpebo_control/ros/plant_node.py (issue 10)"}
+PENDING: dict[str, str] = {}
 # imported only by the ros layer and above (ament_index_python, a path lookup, is allowed below)
 ROS_ONLY = frozenset({"rclpy", "rcl_interfaces", "builtin_interfaces", "geometry_msgs", "nav_msgs", "sensor_msgs",
                       "std_msgs", "trajectory_msgs", "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs",

@@ -54,7 +54,7 @@ from .summary import missed_messages, summary_line
 __all__ = ["LaunchResult", "launch", "environment_domain", "observer_kind", "NODE_MODULES", "RECORDER_MODULE"]
 
 NODE_MODULES = {
-    "plant": "quad_sim.plant_node",
+    "plant": "quad_gpebo_control.ros.plant_node",
     "observer": "quad_gpebo_control.ros.observer_node",
     "controller": "quad_gpebo_control.ros.controller_node",
 }
@@ -198,7 +198,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         (dotted names), written to the overrides params file.
     node_params : node-local ``-p`` parameters per node (same keys), e.g. ``{'plant': {'executor': 'single'}}``.
     duration : shortcut for ``extra_params={'plant': {'duration': ...}}``.
-    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_sim.plant_node`).
+    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_gpebo_control.ros.plant_node`).
     timeout : wall-clock limit for the whole run (None: none).
     ready_timeout : the plant must report "all topics matched" within this many seconds.
     stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its

@@ -2,7 +2,7 @@
 
 Evaluation without bags (:func:`run_via_nodes`): the plant writes a trace
 (``trace_path``: true state per step and the ``reference`` messages it
-received, see :mod:`quad_sim.plant_node`), from which the tracking metrics
+received, see :mod:`quad_gpebo_control.ros.plant_node`), from which the tracking metrics
 are computed exactly as the offline runner does.
 """
 

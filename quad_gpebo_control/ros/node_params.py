@@ -64,7 +64,7 @@ import sys
 import time
 from typing import Any, Callable, Iterable, Sequence
 
-from quad_gpebo_control.errors import ConfigError, DivergedError
+from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 from quad_gpebo_control.params import (
     EXECUTORS,
     TIMINGS,
@@ -72,8 +72,6 @@ from quad_gpebo_control.params import (
     all_parameter_names,
     build,
     check_value,
-    local_param,
-    node_local_specs,
     node_parameters,
     parameter_specs,
     read_params_file,
@@ -82,7 +80,7 @@ from quad_gpebo_control.params import (
 
 from . import dds
 
-__all__ = ["SchemaParameters", "extra_param", "check_local_parameters", "loop_qos", "publisher_qos", "clock_qos",
+__all__ = ["SchemaParameters", "loop_qos", "publisher_qos", "clock_qos",
            "params_files_in", "run_node", "spin_until", "spin_for", "make_executor", "Diagnostics", "EXECUTORS",
            "TIMINGS", "Throttle", "log_cpu", "running", "stop_signal", "print_report", "count_publications",
            "REPORT_PREFIX", "STOP_POLL", "InputGate", "publisher_matched"]
@@ -92,13 +90,6 @@ STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notic
 
 _FLOAT_MAX = sys.float_info.max
 _INT_MAX = 2**63 - 1
-
-
-def extra_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
-                low: float | None = None, read_only: bool = True, unit: str = "") -> ParamSpec:
-    """A node-local parameter (:func:`quad_gpebo_control.params.local_param`); the nodes' own are in
-    :data:`quad_gpebo_control.params.NODE_LOCAL`, accepted from params files as from ``-p``."""
-    return local_param(name, default, doc, choices=choices, low=low, read_only=read_only, unit=unit)
 
 
 PUBLISHER_DEPTH = 1000
@@ -172,11 +163,12 @@ class SchemaParameters:
     Parameters
     ----------
     node : rclpy.node.Node
-    schema : type
-        PlantParams, ObserverParams or ControllerParams.
+    schema : type or None
+        PlantParams, ObserverParams or ControllerParams; None for a node whose parameters are all
+        node-local (recorder, player: ``params`` is then None).
     node_name : str
         Name of the node's section in a params file (``plant``, ...).
-    extras : node-local parameters (:func:`extra_param`), read with :meth:`extra`.
+    extras : node-local parameters (:func:`quad_gpebo_control.params.node_local_specs`), read with :meth:`extra`.
     apply : ``apply(new_params, changed_names)`` called for an accepted
         run-time change; it raises ConfigError to refuse it.
     args : the process arguments (for ``--params-file``; ``sys.argv`` if None).
@@ -193,14 +185,14 @@ class SchemaParameters:
         self.node = node
         self.schema = schema
         self.apply = apply
-        self.specs = {s.name: s for s in parameter_specs(schema)}
+        self.specs = {s.name: s for s in parameter_specs(schema)} if schema is not None else {}
         self.extra_specs = {s.name: s for s in extras}
         self._declaring = True
         self._declare_error: ConfigError | None = None
         node.add_on_set_parameters_callback(self._on_set)  # before declaring: see module docstring
 
         overrides = _check_files_and_overrides(node, node_name, args, set(self.specs) | set(self.extra_specs),
-                                               lambda values: build(schema, values))
+                                               None if schema is None else lambda values: build(schema, values))
 
         values: dict[str, Any] = {}
         extra_values: dict[str, Any] = {}
@@ -214,7 +206,7 @@ class SchemaParameters:
                 out[name] = check_value(spec, param.value)
         self.values = values
         self.extra_values = extra_values
-        self.params = build(schema, values)
+        self.params = build(schema, values) if schema is not None else None
         self._declaring = False
 
     def _explain(self, spec: ParamSpec, override, err) -> ConfigError:
@@ -279,25 +271,6 @@ def _check_files_and_overrides(node, node_name: str, args, own: set, build_schem
         if name not in known and not name.startswith("qos_overrides."):
             raise ConfigError(name, f"unknown parameter for node '{node_name}'")
     return overrides
-
-
-def check_local_parameters(node, node_name: str, args: Sequence[str] | None = None) -> None:
-    """For nodes without a schema (recorder, player): validate their parameters before they declare them.
-
-    Params files (strictly, as :class:`SchemaParameters` does) and every override of one of the node's
-    :data:`~quad_gpebo_control.params.NODE_LOCAL` parameters go through check_value; an integer given
-    for a float parameter (``rate: 2`` in a launch file) is turned into a float, so that declaring it
-    with a float default works. Raises ConfigError.
-    """
-    from rclpy.parameter import Parameter
-
-    specs = {s.name: s for s in node_local_specs(node_name)}
-    overrides = _check_files_and_overrides(node, node_name, args, set(specs))
-    for name, spec in specs.items():
-        if name in overrides:
-            value = check_value(spec, overrides[name].value)
-            if spec.kind == "float" and not isinstance(overrides[name].value, float):
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, value)
 
 
 def make_executor(kind: str):
@@ -483,6 +456,11 @@ def running() -> bool:
     return not _STOP["signal"] and rclpy.ok()
 
 
+def signal_count() -> int:
+    """How many SIGINT / SIGTERM the process received (a second one ends a drain at once)."""
+    return _STOP["count"]
+
+
 def stop_signal() -> str | None:
     """Name of the signal that stopped the node (``SIGINT``...), or None."""
     import signal
@@ -490,15 +468,15 @@ def stop_signal() -> str | None:
     return signal.Signals(_STOP["signal"]).name if _STOP["signal"] else None
 
 
-def print_report(report: dict) -> None:
+def print_report(report: dict, mark_stop: bool = True) -> None:
     """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
 
     Plain ``print`` (not the ROS logger), so it works in any state of the context;
-    the launcher collects one per node (:attr:`~quad_gpebo_control.ros.launcher.LaunchResult.reports`).
+    the launcher collects one per node (:attr:`~quad_gpebo_control.launch.supervisor.LaunchResult.reports`).
     """
     import json
 
-    if _STOP["signal"]:
+    if mark_stop and _STOP["signal"]:
         report = dict(report, stopped_by=stop_signal())
     print(REPORT_PREFIX + json.dumps(report, allow_nan=True), flush=True)
 
@@ -533,12 +511,14 @@ def _on_signal(signum, _frame) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, error_exit: int | None = None) -> int:
     """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
 
     ``factory()`` creates the node, ``node.configure(args)`` declares its
     parameters and builds the core objects (ConfigError -> one ``error:``
-    line, exit 2); ``node.run()`` spins it and returns the exit code.
+    line, exit 2; a DivergedError exit 3; with ``error_exit``, as the recorder and player have it, every
+    :class:`~quad_gpebo_control.errors.QuadGpeboError` exits with that code); ``node.run()`` spins it
+    and returns the exit code.
 
     Signals: rclpy's own SIGINT handler is not installed
     (``SignalHandlerOptions.NO``). It shut the context down at once, so a
@@ -588,12 +568,14 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> i
                 prof.dump_stats(f"{profile}.{node.get_name()}.prof")
         else:
             code = node.run()
-    except ConfigError as err:
+    except (ConfigError, DivergedError) as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
-        code = 2
-    except DivergedError as err:
+        code = error_exit or (2 if isinstance(err, ConfigError) else 3)
+    except QuadGpeboError as err:
+        if error_exit is None:
+            raise
         print(f"error: {err}", file=sys.stderr, flush=True)
-        code = 3
+        code = error_exit
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except RCLError:
