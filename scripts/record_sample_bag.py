@@ -3,7 +3,7 @@ recorded through the three nodes in lockstep (the recorder acknowledges every st
 
     .venv/bin/python scripts/record_sample_bag.py [--domain-id N]
 
-Run it whenever the loop's numbers change (test/test_sample_bag.py replays the bag into a fresh observer
+Run it whenever the loop's numbers change (test/bag/test_sample_bag.py replays the bag into a fresh observer
 node and expects every recorded estimate back to 1e-12).
 """
 

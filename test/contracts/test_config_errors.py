@@ -19,7 +19,7 @@ import yaml
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import GpeboParams, build, default_config_path, load_scenario
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PAPER = yaml.safe_load(default_config_path().read_text())
 SHARED, PLANT, OBSERVER, CONTROLLER = "/**", "/**/plant", "/**/observer", "/**/controller"
 

@@ -5,7 +5,7 @@ A publisher process (this file run as a script) publishes a counter on
 SIGINT, SIGTERM or SIGKILL. The bag is read back (``repair_bag`` first after
 SIGKILL) and compared with what the publisher had sent before the signal.
 
-    python test/test_bag_recorder.py publish --out sent.json --rate 500 --duration 6
+    python test/bag/test_bag_recorder.py publish --out sent.json --rate 500 --duration 6
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import pytest
 
 from quad_gpebo_control.ros import shm
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NS = "/quad"
 TOPICS = {"pose": "geometry_msgs/msg/PoseStamped", "rotor_speeds": "sensor_msgs/msg/JointState"}
 RATE = 500.0
@@ -143,14 +143,6 @@ def _recorded_counters(bag: Path) -> dict[str, list[int]]:
     return out
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 # ----------------------------------------------------------------------------- tests
@@ -163,6 +155,7 @@ def _stop(proc: subprocess.Popen) -> None:
     ("mcap", "SIGTERM", "single"),
 ])
 def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
+    from helpers.procs import stop_process  # here, not on top: this file also runs as a script
     from rosbags.interfaces import QosReliability
 
     from quad_gpebo_control.bag.reader import bag_info
@@ -187,7 +180,7 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
     finally:
         for p in (rec, pub):
             if p is not None:
-                _stop(p)
+                stop_process(p)
 
     sent = json.loads(sent_file.read_text())
     before = {i for i, t in sent if t < t_signal}
@@ -228,6 +221,7 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
 @pytest.mark.integration
 def test_recorder_default_path_and_counts(tmp_path, ros_env):
     """Default naming bags/<scheme>-<UTC>/, all contract topics listed, counts logged."""
+    from helpers.procs import stop_process  # here, not on top: this file also runs as a script
     import re
 
     from quad_gpebo_control.bag.reader import bag_info
@@ -241,7 +235,7 @@ def test_recorder_default_path_and_counts(tmp_path, ros_env):
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=10)
     finally:
-        _stop(rec)
+        stop_process(rec)
     assert rec.returncode == 0, out
     m = re.search(r"recording to (\S+)", line)
     path = Path(m.group(1))

@@ -30,7 +30,7 @@ import yaml
 from conftest import DomainLease
 from quad_gpebo_control.bag.reader import open_bag
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
 CHECKER_REL = Path("shared") / "tools" / "ros2-launch-check"
 SIM_DURATION = 4.0  # s of simulated flight per run (lockstep: ~2-4 s wall here)

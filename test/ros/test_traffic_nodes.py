@@ -29,9 +29,9 @@ from quad_gpebo_control.launch import launch
 
 pytestmark = pytest.mark.integration
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
-PROBE_PATH = Path(__file__).resolve().parent / "helpers" / "dds_traffic_probe.py"
+PROBE_PATH = Path(__file__).resolve().parents[1] / "helpers" / "dds_traffic_probe.py"
 OUR_VARIABLES = (dds.MODE_VARIABLE, "FASTRTPS_DEFAULT_PROFILES_FILE", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                  "RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
 

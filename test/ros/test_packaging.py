@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 PKG = "quad_gpebo_control"
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 EXECUTABLES = ("quad-gpebo", "plant_node", "observer_node", "controller_node",
                "recorder_node", "player_node")
 SKIP_IN_SNAPSHOT = {".git", ".venv", "__pycache__", ".pytest_cache", ".hypothesis",

@@ -16,7 +16,7 @@ from quad_gpebo_control.bag import BagWriter, bag_info, open_bag, repair_bag
 from quad_gpebo_control.bag.writer import jazzy_typestore
 from quad_gpebo_control.errors import BagError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 STORAGES = ["mcap", "sqlite3"]
 
 

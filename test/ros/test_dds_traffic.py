@@ -25,7 +25,7 @@ from quad_gpebo_control.ros import dds
 
 pytestmark = pytest.mark.integration
 
-PROBE = Path(__file__).resolve().parent / "helpers" / "dds_traffic_probe.py"
+PROBE = Path(__file__).resolve().parents[1] / "helpers" / "dds_traffic_probe.py"
 DURATION_S = 3.0
 OUR_VARIABLES = (dds.MODE_VARIABLE, "FASTRTPS_DEFAULT_PROFILES_FILE",
                  "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION")

@@ -17,9 +17,9 @@ from quad_gpebo_control.bag.reader import read_messages
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.launch import environment_domain, launch
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
-CLIENT = Path(__file__).resolve().parent / "helpers" / "foreign_client.py"
+CLIENT = Path(__file__).resolve().parents[1] / "helpers" / "foreign_client.py"
 
 
 def test_domain_follows_the_ros_convention():

@@ -88,7 +88,7 @@ def test_profile_is_loopback_only_default_participant():
 
 def test_module_does_not_import_rclpy():
     code = "import sys, quad_gpebo_control.ros.dds; print('rclpy' in sys.modules)"
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=repo)
     assert out.stdout.strip() == "False"

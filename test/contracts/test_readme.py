@@ -4,7 +4,7 @@ from pathlib import Path
 
 from quad_gpebo_control.cli import parameter_table
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_readme_parameter_tables_are_current():

@@ -17,13 +17,14 @@ from pathlib import Path
 
 import pytest
 
+from helpers.procs import node_and_probe
 from quad_gpebo_control import simulation
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.ros import conversions as conv
 from quad_gpebo_control.launch import launch, run_via_nodes
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
 
 pytestmark = pytest.mark.integration
@@ -192,16 +193,9 @@ def test_run_time_parameter_changes_are_validated(ros_env):
     import rclpy
     from rclpy.parameter import Parameter, parameter_value_to_python
     from rclpy.parameter_client import AsyncParameterClient
-    from rclpy.signals import SignalHandlerOptions
 
-    argv = [sys.executable, "-m", "quad_gpebo_control.ros.observer_node", "--ros-args", "--params-file",
-            str(CONFIG), "-r", "__ns:=/quad"]
-    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_env.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("param_test", context=context)
-    try:
+    with node_and_probe("quad_gpebo_control.ros.observer_node", ros_env, REPO, "param_test", "--params-file",
+                        str(CONFIG), "-r", "__ns:=/quad") as (proc, node, context):
         client = AsyncParameterClient(node, "/quad/observer")
         assert client.wait_for_services(timeout_sec=20.0)
 
@@ -228,12 +222,7 @@ def test_run_time_parameter_changes_are_validated(ros_env):
         assert get("gpebo.rho") == pytest.approx(0.3)
         ok = set_("gpebo.gamma", [0.4] * 6)
         assert ok.successful, ok.reason
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-        proc.send_signal(2)
-        out, _ = proc.communicate(timeout=15)
-    assert proc.returncode == 0, out
+    assert proc.returncode == 0, proc.output
 
 
 # ----------------------------------------------------------------------------- launcher
@@ -278,17 +267,9 @@ def test_a_node_that_dies_ends_the_launch_naming_it(ros_env):
 ])
 def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expected):
     """What each node subscribes to (the controller never to ground truth)."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     params = ["-p", f"timing:={timing}"] + (["-p", "use_sim_time:=true"] if timing == "lockstep" else [])
-    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG), "-r", "__ns:=/quad", *params]
-    proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=ros_env.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    probe = rclpy.create_node("graph_probe", context=context)
-    try:
+    with node_and_probe(module, ros_env, REPO, "graph_probe", "--params-file", str(CONFIG), "-r", "__ns:=/quad",
+                        *params) as (_proc, probe, _context):
         deadline = time.monotonic() + 20
         subscribed: set = set()
         while time.monotonic() < deadline:
@@ -301,11 +282,6 @@ def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expect
                 subscribed = {name for name, _ in probe.get_subscriber_names_and_types_by_node(node, "/quad")}
                 break
             time.sleep(0.1)
-    finally:
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
-        proc.send_signal(2)
-        proc.communicate(timeout=15)
     assert subscribed == expected
     assert not any("ground_truth" in name for name in subscribed)
 

@@ -25,7 +25,7 @@ from quad_gpebo_control.bag.qos import default_offered_qos
 from quad_gpebo_control.errors import BagError
 from quad_gpebo_control.ros import topics
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NS = "/quad"
 STORAGES = ["mcap", "sqlite3"]
 

@@ -52,7 +52,7 @@ from quad_gpebo_control.model import RigidBody
 
 pytestmark = pytest.mark.integration
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
 SCENARIO = load_scenario(CONFIG)
 HOVER = float(RigidBody.from_params(SCENARIO.plant.model).hover_speed())

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("quad_gpebo_control", "quad_sim")
 
 LAYERS = (
@@ -57,7 +57,7 @@ def layer_of(module: str) -> str:
             if (module == p or module.startswith(p + ".")) and len(p) > best:
                 best, found = len(p), name
     if found is None:
-        raise KeyError(f"{module} has no layer: add it to LAYERS in test/test_layering.py")
+        raise KeyError(f"{module} has no layer: add it to LAYERS in test/contracts/test_layering.py")
     return found
 
 

@@ -14,7 +14,7 @@ from quad_gpebo_control.kernels.core import REC_FIELDS
 from quad_gpebo_control.params import default_config_path, load_scenario
 from quad_gpebo_control.simulation import simulate
 
-sys.path.insert(0, str(Path(__file__).parent / "helpers"))
+sys.path.insert(0, str(Path(__file__).parents[1] / "helpers"))
 from reference_loop import reference_run  # noqa: E402
 
 SCENARIO = load_scenario(default_config_path())

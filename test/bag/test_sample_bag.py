@@ -14,7 +14,7 @@ from quad_gpebo_control.bag.evaluate import evaluate_bags, load_run
 from quad_gpebo_control.bag.reader import bag_info
 from quad_gpebo_control.ros import conversions as conv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "bags" / "sample-gpebo"
 
 

@@ -1,13 +1,12 @@
 """Replay: the ROS-free schedule of ``play()`` and the player node into a subscriber process.
 
-    python test/test_bag_player.py subscribe --out got.json --expect N [--clock]
+    python test/bag/test_bag_player.py subscribe --out got.json --expect N [--clock]
 """
 
 from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -18,7 +17,7 @@ import pytest
 from quad_gpebo_control.bag import BagWriter, play
 from quad_gpebo_control.errors import BagError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 POSE, ROTORS = "/quad/pose", "/quad/rotor_speeds"
 T0 = 5_000_000_000  # bag start (sim time 5 s)
 
@@ -212,6 +211,7 @@ def _subscriber(out: str, expect: int, with_clock: bool, timeout: float) -> int:
 
 
 def _run_play(tmp_path, ros_env, written, rate: float, extra=()):
+    from helpers.procs import stop_process  # here, not on top: this file also runs as a script
     out = tmp_path / "got.json"
     sub = subprocess.Popen(
         [sys.executable, __file__, "subscribe", "--out", str(out), "--expect", str(len(written)),
@@ -230,13 +230,8 @@ def _run_play(tmp_path, ros_env, written, rate: float, extra=()):
         sub.communicate(timeout=15)
     finally:
         for p in (sub, player):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                try:
-                    p.wait(5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+            if p is not None:
+                stop_process(p)
     return json.loads(out.read_text()), player_out
 
 

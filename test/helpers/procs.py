@@ -1,0 +1,42 @@
+"""Process helpers shared by the tests (imported as ``helpers.procs``; test/ is on sys.path via conftest.py)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from contextlib import contextmanager
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
+    """SIGTERM ``proc`` if it still runs; SIGKILL it if it has not ended after ``timeout`` s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@contextmanager
+def node_and_probe(module: str, ros_env, cwd, probe_name: str, *ros_args: str):
+    """Start ``python -m module --ros-args *ros_args`` and an rclpy node ``probe_name`` in this process (own
+    context, the test's domain). Yields ``(proc, probe, context)``; on exit the probe is destroyed and the
+    process is stopped with SIGINT, its combined output left in ``proc.output``."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = [sys.executable, "-m", module, "--ros-args", *ros_args]
+    proc = subprocess.Popen(argv, env=ros_env.env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_env.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    probe = rclpy.create_node(probe_name, context=context)
+    try:
+        yield proc, probe, context
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        proc.send_signal(signal.SIGINT)
+        proc.output, _ = proc.communicate(timeout=15)
