@@ -299,8 +299,12 @@ def test_ctrl_c_stops_a_launch_cleanly_with_partial_reports(ros_env, tmp_path, t
     argv = [sys.executable, "-m", "quad_gpebo_control.cli", "launch", str(CONFIG), "--timing", timing,
             "--duration", "30", "--domain-id", str(ros_env.domain_id), "--output-dir", str(tmp_path / "bags"),
             "--set", "all:control_rate=500"]
+    # as a launch in a terminal gets it, whatever this test runs under: a child inherits an ignored SIGINT
+    # (a script run in the background by a shell without job control ignores it), and Python then installs
+    # no KeyboardInterrupt handler, so the launcher would fly the whole run (seen: exit 0 after 30 s)
     proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines: list[str] = []
     children: list[int] = []
     try:
