@@ -511,6 +511,27 @@ def _on_signal(signum, _frame) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def flush_publishers(node, budget: float = 0.5) -> None:
+    """Before a node goes: wait, at most ``budget`` s in all, until its readers acknowledged every sample.
+
+    A reliable sample that a reader has not received yet (it needs a repair) is lost once its writer
+    is gone. Seen: a recording launch stopped by SIGINT 0.1 s in, when the observer's first estimates
+    had reached the controller but not yet the recorder, which then missed them. A reader that died
+    never answers: that costs the budget, once.
+    """
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + budget
+    try:
+        for publisher in list(node.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+    except Exception:  # noqa: BLE001 - the context may already be shut down: nothing left to wait for
+        return
+
+
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, error_exit: int | None = None) -> int:
     """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
 
@@ -584,6 +605,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
         code = 0
     finally:
         if node is not None:
+            flush_publishers(node)
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - the context may already be gone
