@@ -511,13 +511,14 @@ def _on_signal(signum, _frame) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def flush_publishers(node, budget: float = 0.5) -> None:
+def flush_publishers(node, budget: float = 0.2) -> None:
     """Before a node goes: wait, at most ``budget`` s in all, until its readers acknowledged every sample.
 
     A reliable sample that a reader has not received yet (it needs a repair) is lost once its writer
     is gone. Seen: a recording launch stopped by SIGINT 0.1 s in, when the observer's first estimates
     had reached the controller but not yet the recorder, which then missed them. A reader that died
-    never answers: that costs the budget, once.
+    never answers: that costs the budget, once (0.2 s: a repair takes one heartbeat period, 0.1 s in
+    our Fast DDS profile, plus a few ms).
     """
     from rclpy.duration import Duration
 
