@@ -350,16 +350,15 @@ class Throttle:
         return False
 
 
-def publisher_matched(node, publisher, wanted: int = 0) -> bool:
-    """``publisher`` (writer side) is matched with >= ``wanted`` subscriptions and with every one the graph shows.
+def publisher_matched(node, publisher) -> bool:
+    """``publisher`` (writer side) is matched with every subscription the graph shows on its topic.
 
     Delivery of a reliable sample is decided on the writer's side: a writer sends to, and keeps
     until acknowledged, only the readers it has matched. Seeing a subscription in the graph (or a
     reader seeing our writer) does not mean our writer has matched it yet; under load the gap
     was seen to last seconds (issue 12: a listener lost the first 59 estimates).
     """
-    matched = publisher.get_subscription_count()
-    return matched >= wanted and matched >= node.count_subscribers(publisher.topic_name)
+    return publisher.get_subscription_count() >= node.count_subscribers(publisher.topic_name)
 
 
 class InputGate:
@@ -382,11 +381,9 @@ class InputGate:
     def __init__(self, node, wanted: int, main: Sequence, others: Sequence, open_inputs: Callable[[], None]):
         self.node, self.wanted, self.main, self.others = node, int(wanted), tuple(main), tuple(others)
         self.open_inputs = open_inputs
-        self.opened = False
-        self.timer = None
         self.graph_deadline: float | None = None
         if self.wanted <= 0:
-            self._open()
+            open_inputs()
         else:
             from rclpy.clock import Clock, ClockType
 
@@ -406,10 +403,6 @@ class InputGate:
                                       f"the graph shows on {', '.join(unmatched)}: opening the inputs anyway")
         self.timer.cancel()
         node.destroy_timer(self.timer)
-        self._open()
-
-    def _open(self) -> None:
-        self.opened = True
         self.open_inputs()
 
 
