@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.ros.loop_node import LoopNode
-from quad_gpebo_control.ros.node_params import running
+from quad_gpebo_control.ros.spin import running
 
 from .player import CLOCK_TOPIC, play
 from .qos import choose_playback_qos, qos_to_rclpy

@@ -100,7 +100,8 @@ from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import TIME_SOURCES  # noqa: F401 - re-exported (test_node_local_params)
 from quad_gpebo_control.ros import topics as contract
 from quad_gpebo_control.ros.loop_node import LoopNode, RCLError
-from quad_gpebo_control.ros.node_params import print_report, running, signal_count, stop_signal
+from quad_gpebo_control.ros.lifecycle import print_report
+from quad_gpebo_control.ros.spin import running, signal_count, stop_signal
 
 from .qos import default_offered_qos, qos_from_rclpy
 from .writer import BagWriter, leading_stamp_reader

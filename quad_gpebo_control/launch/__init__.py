@@ -15,7 +15,7 @@ and absolute imports keep the two apart.
 
 from __future__ import annotations
 
-from ..ros.node_params import REPORT_PREFIX
+from ..ros.lifecycle import REPORT_PREFIX
 from .commands import add_launch_arguments, main_launch, run_launch
 from .supervisor import NODE_MODULES, RECORDER_MODULE, LaunchResult, environment_domain, launch, observer_kind
 from .via_nodes import bench_nodes, run_via_nodes

@@ -46,7 +46,7 @@ from typing import Any, Callable, TextIO
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES, TIMINGS
 from ..ros import dds, shm
-from ..ros.node_params import REPORT_PREFIX
+from ..ros.lifecycle import REPORT_PREFIX
 from ..ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
 from .summary import missed_messages, summary_line
@@ -261,7 +261,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_launch_") as tmp:
         overrides = override_file(Path(tmp), namespace, sections)
         recorder_argv = _recorder_argv(record, env, namespace, scheme)
-        # every answer of step 0 reaches its readers (node_params.InputGate): the observer's estimates the
+        # every answer of step 0 reaches its readers (gate.InputGate): the observer's estimates the
         # controller, the controller's commands the plant and the observer (+ the recorder each)
         readers = int(recorder_argv is not None)
         local["observer"].setdefault("wait_for_subscribers", 1 + readers)

@@ -59,7 +59,8 @@ from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
     rotor_speeds_bytes, step_from_bytes, unwrap
 from .loop_node import LoopNode
-from .node_params import InputGate, loop_qos, publisher_qos
+from .gate import InputGate
+from .qos import loop_qos, publisher_qos
 from .sync import DUPLICATE, OLD, EstimatePairing
 from .viz import controller_view
 

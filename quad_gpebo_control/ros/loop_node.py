@@ -8,7 +8,7 @@ attributes; the skeleton does the rest, the same way for every node:
   parameters are all node-local) and ``COUNTS`` (the counter names, in report
   order);
 * :meth:`LoopNode.configure` declares the schema's and the node-local
-  parameters (:class:`~.node_params.SchemaParameters`: descriptors, strict
+  parameters (:class:`~.parameters.SchemaParameters`: descriptors, strict
   params files, one-line errors), zeroes the counters and calls the
   subclass's :meth:`setup` with the validated dataclass;
 * :meth:`reject` counts a refused message (``rejected`` and
@@ -21,7 +21,7 @@ attributes; the skeleton does the rest, the same way for every node:
   (``QUAD_GPEBO_REPORT {json}``); the plant overrides it with its schedulers.
 
 ``main`` of a node module is ``return NodeClass.main(args)``
-(:func:`~.node_params.run_node`: DDS defaults, signals, exit codes).
+(:func:`~.lifecycle.run_node`: DDS defaults, signals, exit codes).
 """
 
 from __future__ import annotations
@@ -40,19 +40,10 @@ from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import node_local_specs
 
 from . import topics
-from .node_params import (
-    STOP_POLL,
-    Diagnostics,
-    SchemaParameters,
-    Throttle,
-    count_publications,
-    log_cpu,
-    make_executor,
-    print_report,
-    run_node,
-    running,
-    spin_for,
-)
+from .diagnostics import Diagnostics, Throttle
+from .lifecycle import count_publications, log_cpu, print_report, run_node
+from .parameters import SchemaParameters
+from .spin import STOP_POLL, make_executor, running, spin_for
 
 __all__ = ["LoopNode", "RCLError"]
 
@@ -77,7 +68,7 @@ class LoopNode(Node):
 
     @classmethod
     def main(cls, args=None) -> int:
-        """The node's ``main()``: :func:`~.node_params.run_node` of this class."""
+        """The node's ``main()``: :func:`~.lifecycle.run_node` of this class."""
         return run_node(cls, args, error_exit=cls.ERROR_EXIT)
 
     # ------------------------------------------------------------ set-up

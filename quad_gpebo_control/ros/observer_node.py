@@ -49,7 +49,8 @@ from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
 from .loop_node import LoopNode
-from .node_params import InputGate, loop_qos, publisher_qos
+from .gate import InputGate
+from .qos import loop_qos, publisher_qos
 from .sync import PoseCommandPairing
 
 NODE_NAME = "observer"
@@ -78,7 +79,7 @@ class ObserverNode(LoopNode):
         # burst (a replayed bag, a stalled machine) is processed late rather than dropped
         inputs = loop_qos(1000)
         self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
-        # the pose (the trigger) once our estimates reach their readers (node_params.InputGate)
+        # the pose (the trigger) once our estimates reach their readers (gate.InputGate)
         self.gate = InputGate(self, self.extra("wait_for_subscribers"), (self.odom_pub, self.dist_pub), (),
                               lambda: self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose,
                                                                inputs, raw=True))

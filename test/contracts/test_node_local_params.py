@@ -10,7 +10,7 @@ from quad_gpebo_control.bag import recorder_node, writer
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import (NODE_LOCAL, STORAGES, TIME_SOURCES, load_scenario, node_parameters,
                                        read_params_file, split_local)
-from quad_gpebo_control.ros import node_params
+from quad_gpebo_control.ros import spin
 
 
 def _file(tmp_path, doc):
@@ -22,7 +22,7 @@ def _file(tmp_path, doc):
 def test_choices_agree_with_the_modules_that_use_them():
     assert STORAGES == tuple(writer.STORAGES)
     assert TIME_SOURCES == recorder_node.TIME_SOURCES
-    assert node_params.EXECUTORS == ("events", "single")
+    assert spin.EXECUTORS == ("events", "single")
     assert {"plant", "observer", "controller", "recorder", "player"} == set(NODE_LOCAL)
 
 

@@ -205,7 +205,7 @@ class _Probe:
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
-        from quad_gpebo_control.ros.node_params import loop_qos
+        from quad_gpebo_control.ros.qos import loop_qos
 
         self.rclpy = rclpy
         self.JointState, self.PoseStamped = JointState, PoseStamped
@@ -480,7 +480,7 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
-        # the controller's commands reach the probe from step 0 (node_params.InputGate): plant, observer, probe
+        # the controller's commands reach the probe from step 0 (gate.InputGate): plant, observer, probe
         node_params={"plant": plant, "controller": {"wait_for_subscribers": 3}}, stream=out, timeout=90)))
     try:
         run.start()

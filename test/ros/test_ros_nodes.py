@@ -126,7 +126,7 @@ def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
     listener = _Listener(ros_env.domain_id)
     try:
         # the plant waits for the listener too (observer + listener on pose), and the observer and the
-        # controller for the listener on their outputs (node_params.InputGate): the listener hears step 0
+        # controller for the listener on their outputs (gate.InputGate): the listener hears step 0
         result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, duration=1.0, quiet=True, timeout=60,
                         node_params={"plant": {"wait_for_subscribers": 2, "wait_for_recorder": True},
                                      "observer": {"wait_for_subscribers": 2},

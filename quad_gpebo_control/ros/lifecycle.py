@@ -1,0 +1,169 @@
+"""A node's life: :func:`run_node` (the shared ``main()``), its report line, and what it flushes at exit.
+
+* :func:`run_node`: DDS defaults, init, configure, run, exit codes, clean-up (signals: :mod:`.spin`).
+* :func:`print_report`: the end-of-run line ``QUAD_GPEBO_REPORT {json}`` the launcher parses.
+* :func:`count_publications`, :func:`log_cpu`: what goes into it.
+* :func:`flush_publishers`: before a node goes, its readers acknowledge what it sent.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
+
+from . import dds
+from .spin import catch_stop_signals, restore_signals, stop_signal
+
+__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "REPORT_PREFIX"]
+
+REPORT_PREFIX = "QUAD_GPEBO_REPORT "
+
+
+def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
+    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run."""
+    cpu = time.process_time() - since
+    text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
+    import rclpy
+
+    if rclpy.ok():  # (a node stopped by a signal still has its context: see run_node)
+        logger.info(text)
+    else:  # after SIGINT the context is gone: rclpy would complain that /rosout cannot be published
+        print(f"[INFO] [{logger.name}]: {text}", file=sys.stderr, flush=True)
+
+
+def print_report(report: dict, mark_stop: bool = True) -> None:
+    """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
+
+    Plain ``print`` (not the ROS logger), so it works in any state of the context;
+    the launcher collects one per node (:attr:`~quad_gpebo_control.launch.supervisor.LaunchResult.reports`).
+    """
+    import json
+
+    stopped_by = stop_signal() if mark_stop else None
+    if stopped_by:
+        report = dict(report, stopped_by=stopped_by)
+    print(REPORT_PREFIX + json.dumps(report, allow_nan=True), flush=True)
+
+
+def count_publications(node) -> dict[str, int]:
+    """Count every message ``node``'s publishers send, per resolved topic name (for the end-of-run report).
+
+    The launcher compares these with what the recorder wrote: the difference is
+    what the recorder missed. Costs ~0.2 us per message.
+    """
+    counts: dict[str, int] = {}
+    for pub in node.publishers:
+        name = pub.topic_name
+        counts.setdefault(name, 0)
+
+        def publish(msg, _raw=pub.publish, _name=name):
+            _raw(msg)
+            counts[_name] += 1
+
+        pub.publish = publish
+    return counts
+
+
+def flush_publishers(node, budget: float = 0.2) -> None:
+    """Before a node goes: wait, at most ``budget`` s in all, until its readers acknowledged every sample.
+
+    A reliable sample that a reader has not received yet (it needs a repair) is lost once its writer
+    is gone. Seen: a recording launch stopped by SIGINT 0.1 s in, when the observer's first estimates
+    had reached the controller but not yet the recorder, which then missed them. A reader that died
+    never answers: that costs the budget, once (0.2 s: a repair takes one heartbeat period, 0.1 s in
+    our Fast DDS profile, plus a few ms).
+    """
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + budget
+    try:
+        for publisher in list(node.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+    except Exception:  # noqa: BLE001 - the context may already be shut down: nothing left to wait for
+        return
+
+
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, error_exit: int | None = None) -> int:
+    """The shared ``main()``: DDS defaults, init, build the node, run it, clean up.
+
+    ``factory()`` creates the node, ``node.configure(args)`` declares its
+    parameters and builds the core objects (ConfigError -> one ``error:``
+    line, exit 2; a DivergedError exit 3; with ``error_exit``, as the recorder and player have it, every
+    :class:`~quad_gpebo_control.errors.QuadGpeboError` exits with that code); ``node.run()`` spins it
+    and returns the exit code.
+
+    Signals: rclpy's own SIGINT handler is not installed
+    (``SignalHandlerOptions.NO``). It shut the context down at once, so a
+    callback running at that moment (at 1 kHz one nearly always is) failed
+    inside ``publish()`` and the EventsExecutor logged ``[FATAL] Exception in
+    'subscriptions' callback`` with a traceback. Instead SIGINT and SIGTERM set
+    a flag (:func:`~.spin.running` turns False); the node's loop spins in slices of at
+    most :data:`~.spin.STOP_POLL` s, sees it between callbacks, prints its partial
+    report (:func:`print_report`), and the context is shut down here, after
+    the executor has stopped. Exit code 0. A second signal gets the default
+    action (KeyboardInterrupt / termination) in case a node is stuck.
+    """
+    dds.apply_dds_defaults()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        from rclpy._rclpy_pybind11 import RCLError
+    except ImportError:  # pragma: no cover - layout of other rclpy versions
+        RCLError = RuntimeError  # noqa: N806
+
+    previous = catch_stop_signals()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        node.configure(args)
+        # the start-up objects (imports, node) go to the permanent generation: otherwise the first
+        # full collection, a few steps into the run, stops the process for ~50-100 ms
+        gc.collect()
+        gc.freeze()
+        profile = os.environ.get("QUAD_GPEBO_PROFILE")  # development aid: cProfile stats per node
+        if profile:
+            import cProfile
+
+            prof = cProfile.Profile()
+            try:
+                code = prof.runcall(node.run)
+            finally:
+                prof.dump_stats(f"{profile}.{node.get_name()}.prof")
+        else:
+            code = node.run()
+    except (ConfigError, DivergedError) as err:
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        code = error_exit or (2 if isinstance(err, ConfigError) else 3)
+    except QuadGpeboError as err:
+        if error_exit is None:
+            raise
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        code = error_exit
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except RCLError:
+        if rclpy.ok() and not stop_signal():
+            raise
+        code = 0
+    finally:
+        if node is not None:
+            flush_publishers(node)
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - the context may already be gone
+                pass
+        rclpy.try_shutdown()
+        restore_signals(previous)
+    return code
