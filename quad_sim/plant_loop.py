@@ -48,42 +48,22 @@ GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once 
 class PlantIO(Protocol):
     """What :class:`PlantLoop` needs from the node: its messages, the recorder's presence, diagnostics."""
 
-    def publish_pose(self, k: int, state: list) -> None:
-        """Step k's pose (the loop's critical path)."""
-
-    def publish_rest(self, k: int, state: list, eta: list) -> None:
-        """Step k's clock, ground truth, views."""
-
-    def republish(self) -> None:
-        """The last pose again."""
-
-    def recorder_gone(self) -> bool:
-        """The gating recorder's ack publisher is gone (then it calls :meth:`PlantLoop.recorder_lost`)."""
-
-    def refresh_diagnostics(self) -> None:
-        """Publish the counters if it is time."""
-
-    def warn(self, text: str) -> None:
-        """A throttled warning."""
+    def publish_pose(self, k: int, state: list) -> None: ...  # step k's pose (the loop's critical path)
+    def publish_rest(self, k: int, state: list, eta: list) -> None: ...  # step k's clock, ground truth, views
+    def republish(self) -> None: ...  # the last pose again
+    def recorder_gone(self) -> bool: ...  # the gating recorder has gone (the node then calls recorder_lost)
+    def refresh_diagnostics(self) -> None: ...  # publish the counters if it is time
+    def warn(self, text: str) -> None: ...  # a throttled warning
 
 
 class Spinner(Protocol):
     """What :class:`PlantLoop` needs to spin the node (``quad_gpebo_control.ros.spin.Spinner``)."""
 
-    def spin(self, seconds: float) -> None:
-        """Process callbacks for ``seconds``, or until :meth:`finish`."""
-
-    def spin_once(self, seconds: float) -> None:
-        """Process at most one callback."""
-
-    def spin_until(self, done: Callable[[], bool], seconds: float) -> bool:
-        """Spin until ``done()`` (True), at most ``seconds`` (False)."""
-
-    def finish(self) -> None:
-        """The run is over: :meth:`spin` returns at once."""
-
-    def running(self) -> bool:
-        """False once the process was told to stop."""
+    def spin(self, seconds: float) -> None: ...  # process callbacks for ``seconds``, or until :meth:`finish`
+    def spin_once(self, seconds: float) -> None: ...  # process at most one callback
+    def spin_until(self, done: Callable[[], bool], seconds: float) -> bool: ...  # until done() (True), or seconds
+    def finish(self) -> None: ...  # the run is over: :meth:`spin` returns at once
+    def running(self) -> bool: ...  # False once the process was told to stop
 
 
 def percentiles(values: Sequence[float]) -> dict:

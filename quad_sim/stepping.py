@@ -1,8 +1,8 @@
 """When the plant integrates which command: the lockstep and real-time schedulers and the watchdog.
 
 Plain classes, no ROS and no clock of their own (the caller passes the times),
-used by the plant node (``quad_gpebo_control/ros/plant_node.py``: the lockstep run
-and its start; below: the rest) and testable alone. Each counts what it
+used by the plant's run (:mod:`quad_sim.plant_loop`, which the plant node
+``quad_gpebo_control/ros/plant_node.py`` drives) and testable alone. Each counts what it
 did into the ``counts`` dict it is given (the node's report and diagnostics).
 
 * :class:`Lockstep`: integrate step k with the command stamped k, optionally

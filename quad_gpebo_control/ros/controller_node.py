@@ -2,45 +2,21 @@
 
     python -m quad_gpebo_control.ros.controller_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
-Subscribes ``estimate/odometry`` and ``estimate/disturbance`` (paired by
-stamp) and, with ``timing: realtime`` only, ``pose`` (the time base of the
-stale-estimate check; in lockstep it would only cost CPU); publishes
-``rotor_speeds`` and ``reference`` stamped with the step they were computed
-for, and ``diagnostics``. It never subscribes to ground truth. Parameters:
-:class:`~quad_gpebo_control.params.ControllerParams` plus node-local
-``timing`` and ``executor``. Changeable while running: the sliding-mode gains
-(``position.*``, ``attitude.*``, ``boundary_layer``, ``thrust_floor``: applied
-with :meth:`~quad_gpebo_control.controller.Cnftsm.set_gains`), the trajectory
-shape (``trajectory.*`` but ``kind``) and ``estimate_timeout``; the command
-filter is refused (its state would be lost: restart the node).
-
-At step k the controller calls ``Cnftsm.update(t_k, y, estimate)`` with
-``t_k = k / control_rate``, the measured pose ``y`` carried in the odometry,
-and the estimated velocity and disturbance, as the offline loop does.
-
-Safe behaviours (all counted on ``diagnostics``)
-------------------------------------------------
-* A command is never non-finite: if the law yields a non-finite speed, or
-  the estimate of a step was unusable (non-finite, wrong frame), the hover
-  speed ``sqrt(m g / (4 C_T))`` is sent on all rotors for that step
-  (``fallback_steps``). In lockstep this also keeps the loop alive.
-* Stale estimates (``timing: realtime``): when a pose arrives and the newest
-  estimate is more than ``estimate_timeout`` older (by stamps, i.e. sim
-  time), the hover speed is sent for that pose's step (``stale_steps``),
-  until estimates return; then the law resumes (its command filter continues
-  from where it stopped). Estimates that arrive more than ``estimate_timeout``
-  behind the newest pose (a backlog after a stall) are dropped
-  (``stale_estimates``). In lockstep the plant waits for every command, so
-  estimates cannot go stale.
-* A repeated estimate stamp is answered with the cached command and
-  reference (idempotent); older stamps are rejected.
-
-The pairing by stamp and the stale check are :class:`.sync.EstimatePairing`.
+At step k it calls ``Cnftsm.update(t_k, y, estimate)`` with ``t_k = k / control_rate``, the measured
+pose ``y`` carried in the odometry, and the estimated velocity and disturbance, as the offline loop
+does. Subscribes ``estimate/odometry`` and ``estimate/disturbance`` (paired by stamp) and, with
+``timing: realtime`` only, ``pose`` (the time base of the stale-estimate check; in lockstep it would
+only cost CPU); publishes ``rotor_speeds`` and ``reference`` stamped with the step they were
+computed for, and ``diagnostics``; never subscribes to ground truth. Parameters:
+:class:`~quad_gpebo_control.params.ControllerParams` plus node-local ``timing`` and ``executor``.
+Changeable while running: the sliding-mode gains (``position.*``, ``attitude.*``,
+``boundary_layer``, ``thrust_floor``), the trajectory shape (``trajectory.*`` but ``kind``) and
+``estimate_timeout``; the command filter is refused (its state would be lost: restart the node).
+The pairing, the stale check and the hover fallbacks are :class:`.sync.EstimatePairing`.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 
 from geometry_msgs.msg import AccelStamped, PoseStamped
@@ -58,10 +34,10 @@ from quad_gpebo_control.params import ControllerParams
 from . import topics
 from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
     rotor_speeds_bytes, step_from_bytes, unwrap
-from .loop_node import LoopNode
 from .gate import InputGate
+from .loop_node import LoopNode
 from .qos import loop_qos, publisher_qos
-from .sync import DUPLICATE, OLD, EstimatePairing
+from .sync import EstimatePairing
 from .viz import controller_view
 
 NODE_NAME = "controller"
@@ -73,16 +49,16 @@ class ControllerNode(LoopNode):
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ControllerParams, "commands"
     COUNTS = ("commands", "duplicates", "fallback_steps", "stale_steps", "stale_estimates", "rejected")
+    WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps")
 
     def setup(self, p: ControllerParams) -> None:
         body = RigidBody.from_params(p.model)
         self.controller = Cnftsm(p, body)
-        self.rate = p.control_rate
-        self.pns = period_ns(self.rate)
+        self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.hover = [float(body.hover_speed())] * 4
         self.realtime = self.extra("timing") == "realtime"
-        self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts)
-        self.prev_psi: float | None = None
+        self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts, io=self,
+                                    log=self.get_logger(), hover=self.hover, realtime=self.realtime)
         self.cmd_data, self.ref_data = b"", b""
         qos = loop_qos()
         self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
@@ -111,80 +87,47 @@ class ControllerNode(LoopNode):
             self.controller.trajectory = make_trajectory(new.trajectory)
 
     # ------------------------------------------------------------ messages -> core
-    def _stamp(self, msg, topic: str) -> tuple[int | None, str]:
-        k = self.decode(step_from_bytes, msg, f"a {topic} message")
-        if k is None:
-            return None, OLD
-        kind = self.sync.stamp(k)
-        if kind == OLD:
-            self.reject("out_of_order", f"{topic} {k}: already at {self.sync.last_k}")
-            return None, OLD
-        return k, kind
-
     def _on_odometry(self, msg) -> None:
-        k, kind = self._stamp(msg, "estimate/odometry")
-        if kind == DUPLICATE:  # the observer repeats a step: repeat our answer (once per pair)
-            self.counts["duplicates"] += 1
-            self.cmd_pub.publish(self.cmd_data)
-            if self.ref_data:
-                self.ref_pub.publish(self.ref_data)
-        if k is None or kind == DUPLICATE:
+        k = self.decode(step_from_bytes, msg, "a estimate/odometry message")
+        if k is None or not self.sync.accept(k, "estimate/odometry"):
             return
         odom = self.decode(odometry_from_bytes, msg, "an estimate/odometry message")  # (k, y, velocity)
         if odom is not None:
             _, y, velocity = odom
-            y[5] = unwrap(y[5], self.prev_psi)
+            y[5] = unwrap(y[5], self.sync.yaw)
             odom = (y, velocity)
         if self.sync.odometry(k, odom) is not None:
-            self._compute(k)
+            self.sync.compute(k)
 
     def _on_disturbance(self, msg) -> None:
-        k, kind = self._stamp(msg, "estimate/disturbance")
-        if k is None or kind == DUPLICATE:
+        k = self.decode(step_from_bytes, msg, "a estimate/disturbance message")
+        if k is None or not self.sync.accept(k, "estimate/disturbance"):
             return
         dist = self.decode(accel_from_bytes, msg, "an estimate/disturbance message")
         if self.sync.disturbance(k, dist if dist is None else dist[1]) is not None:
-            self._compute(k)
+            self.sync.compute(k)
 
     def _on_pose(self, msg) -> None:
         try:  # the whole pose, not only its stamp: a bad pose must not move the stale-estimate time base
             k, _ = pose_stamped_from_bytes(msg, self.pns)
         except MessageError:
             return  # the observer counts bad poses
-        if self.sync.pose(k):
-            if not self.sync.stale:
-                self.sync.stale = True
-                self.get_logger().warning(f"estimates stale at step {k} (newest: {self.sync.last_k}): hovering")
-            self._send(k, self.hover, None)
+        self.sync.on_pose(k)
 
-    # ------------------------------------------------------------ core -> messages
-    def _compute(self, k: int) -> None:
-        if self.realtime and self.sync.too_old(k):  # a backlog after a stall: too old to act on
-            return
-        out = None
-        odom, dist = self.sync.odom, self.sync.dist
-        if odom is not None and dist is not None:
-            y, velocity = odom
-            out = self.controller.update(k / self.rate, y, Estimate(velocity=velocity, disturbance=dist))
-            omega = out.omega
-            if not all(math.isfinite(w) for w in omega):
-                out = None
-                if self.warn_throttle():
-                    self.get_logger().error(f"non-finite rotor speeds at step {k}: sending hover speed")
-        if out is None:
-            omega = self.hover
-            self.counts["fallback_steps"] += 1
-        else:
-            self.prev_psi = odom[0][5]
-        send = self.sync.computed(k)
-        if self.sync.stale:
-            self.sync.stale = False
-            self.get_logger().info(f"estimates are back at step {k}: control resumed")
-        if send:
-            self._send(k, omega, out)
-        self.count_step()
+    # ------------------------------------------------------------ core -> messages (sync.ControllerIO)
+    def law(self, k: int, y, velocity, disturbance):
+        return self.controller.update(k / self.rate, y, Estimate(velocity=velocity, disturbance=disturbance))
 
-    def _send(self, k: int, omega, out) -> None:
+    def error(self, text: str) -> None:
+        if self.warn_throttle():
+            self.get_logger().error(text)
+
+    def repeat(self) -> None:
+        self.cmd_pub.publish(self.cmd_data)
+        if self.ref_data:
+            self.ref_pub.publish(self.ref_data)
+
+    def send(self, k: int, omega, out) -> None:
         self.cmd_data = rotor_speeds_bytes(k, self.pns, omega)
         self.cmd_pub.publish(self.cmd_data)  # first: the loop's critical path
         if out is not None:
@@ -196,9 +139,6 @@ class ControllerNode(LoopNode):
             self.ref_data = b""
 
     # ------------------------------------------------------------ diagnostics, report
-    def diagnostics_warn(self) -> bool:
-        return bool(self.counts["rejected"] or self.counts["fallback_steps"] or self.counts["stale_steps"])
-
     def diagnostics_message(self) -> str:
         return "stale estimates: hovering" if self.sync.stale else f"last step {self.sync.last_k}"
 

@@ -40,10 +40,6 @@ class Diagnostics:
         self.message = "ok"
         self.warn = False
 
-    def maybe_publish(self) -> None:
-        if time.monotonic() >= self.next:
-            self.publish()
-
     def publish(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 

@@ -15,8 +15,8 @@ attributes; the skeleton does the rest, the same way for every node:
   ``rejected_by_reason``) with a throttled warning; :meth:`warn` is the
   same throttled warning alone;
 * :meth:`refresh_diagnostics` publishes the counters on ``diagnostics`` at
-  most once a second (``diagnostics_warn`` / ``diagnostics_message``
-  describe the state);
+  most once a second (its level is WARN while a counter of ``WARN_COUNTS``
+  is non-zero; ``diagnostics_message`` describes the state);
 * :meth:`run` spins until SIGINT / SIGTERM and prints the report
   (``QUAD_GPEBO_REPORT {json}``); the plant overrides it with its schedulers.
 
@@ -56,6 +56,7 @@ class LoopNode(Node):
     LOCAL_SCHEMA: type | None = None  # without a SCHEMA: a frozen dataclass of the node-local parameters
     NAMESPACE: str | None = topics.DEFAULT_NAMESPACE
     COUNTS: tuple[str, ...] = ()
+    WARN_COUNTS: tuple[str, ...] = ("rejected",)  # any of them non-zero: the diagnostics' level is WARN
     DIAGNOSTICS = True  # publish ``diagnostics`` (the recorder and player do not)
     STEP_COUNT = ""  # the counter whose first increment starts the CPU clock (count_step), and log_cpu's unit
     ERROR_EXIT: int | None = None  # exit code of any QuadGpeboError (run_node's error_exit); None: 2 / 3
@@ -129,7 +130,7 @@ class LoopNode(Node):
 
     # ------------------------------------------------------------ diagnostics
     def diagnostics_warn(self) -> bool:
-        return bool(self.counts.get("rejected"))
+        return any(self.counts.get(name) for name in self.WARN_COUNTS)
 
     def diagnostics_message(self) -> str:
         return "running"

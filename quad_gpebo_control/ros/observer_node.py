@@ -48,8 +48,8 @@ from quad_gpebo_control.params import ObserverParams
 from . import topics
 from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
     unwrap
-from .loop_node import LoopNode
 from .gate import InputGate
+from .loop_node import LoopNode
 from .qos import loop_qos, publisher_qos
 from .sync import PoseCommandPairing
 
@@ -63,6 +63,7 @@ class ObserverNode(LoopNode):
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ObserverParams, "estimates"
     COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected")
+    WARN_COUNTS = ("rejected", "held_commands")
 
     def setup(self, p: ObserverParams) -> None:
         nominal = RigidBody.from_params(p.model)
@@ -119,9 +120,6 @@ class ObserverNode(LoopNode):
         self.dist_pub.publish(self.dist_data)
 
     # ------------------------------------------------------------ diagnostics, report
-    def diagnostics_warn(self) -> bool:
-        return bool(self.counts["rejected"] or self.counts["held_commands"])
-
     def diagnostics_message(self) -> str:
         return f"kind {self.params.kind}, last step {self.pairing.last_k}"
 

@@ -49,13 +49,13 @@ class PlantNode(LoopNode):
     """The plant simulator node (see the module docstring); the I/O of its :class:`PlantLoop`."""
 
     NODE_NAME, SCHEMA, COUNTS = NODE_NAME, PlantParams, COUNTS
+    WARN_COUNTS = ("rejected", "missed_deadlines", "watchdog_ticks")
 
     def setup(self, p: PlantParams) -> None:
         self.rate, self.pns, self.lockstep = p.control_rate, period_ns(p.control_rate), p.timing == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
         self.viz = plant_views(self, self.cfg, plant)  # live views (ros/viz.py); None when off
         self.pose_data = b""
-        # /clock at a fixed rate, as ``ros2 bag play --clock``: each message costs the sim-time nodes ~75 us
         self.clock_every = max(1, int(round(self.rate / self.extra("clock_rate"))))
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, publisher_qos())
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
@@ -86,7 +86,7 @@ class PlantNode(LoopNode):
 
     def publish_rest(self, k: int, st, eta) -> None:
         pns = self.pns
-        if k % self.clock_every == 0:
+        if k % self.clock_every == 0:  # /clock at a fixed rate, as ``ros2 bag play --clock`` (~75 us each for a reader)
             self.clock_pub.publish(clock_bytes(k, pns))
         self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
         self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
@@ -156,9 +156,6 @@ class PlantNode(LoopNode):
         print(f"[INFO] [plant]: {line}", file=sys.stderr, flush=True)
         print_report(rep)
         return 0
-
-    def diagnostics_warn(self) -> bool:
-        return bool(self.counts["rejected"] or self.counts["missed_deadlines"] or self.counts["watchdog_ticks"])
 
     def report(self) -> dict:
         return self.loop.report(rejected_by_reason=dict(self.rejected_by_reason), published=dict(self.published))

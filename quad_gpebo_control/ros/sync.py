@@ -12,14 +12,33 @@ passes callables for the work (``estimate``, ``repeat``, ``reject``, ``warn``).
 * :class:`EstimatePairing` (controller): ``estimate/odometry`` and
   ``estimate/disturbance`` of the same step make one control step; with a pose
   time base (realtime) estimates older than ``timeout`` are stale.
+
+The controller's safe behaviours (all counted on ``diagnostics``), decided by
+:class:`EstimatePairing` (:meth:`~EstimatePairing.compute`, :meth:`~EstimatePairing.on_pose`):
+
+* A command is never non-finite: if the law yields a non-finite speed, or
+  the estimate of a step was unusable (non-finite, wrong frame), the hover
+  speed ``sqrt(m g / (4 C_T))`` is sent on all rotors for that step
+  (``fallback_steps``). In lockstep this also keeps the loop alive.
+* Stale estimates (``timing: realtime``): when a pose arrives and the newest
+  estimate is more than ``estimate_timeout`` older (by stamps, i.e. sim
+  time), the hover speed is sent for that pose's step (``stale_steps``),
+  until estimates return; then the law resumes (its command filter continues
+  from where it stopped). Estimates that arrive more than ``estimate_timeout``
+  behind the newest pose (a backlog after a stall) are dropped
+  (``stale_estimates``). In lockstep the plant waits for every command, so
+  estimates cannot go stale.
+* A repeated estimate stamp is answered with the cached command and
+  reference (idempotent); older stamps are rejected.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
-from typing import Callable
+from typing import Any, Callable, Protocol
 
-__all__ = ["PoseCommandPairing", "EstimatePairing", "NEW", "DUPLICATE", "OLD", "classify"]
+__all__ = ["PoseCommandPairing", "EstimatePairing", "ControllerIO", "NEW", "DUPLICATE", "OLD", "classify"]
 
 NEW, DUPLICATE, OLD = "new", "duplicate", "old"
 
@@ -129,6 +148,28 @@ class PoseCommandPairing:
         self.last_k = k
 
 
+class ControllerIO(Protocol):
+    """What :class:`EstimatePairing` needs from the controller node to act (:meth:`EstimatePairing.compute`)."""
+
+    def law(self, k: int, y: list, velocity: list, disturbance: list) -> Any:
+        """The control law at step k: its output (``.omega``, the rotor speeds)."""
+
+    def send(self, k: int, omega: list, out: Any) -> None:
+        """Publish the command of step k (``out`` None: a hover command, no reference)."""
+
+    def repeat(self) -> None:
+        """Publish the cached command and reference again."""
+
+    def reject(self, reason: str, text: str) -> None:
+        """Count a refused message (throttled warning)."""
+
+    def error(self, text: str) -> None:
+        """A throttled error line."""
+
+    def count_step(self) -> None:
+        """One more command computed."""
+
+
 class EstimatePairing:
     """The controller's pairing of odometry and disturbance estimates by step, and the stale check.
 
@@ -136,17 +177,24 @@ class EstimatePairing:
     ----------
     period : control period [s] (sim time of one step).
     timeout : ``estimate_timeout`` [s] (read on every check: a run-time change applies at once).
-    counts : the node's counters; ``stale_steps`` and ``stale_estimates`` are counted here.
+    counts : the node's counters; ``stale_steps`` and ``stale_estimates`` are counted here (and, with
+        ``io``, ``duplicates`` and ``fallback_steps``).
+    io, log, hover, realtime : to act, not only decide: the node (:class:`ControllerIO`), its logger,
+        the hover speeds, the timing.
 
-    The node asks :meth:`stamp` about every estimate's step, stores the decoded values with
-    :meth:`odometry` / :meth:`disturbance` (None if unusable): each returns the step to compute
-    when the pair is complete. :meth:`pose` (realtime only) is the stale-estimate time base.
+    The node asks :meth:`accept` (or :meth:`stamp`) about every estimate's step, stores the decoded
+    values with :meth:`odometry` / :meth:`disturbance` (None if unusable): each returns the step to
+    compute when the pair is complete (:meth:`compute`). :meth:`pose` / :meth:`on_pose` (realtime
+    only) are the stale-estimate time base.
     """
 
-    def __init__(self, period: float, timeout: Callable[[], float], counts: dict):
+    def __init__(self, period: float, timeout: Callable[[], float], counts: dict, *, io: ControllerIO | None = None,
+                 log=None, hover: list | None = None, realtime: bool = False):
         self.h = period
         self.timeout = timeout
         self.counts = counts
+        self.io, self.log, self.hover, self.realtime = io, log, hover, realtime
+        self.yaw: float | None = None  # the yaw of the last estimate the law used (to unwrap the next one)
         self.last_k: int | None = None  # last step a command was computed for
         self.odom_k, self.odom = -1, None  # (y, velocity) or None if unusable
         self.dist_k, self.dist = -1, None
@@ -190,3 +238,48 @@ class EstimatePairing:
         """The command of step ``k`` was computed: True if it is to be sent (no hover sent for ``k`` yet)."""
         self.last_k = k
         return k > self.stale_k
+
+    # ------------------------------------------------------------ acting (with ``io``)
+    def accept(self, k: int, topic: str) -> bool:
+        """An estimate of step ``k`` on ``topic``: True if new; an older one is rejected, a repeated
+        odometry answered with the cached command (once per pair: the disturbance's repeat is ignored)."""
+        kind = classify(k, self.last_k)
+        if kind == OLD:
+            self.io.reject("out_of_order", f"{topic} {k}: already at {self.last_k}")
+        elif kind == DUPLICATE and topic == "estimate/odometry":  # the observer repeats a step: repeat our answer
+            self.counts["duplicates"] += 1
+            self.io.repeat()
+        return kind == NEW
+
+    def compute(self, k: int) -> None:
+        """The pair of step ``k`` is complete: send the law's command, or the hover speed (counted)."""
+        if self.realtime and self.too_old(k):  # a backlog after a stall: too old to act on
+            return
+        out, odom, dist = None, self.odom, self.dist
+        if odom is not None and dist is not None:
+            y, velocity = odom
+            out = self.io.law(k, y, velocity, dist)
+            omega = out.omega
+            if not all(math.isfinite(w) for w in omega):
+                out = None
+                self.io.error(f"non-finite rotor speeds at step {k}: sending hover speed")
+        if out is None:
+            omega = self.hover
+            self.counts["fallback_steps"] += 1
+        else:
+            self.yaw = odom[0][5]
+        send = self.computed(k)
+        if self.stale:
+            self.stale = False
+            self.log.info(f"estimates are back at step {k}: control resumed")
+        if send:
+            self.io.send(k, omega, out)
+        self.io.count_step()
+
+    def on_pose(self, k: int) -> None:
+        """A valid pose ``k`` (realtime): the hover speed for it if the estimates are stale (warned once)."""
+        if self.pose(k):
+            if not self.stale:
+                self.stale = True
+                self.log.warning(f"estimates stale at step {k} (newest: {self.last_k}): hovering")
+            self.io.send(k, self.hover, None)

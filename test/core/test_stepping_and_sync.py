@@ -1,7 +1,9 @@
 """The plant's schedulers and watchdog (quad_sim/stepping.py) and the nodes' pairing (ros/sync.py), without ROS."""
 
+import math
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import pytest
 
@@ -170,6 +172,79 @@ def test_a_step_already_answered_with_hover_is_not_sent_again():
     s.pose(0)
     assert s.pose(1)  # hover sent for step 1
     assert not s.computed(1) and s.computed(2)
+
+
+class _Controller:
+    """The controller node's side of EstimatePairing (sync.ControllerIO); the law returns omega = [y[0]] * 4."""
+
+    def __init__(self, realtime=False, timeout=0.05):
+        self.counts = dict(commands=0, duplicates=0, fallback_steps=0, stale_steps=0, stale_estimates=0, rejected=0)
+        self.sent, self.repeats, self.rejects, self.errors, self.lines = [], 0, [], [], []
+        log = SimpleNamespace(info=lambda t: self.lines.append(("info", t)),
+                              warning=lambda t: self.lines.append(("warning", t)))
+        self.sync = EstimatePairing(0.01, lambda: timeout, self.counts, io=self, log=log, hover=[5.0] * 4,
+                                    realtime=realtime)
+
+    def law(self, k, y, velocity, disturbance):
+        return SimpleNamespace(omega=[y[0]] * 4)
+
+    def send(self, k, omega, out):
+        self.sent.append((k, omega[0], out is not None))
+
+    def repeat(self):
+        self.repeats += 1
+
+    def reject(self, reason, text):
+        self.rejects.append((reason, text))
+
+    def error(self, text):
+        self.errors.append(text)
+
+    def count_step(self):
+        self.counts["commands"] += 1
+
+    def step(self, k, y0, dist=(0.0,) * 6):
+        """Both estimates of step k, as the node hands them over (odometry first)."""
+        s = self.sync
+        for topic, value in (("estimate/odometry", ([y0] + [0.0] * 5, [0.0] * 6)), ("estimate/disturbance", dist)):
+            if s.accept(k, topic) and (s.odometry(k, value) if topic.endswith("odometry")
+                                       else s.disturbance(k, value)) is not None:
+                s.compute(k)
+
+
+def test_controller_sends_the_law_or_hover_and_answers_repeats():
+    c = _Controller()
+    c.step(0, 1.0)
+    c.step(1, math.nan)  # a non-finite command: hover, counted, an error line
+    c.step(1, 2.0)  # a repeat of step 1: the cached answer, once per pair
+    c.step(0, 3.0)  # older: rejected (both estimates)
+    assert c.sync.accept(2, "estimate/odometry") and c.sync.odometry(2, None) is None  # unusable odometry
+    assert c.sync.accept(2, "estimate/disturbance") and c.sync.disturbance(2, [0.0] * 6) == 2
+    c.sync.compute(2)
+    assert c.sent == [(0, 1.0, True), (1, 5.0, False), (2, 5.0, False)]  # step 2: unusable odometry -> hover
+    assert c.counts["fallback_steps"] == 2 and c.counts["commands"] == 3 and c.errors == [
+        "non-finite rotor speeds at step 1: sending hover speed"]
+    assert c.repeats == 1 and c.counts["duplicates"] == 1
+    assert c.rejects == [("out_of_order", "estimate/odometry 0: already at 1"),
+                         ("out_of_order", "estimate/disturbance 0: already at 1")]
+    assert c.sync.yaw == 0.0  # the yaw of the last estimate the law used (step 0's)
+
+
+def test_controller_hovers_on_stale_estimates_and_resumes():
+    c = _Controller(realtime=True, timeout=0.05)
+    c.step(0, 1.0)
+    c.sync.on_pose(5)
+    c.sync.on_pose(6)  # 0.06 s after the newest estimate: stale
+    c.sync.on_pose(7)
+    assert c.sent[1:] == [(6, 5.0, False), (7, 5.0, False)] and c.counts["stale_steps"] == 2
+    assert c.lines == [("warning", "estimates stale at step 6 (newest: 0): hovering")]
+    c.step(7, 2.0)  # the estimates of step 7 come back: already answered with hover, not sent again
+    c.step(8, 3.0)
+    assert c.sent[-1] == (8, 3.0, True) and len(c.sent) == 4
+    assert c.lines[-1] == ("info", "estimates are back at step 7: control resumed")
+    c.sync.on_pose(20)
+    c.step(9, 4.0)  # a backlog 0.11 s behind the newest pose: dropped
+    assert c.counts["stale_estimates"] == 1 and len(c.sent) == 5  # (pose 20 was answered with hover)
 
 
 def test_no_rclpy_needed():
