@@ -160,6 +160,8 @@ class PlantLoop:
 
     def recorder_lost(self) -> None:
         """The recorder is gone: stop waiting for it (the held command is integrated now)."""
+        self.log.warning(f"the recorder's recorder/ack publisher is gone at step {self.sched.k}: "
+                         "no longer waiting for it")
         omega = self.sched.recorder_lost()
         if omega is not None:
             self._advance(omega)

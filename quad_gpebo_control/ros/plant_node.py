@@ -97,11 +97,9 @@ class PlantNode(LoopNode):
         self.pose_pub.publish(self.pose_data)
 
     def recorder_gone(self) -> bool:
-        """The gating recorder is no longer there: stop waiting for it (counted, warned once)."""
+        """The gating recorder's ack publisher is no longer there: stop waiting for it (counted, warned once)."""
         if self.ack_sub is None or self.ack_sub.get_publisher_count() > 0:
             return False
-        self.get_logger().warning(f"the recorder's {RECORDER_ACK} publisher is gone at step {self.loop.sched.k}: "
-                                  "no longer waiting for it")
         self.ack_sub = None
         self.loop.recorder_lost()
         return True

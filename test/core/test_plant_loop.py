@@ -155,6 +155,8 @@ def test_lockstep_waits_for_the_recorder_and_stops_waiting_when_it_is_gone(clock
     node.gone = True  # the recorder dies with step 1 held
     loop.run_lockstep()
     assert loop.sched.k == 2 and loop.counts["recorder_lost"] == 1 and not loop.sched.gate_recorder
+    assert loop.log.lines == [("warning", "the recorder's recorder/ack publisher is gone at step 1: no longer "
+                                          "waiting for it")]
     loop.stopped()  # (the clocks of a run that was never started: wall 0)
     assert "steps held for the recorder 2" in loop.done_line(dict(loop.report(), wall_s=1.0, cycles_per_s=2.0))
 
