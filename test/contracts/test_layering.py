@@ -4,7 +4,7 @@ From the bottom up::
 
     core       errors, numerics, frames, model, profiles, params/, observers/, control/   (no ROS, no numba)
     compiled   kernels/ (numba: the core's arithmetic, compiled), numba_cache, observers/stage.py
-    quad_sim   plant, disturbances (the simulated vehicle)
+    quad_sim   plant, disturbances (the simulated vehicle), stepping and plant_loop (the plant node's run)
     offline    simulation, continuous, experiment, metrics, plots, montecarlo/, kernels/__main__ (warm-up)
     ros        ros/ (messages, the node skeleton, the nodes)
     tools      launch/ (supervision, runs through the nodes), bag/
