@@ -87,9 +87,14 @@ class ControllerNode(LoopNode):
             self.controller.trajectory = make_trajectory(new.trajectory)
 
     # ------------------------------------------------------------ messages -> core
+    def _new_step(self, msg, topic: str) -> int | None:
+        """The step of an estimate, if it is a new one (:meth:`.sync.EstimatePairing.accept`)."""
+        k = self.decode(step_from_bytes, msg, f"a {topic} message")
+        return k if k is not None and self.sync.accept(k, topic) else None
+
     def _on_odometry(self, msg) -> None:
-        k = self.decode(step_from_bytes, msg, "a estimate/odometry message")
-        if k is None or not self.sync.accept(k, "estimate/odometry"):
+        k = self._new_step(msg, "estimate/odometry")
+        if k is None:
             return
         odom = self.decode(odometry_from_bytes, msg, "an estimate/odometry message")  # (k, y, velocity)
         if odom is not None:
@@ -100,8 +105,8 @@ class ControllerNode(LoopNode):
             self.sync.compute(k)
 
     def _on_disturbance(self, msg) -> None:
-        k = self.decode(step_from_bytes, msg, "a estimate/disturbance message")
-        if k is None or not self.sync.accept(k, "estimate/disturbance"):
+        k = self._new_step(msg, "estimate/disturbance")
+        if k is None:
             return
         dist = self.decode(accel_from_bytes, msg, "an estimate/disturbance message")
         if self.sync.disturbance(k, dist if dist is None else dist[1]) is not None:
