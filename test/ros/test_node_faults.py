@@ -566,6 +566,7 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     try:
         plant.out.wait_for("all topics matched", 60)
         probe.wait_for_step(int(RT_RATE), 30)
+        killed_at = probe.k  # the newest command's step when the controller dies
         nodes[1].kill()
         plant.proc.wait(30)
     finally:
@@ -584,7 +585,11 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     omega = np.load(trace)["omega"]
     assert omega.shape == (n, 4) and np.isfinite(omega).all()
     hover = np.all(omega == HOVER, axis=1)
-    first = int(np.argmax(hover))
+    # the episode the kill starts. A loaded machine can stall the controller for > 0.1 s before the kill
+    # (seen at load 10: hover from step 87, then commands again): the watchdog rightly acts then too, and
+    # those ticks count, but the kill's episode is the one that must last to the end
+    first = killed_at + int(np.argmax(hover[killed_at:]))
+    assert hover[first], "the watchdog never acted after the kill"
     assert hover[first:].all(), "hover until the end of the run (the controller never came back)"
     assert int(hover.sum()) == ticks  # one watchdog tick = one period integrated at hover speed
     # before it, the last command was held for watchdog.timeout (ticks are wall-clock periods)
