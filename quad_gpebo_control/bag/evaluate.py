@@ -4,8 +4,8 @@ A bag of a run holds everything evaluation needs: the ground truth
 (``ground_truth/odometry``, ``ground_truth/disturbance``), the tracked
 ``reference``, the observer's ``estimate/*`` and the ``rotor_speeds``.
 :func:`load_run` turns a bag into the same :class:`~quad_gpebo_control.simulation.RunLog`
-the offline runner produces (messages decoded by
-:mod:`quad_gpebo_control.ros.conversions`, aligned by their step stamps), so
+the offline runner produces (the raw CDR messages decoded by
+:mod:`quad_gpebo_control.ros.codec`'s table, as the nodes decode them, aligned by their stamps), so
 the metrics, tables and figures are computed by the same code as offline.
 
 ``reestimate`` replays a bag's pose and rotor speeds through any observer
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BagError, MessageError
+from ..errors import BagError
 from ..metrics import convergence_time, tracking_metrics
 from ..observers.stage import ObserverStage
-from ..ros import conversions as conv
+from ..frames import unwrap
 from ..ros import topics
 from ..simulation import RunLog
 from .reader import open_bag
@@ -54,33 +54,25 @@ def load_run(path: str | Path, namespace: str = "/quad") -> RunLog:
     that do not decode (:class:`~quad_gpebo_control.errors.MessageError`) are skipped.
     """
     path = Path(path)
-    readers = {
-        _topic(namespace, topics.GROUND_TRUTH_ODOMETRY): ("truth", conv.read_odometry),
-        _topic(namespace, topics.REFERENCE): ("reference", conv.read_reference),
-        _topic(namespace, topics.ESTIMATE_ODOMETRY): ("estimate", conv.read_odometry),
-        _topic(namespace, topics.ESTIMATE_DISTURBANCE): ("estimate_disturbance", conv.read_accel),
-        _topic(namespace, topics.GROUND_TRUTH_DISTURBANCE): ("disturbance", conv.read_accel),
-        _topic(namespace, topics.ROTOR_SPEEDS): ("omega", conv.read_rotor_speeds),
-    }
-    series: dict[str, dict[int, object]] = {name: {} for name, _ in readers.values()}
+    names = {topics.GROUND_TRUTH_ODOMETRY: "truth", topics.REFERENCE: "reference", topics.ESTIMATE_ODOMETRY: "estimate",
+             topics.ESTIMATE_DISTURBANCE: "estimate_disturbance", topics.GROUND_TRUTH_DISTURBANCE: "disturbance",
+             topics.ROTOR_SPEEDS: "omega"}
+    readers = {_topic(namespace, t): name for t, name in names.items()}
+    series: dict[str, dict[int, tuple]] = {name: {} for name in readers.values()}
     with open_bag(path) as bag:
         metadata = bag.metadata
         present = set(bag.topics)
         for need in _NEEDED:
             if _topic(namespace, need) not in present:
                 raise BagError(f"{path}: no {_topic(namespace, need)} topic: cannot evaluate")
-        for m in bag.messages([t for t in readers if t in present]):
-            name, read = readers[m.topic]
-            try:
-                series[name][conv.stamp_to_ns(m.msg.header.stamp)] = read(m.msg)
-            except MessageError:
-                continue
+        for topic, stamp, values in bag.values([t for t in readers if t in present]):
+            series[readers[topic]][stamp] = values
     stamps = sorted(set(series["truth"]) & set(series["reference"]))[:-1]
     if len(stamps) < 2:
         raise BagError(f"{path}: fewer than two steps with both truth and reference")
     t = (np.array(stamps, dtype=np.int64) - stamps[0]) * 1e-9
 
-    def column(name: str, width: int, pick=lambda v: v) -> np.ndarray:
+    def column(name: str, width: int, pick=lambda v: v[0]) -> np.ndarray:  # v: the decoded values
         out = np.full((len(stamps), 1, width), np.nan)
         for i, s in enumerate(stamps):
             if s in series[name]:
@@ -88,7 +80,7 @@ def load_run(path: str | Path, namespace: str = "/quad") -> RunLog:
         return out
 
     state = column("truth", 12, lambda v: list(v[0]) + list(v[1]))
-    reference = column("reference", 6, lambda v: v[0])
+    reference = column("reference", 6)
     for arr, cols in ((state, (3, 4, 5)), (reference, (3, 4, 5))):  # continuous angles
         for c in cols:
             good = np.isfinite(arr[:, 0, c])
@@ -144,15 +136,8 @@ def reestimate(path, scenario, namespace: str = "/quad") -> tuple[RunLog, dict]:
     pose_topic, rotor_topic = _topic(namespace, topics.POSE), _topic(namespace, topics.ROTOR_SPEEDS)
     poses, commands = {}, {}
     with open_bag(path) as bag:
-        for m in bag.messages([pose_topic, rotor_topic]):
-            try:
-                stamp = conv.stamp_to_ns(m.msg.header.stamp)
-                if m.topic == pose_topic:
-                    poses[stamp] = conv.read_pose_stamped(m.msg)
-                else:
-                    commands[stamp] = conv.read_rotor_speeds(m.msg)
-            except MessageError:
-                continue
+        for topic, stamp, (values,) in bag.values([pose_topic, rotor_topic]):
+            (poses if topic == pose_topic else commands)[stamp] = values
     if len(poses) < 2:
         raise BagError(f"{path}: fewer than two poses: nothing to re-estimate")
     nominal = RigidBody.from_params(scenario.observer.model)
@@ -162,7 +147,7 @@ def reestimate(path, scenario, namespace: str = "/quad") -> tuple[RunLog, dict]:
     estimates, previous, last_psi = {}, None, None
     for s in stamps:
         y = list(poses[s])
-        y[5] = last_psi = conv.unwrap(y[5], last_psi)
+        y[5] = last_psi = unwrap(y[5], last_psi)
         est = stage.step(y, commands.get(previous) if previous is not None else None)
         estimates[s] = (est.velocity, est.disturbance)
         previous = s

@@ -2,8 +2,9 @@
 
 ROS-free (rosbags only). Messages are deserialised with the rosbags typestore of
 ROS 2 Jazzy (types the store lacks are registered from the definitions stored in
-the bag); the resulting objects have the same field names as rclpy messages, so
-the duck-typed converters in ``quad_gpebo_control.ros.conversions`` accept them.
+the bag); the resulting objects have the same field names as rclpy messages.
+The loop's topics are decoded from their raw CDR bytes by the nodes' own table
+(:mod:`quad_gpebo_control.ros.codec`) with :meth:`Bag.values`.
 
     with open_bag("bags/run-20260101T000000Z") as bag:
         print(bag.info())                       # topics, types, counts, duration
@@ -31,7 +32,7 @@ from typing import Any, NamedTuple, Self
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader
 
-from ..errors import BagError
+from ..errors import BagError, MessageError
 from .writer import jazzy_typestore
 
 __all__ = ["Bag", "BagInfo", "BagMessage", "TopicInfo", "bag_info", "deserialize_cdr", "open_bag", "read_messages"]
@@ -226,6 +227,27 @@ class Bag:
         for conn, t_ns, data in self._reader.messages(connections=conns, start=start_ns, stop=stop_ns):
             msg = data if raw else deserialize_cdr(data, conn.msgtype, store)
             yield BagMessage(conn.topic, t_ns, msg, conn.msgtype)
+
+    def values(self, topics: Iterable[str] | str) -> Iterator[tuple[str, int, tuple]]:
+        """``(topic, stamp_ns, values)`` of the messages of ``topics`` (all of a type in
+        :data:`~quad_gpebo_control.ros.codec.BY_TYPE`) in time order, decoded as the nodes decode them;
+        messages that do not decode (:class:`~quad_gpebo_control.errors.MessageError`) are skipped."""
+        from ..ros.codec import BY_TYPE
+
+        if isinstance(topics, str):
+            topics = [topics]
+        decoders = {}
+        for t in topics:
+            for c in self._conn_by_topic.get(t, []):
+                if c.msgtype not in BY_TYPE:
+                    raise BagError(f"{self.path}: {t} is a {c.msgtype}, not a type of the loop")
+                decoders[t] = BY_TYPE[c.msgtype].decode
+        for m in self.messages(topics, raw=True):
+            try:
+                stamp, *values = decoders[m.topic](m.msg, 1)  # period 1 ns: the stamp in ns
+            except MessageError:
+                continue
+            yield m.topic, stamp, tuple(values)
 
     def topic_messages(self, topic: str) -> Iterator[tuple[int, Any]]:
         """``(t_ns, msg)`` of one topic, in time order."""

@@ -98,12 +98,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import TIME_SOURCES  # noqa: F401 - re-exported (test_node_local_params)
+from quad_gpebo_control.ros import codec
 from quad_gpebo_control.ros import topics as contract
 from quad_gpebo_control.ros.loop_node import LoopNode, RCLError
 from quad_gpebo_control.ros.node_params import print_report, running, signal_count, stop_signal
 
 from .qos import default_offered_qos, qos_from_rclpy
-from .writer import BagWriter, leading_stamp_reader
+from .writer import BagWriter, jazzy_typestore
 
 NODE_NAME = "recorder"
 ACK_TOPIC = "recorder/ack"
@@ -231,7 +232,7 @@ class RecorderNode(LoopNode):
         writer = self.writer
         # diagnostics are stamped with each node's own clock (wall time for the plant): like
         # unstamped types, they take the latest loop stamp, so the bag keeps one time base
-        stamp_of = leading_stamp_reader(msgtype) if (self.time_source == "header"
+        stamp_of = codec.stamp_reader(msgtype, jazzy_typestore()) if (self.time_source == "header"
                                                       and msgtype != contract.DIAGNOSTICS.type) else None
         clock = self.get_clock()
         perf = time.perf_counter

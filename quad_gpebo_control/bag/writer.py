@@ -51,7 +51,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import struct
 import threading
 import time
 import warnings
@@ -71,7 +70,6 @@ __all__ = [
     "STORAGES",
     "BagWriter",
     "jazzy_typestore",
-    "leading_stamp_reader",
     "storage_file",
 ]
 
@@ -90,37 +88,6 @@ def storage_file(bag_dir: Path | str, storage: str) -> Path:
     """The storage file rosbags writes inside ``bag_dir`` (named after the directory)."""
     bag_dir = Path(bag_dir)
     return bag_dir / f"{bag_dir.name}{_SUFFIX[storage]}"
-
-
-_STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
-_LE = struct.Struct("<iI")
-_BE = struct.Struct(">iI")
-
-
-def leading_stamp_reader(msgtype: str, typestore=None):
-    """A function ``cdr_bytes -> stamp ns`` if ``msgtype`` begins with a stamp, else ``None``.
-
-    A message whose first field is a ``std_msgs/Header`` (or a
-    ``builtin_interfaces/Time``, e.g. ``rosgraph_msgs/Clock``) carries the
-    stamp as int32 sec + uint32 nanosec right after the 4-byte CDR
-    encapsulation header, so the stamp is read without deserialising.
-    """
-    ts = typestore or jazzy_typestore()
-    try:
-        fields = ts.fielddefs[msgtype][1]
-    except KeyError:
-        return None
-    if not fields:
-        return None
-    _name, (_kind, first) = fields[0]
-    if first not in _STAMP_TYPES:
-        return None
-
-    def stamp_ns(data) -> int:
-        sec, nsec = (_LE if data[1] else _BE).unpack_from(data, 4)
-        return sec * 1_000_000_000 + nsec
-
-    return stamp_ns
 
 
 class BagWriter:

@@ -1,12 +1,13 @@
-"""Fast CDR encoding and decoding of the loop's six message types (the nodes' hot path).
+"""CDR wire primitives for :mod:`.codec`: a layout language, templates and one general decoder.
 
 Building and parsing rclpy message objects costs more than the control law
 itself (measured on 2 cores: deserialising a ``nav_msgs/Odometry`` into
 Python objects ~40-160 us, a ``PoseStamped`` ~20-70 us, serialising ~15-40
-us), so the nodes subscribe with ``raw=True`` and publish ``bytes``, and this
-module reads and writes the CDR bytes directly with :mod:`struct`
-(a few microseconds per message). It knows message layouts only, nothing of
-the core: :mod:`.conversions` turns the fields into core values.
+us), so the nodes subscribe with ``raw=True`` and publish ``bytes``, read and
+written here with :mod:`struct` (a few microseconds per message). This module
+knows the wire format only, nothing of topics, frames or the core: the
+layouts of the six message types and what they carry are in :mod:`.codec`'s
+table.
 
 Format: classic CDR (XCDR1), little endian, as rmw_fastrtps produces it: a
 4-byte encapsulation header ``00 01 00 00``, then the fields, each aligned to
@@ -15,44 +16,55 @@ including the NUL, then the bytes; sequences a uint32 count, then the
 elements. Padding bytes are written as zeros (rmw leaves them undefined), and
 an empty ``float64[]`` is followed by alignment to 8, as rmw does. Anything else (big
 endian, truncated data) raises :class:`~quad_gpebo_control.errors.MessageError`
-(``malformed``); callers may then fall back to ``rclpy.serialization``.
+(``malformed``).
 
-Layouts (field order of the .msg definitions, Jazzy)::
-
-    Header           int32 sec, uint32 nanosec, string frame_id
-    PoseStamped      Header, Point (3 f64), Quaternion (4 f64)
-    Odometry         Header, string child_frame_id, Pose (7 f64), f64[36],
-                     Twist (6 f64), f64[36]
-    AccelStamped     Header, Accel (6 f64)
-    JointState       Header, string[] name, f64[] position, f64[] velocity, f64[] effort
-    MultiDOFJointTrajectory  Header, string[] joint_names, Point[] points with
-                     Transform[] (7 f64), Twist[] (6 f64), Twist[] accelerations,
-                     Duration time_from_start (int32, uint32)
-    Clock            Time (int32 sec, uint32 nanosec)
+A layout is a tuple of fields (:class:`Time`, :class:`String`,
+:class:`Strings`, :class:`Doubles`, :class:`DoubleSeq`, :class:`Seq`,
+:class:`Struct`) in the order of the ``.msg`` definition. From a layout and
+the value tree of one message (constants, with :data:`SLOT` where the numbers
+go) :func:`template` builds a :class:`Template` (encode = patch the numbers
+into the pre-serialised bytes; decode_fast = the same bytes with other
+numbers); :func:`decode` reads any message of the layout into a dict tree.
 """
 
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from typing import Any, Sequence
 
 from quad_gpebo_control.errors import MessageError
 
-__all__ = ["ENCAPSULATION", "Template", "pose_stamped_template", "odometry_template", "accel_stamped_template",
-           "joint_state_template", "reference_template", "clock_template", "decode_pose_stamped",
-           "decode_odometry", "decode_accel_stamped", "decode_joint_state", "decode_reference",
-           "decode_stamp"]
+__all__ = ["ENCAPSULATION", "SLOT", "Time", "String", "Strings", "Doubles", "DoubleSeq", "Seq", "Struct",
+           "Template", "template", "decode", "decode_stamp", "leading_stamp_ns"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 _BASE = 4  # alignment origin: after the encapsulation header
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
-_F64 = {n: struct.Struct(f"<{n}d") for n in (3, 4, 6, 7, 36)}
+_STAMP_BE = struct.Struct(">iI")
+_F64: dict[int, struct.Struct] = {}
+
+
+def _f64(n: int) -> struct.Struct:
+    st = _F64.get(n)
+    if st is None:
+        st = _F64[n] = struct.Struct(f"<{n}d")
+    return st
+
+
+class _Slot:
+    """Marks where a template's numbers go (a stamp, a group of doubles)."""
+
+    def __repr__(self) -> str:
+        return "SLOT"
+
+
+SLOT = _Slot()
 
 
 class _Writer:
-    """Builds a message once, recording where the variable fields go."""
+    """Serialises a value tree, recording where the :data:`SLOT` fields go."""
 
     def __init__(self):
         self.buf = bytearray(ENCAPSULATION)
@@ -65,39 +77,186 @@ class _Writer:
         self.align(4)
         self.buf += _U32.pack(v)
 
-    def stamp(self, slot: str) -> None:
-        self.align(4)
-        self.slots[slot] = (len(self.buf), _STAMP)
-        self.buf += _STAMP.pack(0, 0)
+    def slot(self, name: str, st: struct.Struct) -> None:
+        if name in self.slots:
+            raise ValueError(f"two slots named {name!r}")
+        self.slots[name] = (len(self.buf), st)
+        self.buf += b"\x00" * st.size
 
-    def string(self, s: str) -> None:
-        data = s.encode() + b"\x00"
-        self.u32(len(data))
-        self.buf += data
 
-    def strings(self, items: Sequence[str]) -> None:
-        self.u32(len(items))
-        for s in items:
-            self.string(s)
+def _align(off: int, n: int) -> int:
+    return off + ((-(off - _BASE)) % n)
 
-    def doubles(self, n: int, slot: str | None = None) -> None:
-        self.align(8)
-        if slot is not None:
-            self.slots[slot] = (len(self.buf), _F64[n] if n in _F64 else struct.Struct(f"<{n}d"))
-        self.buf += b"\x00" * (8 * n)
 
-    def header(self, frame_id: str) -> None:
-        self.stamp("stamp")
-        self.string(frame_id)
+def _count(buf, off: int) -> tuple[int, int]:
+    """A sequence's element count (checked against the buffer's size) and the offset after it."""
+    off = _align(off, 4)
+    (n,) = _U32.unpack_from(buf, off)
+    if n > len(buf):
+        raise MessageError("malformed", "bad sequence length")
+    return n, off + 4
 
-    def empty_doubles(self) -> None:
-        """An empty ``float64[]``: the count, then (as rmw does) alignment for the absent elements."""
-        self.u32(0)
-        self.align(8)
 
-    def done(self) -> "Template":
-        return Template(bytes(self.buf), self.slots)
+# --------------------------------------------------------------------------
+# Fields: each writes its value (template) and reads it back (general decoder)
+# --------------------------------------------------------------------------
 
+class Time:
+    """``builtin_interfaces/Time`` or ``Duration`` (int32 sec, uint32 nanosec): ``(sec, nanosec)``.
+
+    As a template value, :data:`SLOT` makes it the template's stamp; ``skip``
+    fields are written as zero and not read.
+    """
+
+    def __init__(self, name: str, skip: bool = False):
+        self.name, self.skip = name, skip
+
+    def write(self, w: _Writer, value) -> None:
+        w.align(4)
+        if value is SLOT:
+            w.slot("stamp", _STAMP)
+        else:
+            w.buf += _STAMP.pack(*(value or (0, 0)))
+
+    def read(self, buf, off: int):
+        off = _align(off, 4)
+        if self.skip:
+            return None, off + 8
+        return _STAMP.unpack_from(buf, off), off + 8
+
+
+class String:
+    """A ``string``."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def write(self, w: _Writer, value: str) -> None:
+        data = value.encode() + b"\x00"
+        w.u32(len(data))
+        w.buf += data
+
+    def read(self, buf, off: int):
+        off = _align(off, 4)
+        (n,) = _U32.unpack_from(buf, off)
+        off += 4
+        end = off + n
+        if n == 0 or end > len(buf) or buf[end - 1] != 0:
+            raise MessageError("malformed", "bad string")
+        return bytes(buf[off:end - 1]).decode(errors="replace"), end
+
+
+class Strings:
+    """A ``string[]``: a list of str."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._item = String(name)
+
+    def write(self, w: _Writer, value: Sequence[str]) -> None:
+        w.u32(len(value))
+        for s in value:
+            self._item.write(w, s)
+
+    def read(self, buf, off: int):
+        n, off = _count(buf, off)
+        out = []
+        for _ in range(n):
+            s, off = self._item.read(buf, off)
+            out.append(s)
+        return out, off
+
+
+class Doubles:
+    """A fixed group of ``n`` float64 (one or several nested fixed-size messages, e.g. a Pose is 7).
+
+    Template value :data:`SLOT` (the numbers go here) or None (zeros);
+    ``skip`` fields are not read (their value is None).
+    """
+
+    def __init__(self, name: str, n: int, skip: bool = False):
+        self.name, self.n, self.skip = name, n, skip
+        self._st = _f64(n)
+
+    def write(self, w: _Writer, value) -> None:
+        w.align(8)
+        if value is SLOT:
+            w.slot(self.name, self._st)
+        else:
+            w.buf += b"\x00" * self._st.size
+
+    def read(self, buf, off: int):
+        off = _align(off, 8)
+        if self.skip:
+            return None, off + self._st.size
+        return self._st.unpack_from(buf, off), off + self._st.size
+
+
+class DoubleSeq:
+    """A ``float64[]``: a tuple. Template value: the element count; a non-zero count is a slot."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def write(self, w: _Writer, value: int) -> None:
+        w.u32(value)
+        w.align(8)  # also for an empty sequence, as rmw does
+        if value:
+            w.slot(self.name, _f64(value))
+
+    def read(self, buf, off: int):
+        n, off = _count(buf, off)
+        if n == 0:
+            return (), off
+        off = _align(off, 8)
+        return _f64(n).unpack_from(buf, off), off + 8 * n
+
+
+class Struct:
+    """A nested message: a dict of its fields' values."""
+
+    def __init__(self, name: str, fields: tuple):
+        self.name, self.fields = name, fields
+
+    def write(self, w: _Writer, value: dict) -> None:
+        for f in self.fields:
+            f.write(w, value.get(f.name))
+
+    def read(self, buf, off: int):
+        out = {}
+        for f in self.fields:
+            out[f.name], off = f.read(buf, off)
+        return out, off
+
+
+class Seq:
+    """A sequence of nested messages: a list of dicts."""
+
+    def __init__(self, name: str, fields: tuple):
+        self.name = name
+        self._item = Struct(name, fields)
+
+    @property
+    def fields(self) -> tuple:
+        return self._item.fields
+
+    def write(self, w: _Writer, value: Sequence[dict]) -> None:
+        w.u32(len(value))
+        for item in value:
+            self._item.write(w, item)
+
+    def read(self, buf, off: int):
+        n, off = _count(buf, off)
+        out = []
+        for _ in range(n):
+            item, off = self._item.read(buf, off)
+            out.append(item)
+        return out, off
+
+
+# --------------------------------------------------------------------------
+# Templates and the general decoder
+# --------------------------------------------------------------------------
 
 class Template:
     """A serialised message with fixed strings and sizes; :meth:`encode` fills the numbers.
@@ -119,7 +278,7 @@ class Template:
             start = off + st.size
         self._constant.append((start, len(data), data[start:]))
 
-    def decode_fast(self, buf: bytes) -> tuple | None:
+    def decode_fast(self, buf) -> tuple | None:
         """``(sec, nanosec, *groups)`` if ``buf`` is this template with other numbers, else None.
 
         Only a message of the template's length whose every other byte (frames,
@@ -146,206 +305,48 @@ class Template:
         return bytes(buf)
 
 
-def pose_stamped_template(frame_id: str) -> Template:
-    """``geometry_msgs/PoseStamped``: groups ``pose`` (x, y, z, qx, qy, qz, qw)."""
+def template(layout: tuple, value: dict) -> Template:
+    """The :class:`Template` of the message ``value`` (a dict tree with :data:`SLOT` leaves) of ``layout``."""
     w = _Writer()
-    w.header(frame_id)
-    w.doubles(7, "pose")
-    return w.done()
+    Struct("", layout).write(w, value)
+    return Template(bytes(w.buf), w.slots)
 
 
-def odometry_template(frame_id: str, child_frame_id: str) -> Template:
-    """``nav_msgs/Odometry`` (zero covariances): groups ``pose`` (7), ``twist`` (6: linear, angular)."""
-    w = _Writer()
-    w.header(frame_id)
-    w.string(child_frame_id)
-    w.doubles(7, "pose")
-    w.doubles(36)
-    w.doubles(6, "twist")
-    w.doubles(36)
-    return w.done()
-
-
-def accel_stamped_template(frame_id: str) -> Template:
-    """``geometry_msgs/AccelStamped``: group ``accel`` (6: linear, angular)."""
-    w = _Writer()
-    w.header(frame_id)
-    w.doubles(6, "accel")
-    return w.done()
-
-
-def joint_state_template(frame_id: str, names: Sequence[str]) -> Template:
-    """``sensor_msgs/JointState`` with ``velocity`` only: group ``velocity`` (len(names))."""
-    w = _Writer()
-    w.header(frame_id)
-    w.strings(names)
-    w.empty_doubles()  # position
-    w.u32(len(names))
-    w.doubles(len(names), "velocity")
-    w.empty_doubles()  # effort
-    return w.done()
-
-
-def reference_template(frame_id: str, joint_name: str) -> Template:
-    """``trajectory_msgs/MultiDOFJointTrajectory``, one joint, one point with one transform and one
-    velocity, no accelerations, zero time_from_start: groups ``transform`` (7), ``velocity`` (6)."""
-    w = _Writer()
-    w.header(frame_id)
-    w.strings([joint_name])
-    w.u32(1)  # points
-    w.u32(1)  # transforms
-    w.doubles(7, "transform")
-    w.u32(1)  # velocities
-    w.doubles(6, "velocity")
-    w.u32(0)  # accelerations
-    w.align(4)
-    w.buf += _STAMP.pack(0, 0)  # time_from_start
-    return w.done()
-
-
-def clock_template() -> Template:
-    """``rosgraph_msgs/Clock``."""
-    w = _Writer()
-    w.stamp("stamp")
-    return w.done()
-
-
-# --------------------------------------------------------------------------
-# Decoding
-# --------------------------------------------------------------------------
-
-def _check(buf: bytes) -> None:
+def _check(buf) -> None:
     if buf[:4] != ENCAPSULATION:
         raise MessageError("malformed", f"not little-endian CDR (header {bytes(buf[:4]).hex()})")
 
 
-def _align(off: int, n: int) -> int:
-    return off + ((-(off - _BASE)) % n)
-
-
-def _string(buf: bytes, off: int) -> tuple[str, int]:
-    off = _align(off, 4)
-    (n,) = _U32.unpack_from(buf, off)
-    off += 4
-    end = off + n
-    if n == 0 or end > len(buf) or buf[end - 1] != 0:
-        raise MessageError("malformed", "bad string")
-    return bytes(buf[off:end - 1]).decode(errors="replace"), end
-
-
-def _count(buf: bytes, off: int) -> tuple[int, int]:
-    """A sequence's element count (checked against the buffer's size) and the offset after it."""
-    off = _align(off, 4)
-    (n,) = _U32.unpack_from(buf, off)
-    if n > len(buf):
-        raise MessageError("malformed", "bad sequence length")
-    return n, off + 4
-
-
-def _strings(buf: bytes, off: int) -> tuple[list[str], int]:
-    n, off = _count(buf, off)
-    out = []
-    for _ in range(n):
-        s, off = _string(buf, off)
-        out.append(s)
-    return out, off
-
-
-def _doubles(buf: bytes, off: int, n: int) -> tuple[tuple, int]:
-    off = _align(off, 8)
-    st = _F64.get(n) or struct.Struct(f"<{n}d")
-    return st.unpack_from(buf, off), off + 8 * n
-
-
-def _double_seq(buf: bytes, off: int) -> tuple[tuple, int]:
-    n, off = _count(buf, off)
-    if n == 0:
-        return (), off
-    return _doubles(buf, off, n)
-
-
-def _header(buf: bytes) -> tuple[int, int, str, int]:
+def decode(layout: tuple, buf) -> dict:
+    """Every field of a message of ``layout`` as a dict tree (``skip`` fields None); MessageError ``malformed``."""
     _check(buf)
-    sec, nanosec = _STAMP.unpack_from(buf, 4)
-    frame, off = _string(buf, 12)
-    return sec, nanosec, frame, off
+    try:
+        return Struct("", layout).read(buf, _BASE)[0]
+    except struct.error as err:
+        raise MessageError("malformed", f"truncated message ({err})") from None
 
 
-def _guard(fn):
-    def wrapper(buf):
-        try:
-            return fn(buf)
-        except struct.error as err:
-            raise MessageError("malformed", f"truncated message ({err})") from None
-    wrapper.__doc__ = fn.__doc__
-    wrapper.__name__ = fn.__name__
-    return wrapper
-
-
-@_guard
-def decode_stamp(buf: bytes) -> tuple[int, int]:
-    """``(sec, nanosec)`` of a Clock, or of any message starting with a Header."""
+def decode_stamp(buf) -> tuple[int, int]:
+    """``(sec, nanosec)`` of a Clock, or of any message starting with a Header (MessageError ``malformed``)."""
     _check(buf)
-    return _STAMP.unpack_from(buf, 4)
+    try:
+        return _STAMP.unpack_from(buf, _BASE)
+    except struct.error as err:
+        raise MessageError("malformed", f"truncated message ({err})") from None
 
 
-def _header_and_doubles(n: int, name: str, doc: str):
-    """A decoder of a Header followed by ``n`` doubles: ``(sec, nanosec, frame_id, values)``."""
-    def decode(buf: bytes) -> tuple[int, int, str, tuple]:
-        sec, nanosec, frame, off = _header(buf)
-        values, _ = _doubles(buf, off, n)
-        return sec, nanosec, frame, values
-    decode.__doc__, decode.__name__ = doc, name
-    return _guard(decode)
+def leading_stamp_ns(buf) -> int:
+    """Stamp (ns) of a message that begins with a Time, either endianness, unchecked (the recorder's time line)."""
+    sec, nsec = (_STAMP if buf[1] else _STAMP_BE).unpack_from(buf, _BASE)
+    return sec * 1_000_000_000 + nsec
 
 
-decode_pose_stamped = _header_and_doubles(7, "decode_pose_stamped",
-                                          "``(sec, nanosec, frame_id, (x, y, z, qx, qy, qz, qw))``.")
-decode_accel_stamped = _header_and_doubles(6, "decode_accel_stamped",
-                                           "``(sec, nanosec, frame_id, (linear xyz, angular xyz))``.")
-
-
-@_guard
-def decode_odometry(buf: bytes) -> tuple[int, int, str, str, tuple, tuple]:
-    """``(sec, nanosec, frame_id, child_frame_id, pose (7), twist (6))`` (covariances skipped)."""
-    sec, nanosec, frame, off = _header(buf)
-    child, off = _string(buf, off)
-    pose, off = _doubles(buf, off, 7)
-    off = _align(off, 8) + 8 * 36
-    twist, _ = _doubles(buf, off, 6)
-    return sec, nanosec, frame, child, pose, twist
-
-
-@_guard
-def decode_joint_state(buf: bytes) -> tuple[int, int, str, list, tuple, tuple, tuple]:
-    """``(sec, nanosec, frame_id, names, position, velocity, effort)``."""
-    sec, nanosec, frame, off = _header(buf)
-    names, off = _strings(buf, off)
-    position, off = _double_seq(buf, off)
-    velocity, off = _double_seq(buf, off)
-    effort, _ = _double_seq(buf, off)
-    return sec, nanosec, frame, names, position, velocity, effort
-
-
-@_guard
-def decode_reference(buf: bytes) -> tuple[int, int, str, list, list]:
-    """``(sec, nanosec, frame_id, joint_names, points)``; each point is
-    ``(transforms [7-tuples], velocities [6-tuples], accelerations [6-tuples])``."""
-    sec, nanosec, frame, off = _header(buf)
-    names, off = _strings(buf, off)
-    off = _align(off, 4)
-    (npoints,) = _U32.unpack_from(buf, off)
-    off += 4
-    points = []
-    for _ in range(min(npoints, len(buf))):
-        groups = []
-        for size in (7, 6, 6):
-            n, off = _count(buf, off)
-            items = []
-            for _ in range(n):
-                values, off = _doubles(buf, off, size)
-                items.append(values)
-            groups.append(items)
-        off = _align(off, 4) + 8  # time_from_start
-        points.append(tuple(groups))
-    return sec, nanosec, frame, names, points
+def walk(layout: tuple, value: Any, path: str = ""):
+    """``(path, field, value)`` of every leaf of a template value tree (constants and :data:`SLOT`), in order."""
+    for f in layout:
+        v = value.get(f.name) if isinstance(value, dict) else None
+        p = f"{path}{f.name}"
+        if isinstance(f, Struct):
+            yield from walk(f.fields, v or {}, p + ".")
+        else:
+            yield p, f, v

@@ -51,13 +51,13 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from quad_gpebo_control.control.trajectories import make_trajectory
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # the compiled CNFTSM, one step per message
+from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import ControllerParams
 
-from . import topics
-from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
-    rotor_speeds_bytes, step_from_bytes, unwrap
+from . import codec, topics
+from .codec import period_ns
 from .loop_node import LoopNode
 from .node_params import InputGate, loop_qos, publisher_qos
 from .sync import DUPLICATE, OLD, EstimatePairing
@@ -111,7 +111,7 @@ class ControllerNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _stamp(self, msg, topic: str) -> tuple[int | None, str]:
-        k = self.decode(step_from_bytes, msg, f"a {topic} message")
+        k = self.decode(codec.step, msg, f"a {topic} message")
         if k is None:
             return None, OLD
         kind = self.sync.stamp(k)
@@ -129,7 +129,7 @@ class ControllerNode(LoopNode):
                 self.ref_pub.publish(self.ref_data)
         if k is None or kind == DUPLICATE:
             return
-        odom = self.decode(odometry_from_bytes, msg, "an estimate/odometry message")  # (k, y, velocity)
+        odom = self.decode(codec.ODOMETRY.decode, msg, "an estimate/odometry message")  # (k, y, velocity)
         if odom is not None:
             _, y, velocity = odom
             y[5] = unwrap(y[5], self.prev_psi)
@@ -141,13 +141,13 @@ class ControllerNode(LoopNode):
         k, kind = self._stamp(msg, "estimate/disturbance")
         if k is None or kind == DUPLICATE:
             return
-        dist = self.decode(accel_from_bytes, msg, "an estimate/disturbance message")
+        dist = self.decode(codec.DISTURBANCE.decode, msg, "an estimate/disturbance message")
         if self.sync.disturbance(k, dist if dist is None else dist[1]) is not None:
             self._compute(k)
 
     def _on_pose(self, msg) -> None:
         try:  # the whole pose, not only its stamp: a bad pose must not move the stale-estimate time base
-            k, _ = pose_stamped_from_bytes(msg, self.pns)
+            k, _ = codec.POSE.decode(msg, self.pns)
         except MessageError:
             return  # the observer counts bad poses
         if self.sync.pose(k):
@@ -184,10 +184,10 @@ class ControllerNode(LoopNode):
         self.count_step()
 
     def _send(self, k: int, omega, out) -> None:
-        self.cmd_data = rotor_speeds_bytes(k, self.pns, omega)
+        self.cmd_data = codec.ROTOR_SPEEDS.encode(k, self.pns, omega)
         self.cmd_pub.publish(self.cmd_data)  # first: the loop's critical path
         if out is not None:
-            self.ref_data = reference_bytes(k, self.pns, out.reference, out.reference_rate)
+            self.ref_data = codec.REFERENCE.encode(k, self.pns, out.reference, out.reference_rate)
             self.ref_pub.publish(self.ref_data)
             if self.viz is not None and self.viz.due(k):
                 self.viz.add(k, out.reference[0:3], out.reference[3:6])

@@ -117,7 +117,7 @@ class LoopNode(Node):
         self.warn(f"rejected {text}")
 
     def decode(self, decoder, msg, what: str):
-        """``decoder(msg, self.pns)`` (a ``*_from_bytes`` of :mod:`.conversions`), or None after a
+        """``decoder(msg, self.pns)`` (a ``decode`` of :mod:`.codec`'s table), or None after a
         :meth:`reject` of the message (``rejected {what}: {error}``)."""
         try:
             return decoder(msg, self.pns)

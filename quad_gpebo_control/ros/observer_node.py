@@ -40,14 +40,14 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
 from quad_gpebo_control.observers.stage import ObserverStage
 from quad_gpebo_control.params import ObserverParams
 
-from . import topics
-from .conversions import accel_bytes, odometry_bytes, period_ns, pose_stamped_from_bytes, rotor_speeds_from_bytes, \
-    unwrap
+from . import codec, topics
+from .codec import period_ns
 from .loop_node import LoopNode
 from .node_params import InputGate, loop_qos, publisher_qos
 from .sync import PoseCommandPairing
@@ -91,7 +91,7 @@ class ObserverNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_pose(self, msg) -> None:
-        decoded = self.decode(pose_stamped_from_bytes, msg, "a pose message")
+        decoded = self.decode(codec.POSE.decode, msg, "a pose message")
         if decoded is not None:
             self.pairing.on_pose(*decoded, self._unwrap)
 
@@ -100,16 +100,16 @@ class ObserverNode(LoopNode):
         self.prev_psi = y[5]
 
     def _on_command(self, msg) -> None:
-        decoded = self.decode(rotor_speeds_from_bytes, msg, "a rotor_speeds message")
+        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.pairing.on_command(*decoded)
 
     # ------------------------------------------------------------ core -> messages
     def _estimate(self, k: int, y: list, omega) -> None:
         est = self.stage.step(y, omega)
-        self.odom_data = odometry_bytes(k, self.pns, y, est.velocity)
+        self.odom_data = codec.ODOMETRY.encode(k, self.pns, y, est.velocity)
         self.odom_pub.publish(self.odom_data)
-        self.dist_data = accel_bytes(k, self.pns, est.disturbance)
+        self.dist_data = codec.DISTURBANCE.encode(k, self.pns, est.disturbance)
         self.dist_pub.publish(self.dist_data)
         self.count_step()
 

@@ -68,9 +68,8 @@ from quad_gpebo_control.simulation import build_plant
 from quad_sim.disturbances import external_disturbance
 from quad_sim.stepping import COUNTS, Lockstep, Realtime, Trace, Watchdog
 
-from . import topics
-from .conversions import accel_bytes, clock_bytes, odometry_bytes, period_ns, pose_stamped_bytes, \
-    reference_from_bytes, rotor_speeds_from_bytes, step_from_bytes
+from . import codec, topics
+from .codec import period_ns
 from .loop_node import LoopNode
 from .node_params import PUBLISHER_DEPTH, REPORT_PREFIX, clock_qos, loop_qos, print_report, publisher_qos, running, \
     spin_for, spin_until, stop_signal
@@ -142,16 +141,16 @@ class PlantNode(LoopNode):
         if not math.isfinite(sum(st)):  # the vehicle diverged: end the run with one line, not a traceback
             raise DivergedError(f"the simulated vehicle diverged at step {k} (t = {k / self.rate:g} s): "
                                 "its state is no longer finite")
-        self.pose_data = pose_stamped_bytes(k, pns, st)
+        self.pose_data = codec.POSE.encode(k, pns, st)
         self.pose_pub.publish(self.pose_data)
         self.t_pub = time.perf_counter()
         if not self.lockstep:
             self.sched.published_at[k] = self.t_pub
         if k % self.clock_every == 0:
-            self.clock_pub.publish(clock_bytes(k, pns))
-        self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
+            self.clock_pub.publish(codec.CLOCK.encode(k, pns))
+        self.gt_odom_pub.publish(codec.ODOMETRY.encode(k, pns, st, st[6:12]))
         eta = self.plant.lumped_disturbance()
-        self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
+        self.gt_dist_pub.publish(codec.DISTURBANCE.encode(k, pns, eta))
         if self.viz is not None and self.viz.due(k):
             self.viz.publish(k, st)
         if k and self.trace is not None:
@@ -172,7 +171,7 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
-        decoded = self.decode(rotor_speeds_from_bytes, msg, "a rotor_speeds message")
+        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
         if decoded is None:
             return
         j, omega = decoded
@@ -205,7 +204,7 @@ class PlantNode(LoopNode):
             self.done.set_result(True)
 
     def _on_ack(self, msg) -> None:
-        j = self.decode(step_from_bytes, msg, f"a {RECORDER_ACK} message")
+        j = self.decode(codec.step, msg, f"a {RECORDER_ACK} message")
         omega = self.sched.on_ack(j) if j is not None else None
         if omega is not None:
             self._advance(omega)
@@ -223,7 +222,7 @@ class PlantNode(LoopNode):
         return True
 
     def _on_reference(self, msg) -> None:
-        decoded = self.decode(reference_from_bytes, msg, "a reference message")
+        decoded = self.decode(codec.REFERENCE.decode, msg, "a reference message")
         if decoded is not None:
             self.trace.add_reference(decoded[0], decoded[1])
 

@@ -1,7 +1,7 @@
 """Pairing messages by step stamp, and the stale-estimate fallback: plain classes, no ROS.
 
 The observer and controller nodes decode a message into ``(k, values)``
-(:mod:`.conversions`) and hand it here; these classes decide what to compute
+(:mod:`.codec`) and hand it here; these classes decide what to compute
 for which step and count what they did, exactly as the nodes' callbacks did
 when the logic lived in them. They know neither rclpy nor the core: the node
 passes callables for the work (``estimate``, ``repeat``, ``reject``, ``warn``).

@@ -271,19 +271,20 @@ def test_type_hashes_equal_rclpy_graph(tmp_path):
         rclpy.shutdown(context=ctx)
 
 
-def test_leading_stamp_reader_reads_every_contract_type():
-    """The recorder's header-time source: the stamp straight from rclpy's CDR bytes."""
+def test_stamp_reader_reads_every_contract_type():
+    """The recorder's header-time source (codec.stamp_reader): the stamp straight from rclpy's CDR bytes."""
     from rclpy.serialization import serialize_message
 
-    from quad_gpebo_control.bag.writer import leading_stamp_reader
+    from quad_gpebo_control.bag.writer import jazzy_typestore
+    from quad_gpebo_control.ros.codec import stamp_reader
 
     for rel, (t_ns, msg) in _rclpy_messages(7).items():
         msgtype = next(t.type for t in topics.ALL_TOPICS if t.name == rel)
-        stamp_of = leading_stamp_reader(msgtype)
+        stamp_of = stamp_reader(msgtype, jazzy_typestore())
         assert stamp_of is not None, msgtype
         assert stamp_of(serialize_message(msg)) == t_ns
-    assert leading_stamp_reader("std_msgs/msg/String") is None
-    assert leading_stamp_reader("nope_msgs/msg/Nope") is None
+    assert stamp_reader("std_msgs/msg/String", jazzy_typestore()) is None
+    assert stamp_reader("nope_msgs/msg/Nope", jazzy_typestore()) is None
 
 
 def test_refuses_to_overwrite(tmp_path):

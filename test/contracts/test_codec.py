@@ -1,4 +1,4 @@
-"""Messages <-> core values: conventions, round trips, validation (no DDS)."""
+"""The codec table (ros/codec.py): conventions, round trips, validation, the wire bytes (no DDS)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import MessageError
+from quad_gpebo_control import frames as conv  # the convention the codec uses
 from quad_gpebo_control.frames import thrust_direction
-from quad_gpebo_control.ros import cdr
-from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.ros import codec, topics
 from quad_gpebo_control.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
-PERIOD = conv.period_ns(1000.0)
+PERIOD = codec.period_ns(1000.0)
 RNG = random.Random(20261213)
 
 
@@ -46,8 +46,18 @@ def quat_matrix(x, y, z, w):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def new_reference():
-    return conv.new_reference(MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint, Transform, Twist)
+CLASSES = {codec.POSE: PoseStamped, codec.ODOMETRY: Odometry, codec.DISTURBANCE: AccelStamped,
+           codec.ROTOR_SPEEDS: JointState, codec.REFERENCE: MultiDOFJointTrajectory, codec.CLOCK: Clock}
+
+
+def message(entry, k, *values):
+    """The rclpy message of what ``entry.encode`` publishes (our bytes, deserialised by rclpy)."""
+    return deserialize_message(entry.encode(k, PERIOD, *values), CLASSES[entry])
+
+
+def decode(entry, msg, period=PERIOD):
+    """``entry.decode`` of an rclpy message (serialised by rclpy: its padding, the general decoder)."""
+    return entry.decode(serialize_message(msg), period)
 
 
 # ----------------------------------------------------------------------------- attitude
@@ -95,70 +105,80 @@ def test_body_rates_are_the_angular_velocity_of_r(seed):
                                                                                                    abs=1e-12)
 
 
+# ----------------------------------------------------------------------------- the table
+
+def test_every_topic_with_numbers_has_one_codec_of_its_type():
+    assert set(codec.CODECS) == set(topics.ALL_TOPICS) - {topics.DIAGNOSTICS}
+    for topic, entry in codec.CODECS.items():
+        assert entry.type == topic.type and topic in entry.topics
+    assert set(codec.BY_TYPE) == {t.type for t in codec.CODECS}
+
+
 # ----------------------------------------------------------------------------- stamps
 
 @pytest.mark.parametrize("rate", [1000.0, 500.0, 300.0, 250.0, 333.0])
 def test_stamp_round_trip(rate):
-    period = conv.period_ns(rate)
+    period = codec.period_ns(rate)
     for k in (0, 1, 7, 999, 1000, 49_999, 50_000, 10**7):
-        sec, nanosec = conv.stamp_from_step(k, period)
+        sec, nanosec = codec.stamp_from_step(k, period)
         assert 0 <= nanosec < 1_000_000_000
-        stamp = Clock().clock
-        stamp.sec, stamp.nanosec = sec, nanosec
-        assert conv.step_from_stamp(stamp, period) == k
+        clock = deserialize_message(codec.CLOCK.encode(k, period), Clock)
+        assert (clock.clock.sec, clock.clock.nanosec) == (sec, nanosec)
+        assert codec.CLOCK.decode(codec.CLOCK.encode(k, period), period) == (k,)
+        assert codec.step(codec.POSE.encode(k, period, [0.0] * 6), period) == k
 
 
 def test_stamp_between_steps_is_refused():
-    stamp = Clock().clock
-    stamp.sec, stamp.nanosec = 0, 1_500_000
-    with pytest.raises(MessageError, match="bad_stamp"):
-        conv.step_from_stamp(stamp, PERIOD)
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = 0, 1_500_000
+    for read in (lambda d: codec.step(d, PERIOD), lambda d: codec.CLOCK.decode(d, PERIOD)):
+        with pytest.raises(MessageError, match="bad_stamp"):
+            read(serialize_message(clock))
+    assert codec.CLOCK.decode(serialize_message(clock), 1) == (1_500_000,)  # period 1: the stamp in ns
 
 
 # ----------------------------------------------------------------------------- messages
 
 def test_pose_stamped_round_trip():
     pose = random_pose()
-    msg = PoseStamped()
-    conv.fill_pose_stamped(msg, 42, PERIOD, pose)
+    msg = message(codec.POSE, 42, pose)
     assert msg.header.frame_id == WORLD_FRAME
-    assert conv.step_from_stamp(msg.header.stamp, PERIOD) == 42
-    assert conv.read_pose_stamped(msg) == pytest.approx(pose, abs=1e-12)
+    k, back = decode(codec.POSE, msg)
+    assert k == 42
+    assert back == pytest.approx(pose, abs=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(20))
 def test_odometry_twist_is_body_frame_and_reads_back_to_world_velocity_and_euler_rates(seed):
     pose, velocity = random_pose(), random_vector(6)
-    msg = Odometry()
-    conv.fill_odometry(msg, 3, PERIOD, pose, velocity)
+    msg = message(codec.ODOMETRY, 3, pose, velocity)
     assert (msg.header.frame_id, msg.child_frame_id) == (WORLD_FRAME, BODY_FRAME)
     r = np.array(conv.rotation_matrix(*pose[3:]))
     lin = msg.twist.twist.linear
     np.testing.assert_allclose([lin.x, lin.y, lin.z], r.T @ velocity[:3], atol=1e-12)
     ang = msg.twist.twist.angular
     assert [ang.x, ang.y, ang.z] == pytest.approx(conv.euler_rates_to_body(pose[3:], velocity[3:]), abs=1e-12)
-    back_pose, back_velocity = conv.read_odometry(msg)
+    assert list(msg.pose.covariance) == [0.0] * 36 and list(msg.twist.covariance) == [0.0] * 36
+    k, back_pose, back_velocity = decode(codec.ODOMETRY, msg)
+    assert k == 3
     assert back_pose == pytest.approx(pose, abs=1e-12)
     assert back_velocity == pytest.approx(velocity, abs=1e-11)
 
 
 def test_accel_and_rotor_speeds_and_reference_round_trip():
     eta = random_vector(6)
-    msg = AccelStamped()
-    conv.fill_accel(msg, 5, PERIOD, eta)
-    assert conv.read_accel(msg) == eta
+    assert decode(codec.DISTURBANCE, message(codec.DISTURBANCE, 5, eta)) == (5, eta)
 
     omega = random_vector(4, 900.0)
-    js = JointState()
-    conv.fill_rotor_speeds(js, 5, PERIOD, omega)
+    js = message(codec.ROTOR_SPEEDS, 5, omega)
     assert list(js.name) == list(ROTOR_NAMES) and list(js.position) == [] and list(js.effort) == []
-    assert conv.read_rotor_speeds(js) == omega
+    assert decode(codec.ROTOR_SPEEDS, js) == (5, omega)
 
     ref, rate = random_pose(), random_vector(6)
-    m = new_reference()
-    conv.fill_reference(m, 5, PERIOD, ref, rate)
+    m = message(codec.REFERENCE, 5, ref, rate)
     assert list(m.joint_names) == [BODY_FRAME] and len(m.points) == 1 and list(m.points[0].accelerations) == []
-    back_ref, back_rate = conv.read_reference(m)
+    k, back_ref, back_rate = decode(codec.REFERENCE, m)
+    assert k == 5
     assert back_ref == pytest.approx(ref, abs=1e-12)
     assert back_rate == rate
 
@@ -167,14 +187,13 @@ def test_rotor_speeds_are_reordered_by_name():
     js = JointState()
     js.name = ["rotor_3", "rotor_1", "rotor_4", "rotor_2"]
     js.velocity = [3.0, 1.0, 4.0, 2.0]
-    assert conv.read_rotor_speeds(js) == [1.0, 2.0, 3.0, 4.0]
+    assert decode(codec.ROTOR_SPEEDS, js) == (0, [1.0, 2.0, 3.0, 4.0])
 
 
 # ----------------------------------------------------------------------------- bad messages
 
 def _pose_with(**changes):
-    msg = PoseStamped()
-    conv.fill_pose_stamped(msg, 1, PERIOD, [0.0] * 6)
+    msg = message(codec.POSE, 1, [0.0] * 6)
     for path, value in changes.items():
         obj = msg
         parts = path.split("__")
@@ -190,15 +209,38 @@ def _pose_with(**changes):
     ({"pose__orientation__w": float("nan")}, "non_finite"),
     ({"pose__orientation__w": 0.5}, "bad_quaternion"),
     ({"header__frame_id": "map"}, "bad_frame"),
+    ({"header__stamp__nanosec": 1_500_000}, "bad_stamp"),
 ])
 def test_bad_pose_is_refused(changes, reason):
     msg = _pose_with(**changes)
-    with pytest.raises(MessageError) as err:
-        conv.read_pose_stamped(msg)
+    with pytest.raises(MessageError) as err:  # rclpy's bytes: the general decoder
+        decode(codec.POSE, msg)
     assert err.value.reason == reason
-    with pytest.raises(MessageError) as err:  # the raw path refuses the same, for the same reason
-        conv.pose_stamped_from_bytes(serialize_message(msg), PERIOD)
-    assert err.value.reason == reason
+    ours = codec.POSE.template.encode(msg.header.stamp.sec, msg.header.stamp.nanosec, (
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z, msg.pose.orientation.x,
+        msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w))
+    if reason != "bad_frame":  # the template's fast path refuses the same, for the same reason
+        assert codec.POSE.template.decode_fast(ours) is not None
+        with pytest.raises(MessageError) as err:
+            codec.POSE.decode(ours, PERIOD)
+        assert err.value.reason == reason
+
+
+def test_the_first_fault_in_check_order_is_the_reason():
+    """Structure (frames, names, sizes), then the stamp, then the values, on both paths."""
+    msg = _pose_with(header__frame_id="map", header__stamp__nanosec=1, pose__position__x=float("nan"))
+    with pytest.raises(MessageError, match="bad_frame"):
+        decode(codec.POSE, msg)
+    msg.header.frame_id = WORLD_FRAME
+    with pytest.raises(MessageError, match="bad_stamp"):
+        decode(codec.POSE, msg)
+    bad_twist = codec.ODOMETRY.template.encode(0, 1, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), (float("nan"),) * 6)
+    with pytest.raises(MessageError, match="bad_stamp"):  # the fast path: the stamp before the values
+        codec.ODOMETRY.decode(bad_twist, PERIOD)
+    js = JointState()
+    js.name, js.velocity = ["m1", "m2", "m3", "m4"], [1.0, float("nan"), 3.0, 4.0]
+    with pytest.raises(MessageError, match="non_finite"):  # rotor names are values (they may be reordered)
+        decode(codec.ROTOR_SPEEDS, js)
 
 
 @pytest.mark.parametrize("names, velocity, reason", [
@@ -214,46 +256,67 @@ def test_bad_pose_is_refused(changes, reason):
 def test_bad_rotor_speeds_are_refused(names, velocity, reason):
     js = JointState()
     js.name, js.velocity = names, velocity
-    for read in (conv.read_rotor_speeds, lambda m: conv.rotor_speeds_from_bytes(serialize_message(m), PERIOD)):
-        with pytest.raises(MessageError) as err:
-            read(js)
-        assert err.value.reason == reason
+    with pytest.raises(MessageError) as err:
+        decode(codec.ROTOR_SPEEDS, js)
+    assert err.value.reason == reason
 
 
 def test_bad_odometry_accel_reference_are_refused():
-    odom = Odometry()
-    conv.fill_odometry(odom, 1, PERIOD, [0.0] * 6, [0.0] * 6)
+    odom = message(codec.ODOMETRY, 1, [0.0] * 6, [0.0] * 6)
     odom.child_frame_id = "world"
     with pytest.raises(MessageError, match="bad_frame"):
-        conv.read_odometry(odom)
+        decode(codec.ODOMETRY, odom)
     odom.child_frame_id = BODY_FRAME
     odom.twist.twist.angular.y = float("nan")
     with pytest.raises(MessageError, match="non_finite"):
-        conv.odometry_from_bytes(serialize_message(odom), PERIOD)
+        decode(codec.ODOMETRY, odom)
 
-    acc = AccelStamped()
-    conv.fill_accel(acc, 1, PERIOD, [0.0] * 6)
+    acc = message(codec.DISTURBANCE, 1, [0.0] * 6)
     acc.accel.angular.z = float("inf")
     with pytest.raises(MessageError, match="non_finite"):
-        conv.read_accel(acc)
+        decode(codec.DISTURBANCE, acc)
 
-    ref = new_reference()
-    conv.fill_reference(ref, 1, PERIOD, [0.0] * 6, [0.0] * 6)
+    ref = message(codec.REFERENCE, 1, [0.0] * 6, [0.0] * 6)
     ref.joint_names = ["rotor_1"]
     with pytest.raises(MessageError, match="bad_names"):
-        conv.reference_from_bytes(serialize_message(ref), PERIOD)
+        decode(codec.REFERENCE, ref)
     ref.joint_names = [BODY_FRAME]
     ref.points = []
     with pytest.raises(MessageError, match="bad_length"):
-        conv.read_reference(ref)
+        decode(codec.REFERENCE, ref)
+    ref = message(codec.REFERENCE, 1, [0.0] * 6, [0.0] * 6)
+    ref.points[0].velocities = []
+    with pytest.raises(MessageError, match=r"bad_length: points\[0\].velocities has 0 elements, expected 1"):
+        decode(codec.REFERENCE, ref)
 
 
 def test_truncated_or_big_endian_bytes_are_malformed():
-    data = conv.odometry_bytes(1, PERIOD, [0.0] * 6, [0.0] * 6)
+    data = codec.ODOMETRY.encode(1, PERIOD, [0.0] * 6, [0.0] * 6)
     with pytest.raises(MessageError, match="malformed"):
-        conv.odometry_from_bytes(data[:200], PERIOD)
+        codec.ODOMETRY.decode(data[:200], PERIOD)
     with pytest.raises(MessageError, match="malformed"):
-        conv.pose_stamped_from_bytes(b"\x00\x00\x00\x00" + data[4:84], PERIOD)
+        codec.POSE.decode(b"\x00\x00\x00\x00" + data[4:84], PERIOD)
+
+
+def test_stamp_reader_reads_every_contract_type_and_others_by_their_first_field():
+    """The recorder's time line: the table's types, and any type whose first field is a Header or a Time."""
+    from quad_gpebo_control.bag.writer import jazzy_typestore
+
+    store = jazzy_typestore()
+    k = 123_456
+    for entry in codec.BY_TYPE.values():
+        args = {codec.POSE: ([0.0] * 6,), codec.ODOMETRY: ([0.0] * 6, [0.0] * 6), codec.DISTURBANCE: ([0.0] * 6,),
+                codec.ROTOR_SPEEDS: ([0.0] * 4,), codec.REFERENCE: ([0.0] * 6, [0.0] * 6), codec.CLOCK: ()}[entry]
+        assert codec.stamp_reader(entry.type)(entry.encode(k, PERIOD, *args)) == k * PERIOD, entry.type
+    path = store.types["nav_msgs/msg/Path"](header=store.types["std_msgs/msg/Header"](
+        stamp=store.types["builtin_interfaces/msg/Time"](sec=3, nanosec=7), frame_id="world"), poses=[])
+    for little in (True, False):
+        data = store.serialize_cdr(path, "nav_msgs/msg/Path") if little else store.serialize_cdr(
+            path, "nav_msgs/msg/Path", little_endian=False)
+        assert codec.stamp_reader("nav_msgs/msg/Path", store)(bytes(data)) == 3_000_000_007
+    assert codec.stamp_reader("nav_msgs/msg/Path") is None  # no typestore: only the table's types
+    assert codec.stamp_reader("std_msgs/msg/String", store) is None
+    assert codec.stamp_reader("nope_msgs/msg/Nope", store) is None
 
 
 # ----------------------------------------------------------------------------- raw CDR path
@@ -322,71 +385,93 @@ def _masked(data: bytes, pad: set[int]) -> bytes:
     return bytes(0 if i in pad else b for i, b in enumerate(data))
 
 
+def _by_hand(entry, k, *values):
+    """The rclpy message the contract describes, built field by field (independently of the table)."""
+    sec, nanosec = divmod(k * PERIOD, 1_000_000_000)
+    msg = CLASSES[entry]()
+    if entry is codec.CLOCK:
+        msg.clock.sec, msg.clock.nanosec = sec, nanosec
+        return msg
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    msg.header.frame_id = "" if entry is codec.ROTOR_SPEEDS else WORLD_FRAME
+
+    def pose_into(point, quat, pose):
+        point.x, point.y, point.z = pose[:3]
+        quat.x, quat.y, quat.z, quat.w = conv.euler_to_quaternion(*pose[3:])
+
+    def vec6_into(twist, v):
+        twist.linear.x, twist.linear.y, twist.linear.z = v[:3]
+        twist.angular.x, twist.angular.y, twist.angular.z = v[3:]
+
+    if entry is codec.POSE:
+        pose_into(msg.pose.position, msg.pose.orientation, values[0])
+    elif entry is codec.ODOMETRY:
+        pose, velocity = values
+        msg.child_frame_id = BODY_FRAME
+        pose_into(msg.pose.pose.position, msg.pose.pose.orientation, pose)
+        vec6_into(msg.twist.twist, conv.body_twist(pose[3:], velocity))  # checked against R^T v above
+    elif entry is codec.DISTURBANCE:
+        vec6_into(msg.accel, values[0])
+    elif entry is codec.ROTOR_SPEEDS:
+        msg.name, msg.velocity = list(ROTOR_NAMES), list(values[0])
+    else:
+        point, transform, twist = MultiDOFJointTrajectoryPoint(), Transform(), Twist()
+        pose_into(transform.translation, transform.rotation, values[0])
+        vec6_into(twist, values[1])
+        point.transforms, point.velocities = [transform], [twist]
+        msg.joint_names, msg.points = [BODY_FRAME], [point]
+    return msg
+
+
 def test_raw_bytes_equal_what_rclpy_serialises():
-    """Our encoder's bytes equal rclpy's byte for byte, alignment padding masked (rmw leaves it
-    uninitialised; ours is zero); they deserialise to the fill_* message; rmw's bytes decode like read_*."""
+    """Our encoder's bytes equal rclpy's of the message built by hand, byte for byte with the alignment
+    padding masked (rmw leaves it uninitialised; ours is zero), and deserialise to a message equal to it;
+    rmw's bytes decode (general decoder) as ours (fast path) do."""
     pose, vel, eta, omega = random_pose(), random_vector(6), random_vector(6), random_vector(4, 800.0)
     ref, rate = random_pose(), random_vector(6)
     k = 123_456
-    cases = [
-        (PoseStamped, conv.fill_pose_stamped, (pose,), conv.pose_stamped_bytes, conv.pose_stamped_from_bytes,
-         conv.read_pose_stamped),
-        (Odometry, conv.fill_odometry, (pose, vel), conv.odometry_bytes, conv.odometry_from_bytes,
-         conv.read_odometry),
-        (AccelStamped, conv.fill_accel, (eta,), conv.accel_bytes, conv.accel_from_bytes, conv.read_accel),
-        (JointState, conv.fill_rotor_speeds, (omega,), conv.rotor_speeds_bytes, conv.rotor_speeds_from_bytes,
-         conv.read_rotor_speeds),
-        (MultiDOFJointTrajectory, conv.fill_reference, (ref, rate), conv.reference_bytes,
-         conv.reference_from_bytes, conv.read_reference),
-    ]
-    for cls, fill, args, encode, decode, read in cases:
-        msg = new_reference() if cls is MultiDOFJointTrajectory else cls()
-        fill(msg, k, PERIOD, *args)
-        ours = encode(k, PERIOD, *args)
+    cases = [(codec.POSE, (pose,)), (codec.ODOMETRY, (pose, vel)), (codec.DISTURBANCE, (eta,)),
+             (codec.ROTOR_SPEEDS, (omega,)), (codec.REFERENCE, (ref, rate)), (codec.CLOCK, ())]
+    for entry, args in cases:
+        name = entry.type
+        msg = _by_hand(entry, k, *args)
+        ours = entry.encode(k, PERIOD, *args)
         theirs = serialize_message(msg)
-        assert len(ours) == len(theirs), cls.__name__
-        msgtype = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
-        pad = _padding(theirs, msgtype)
-        assert _padding(ours, msgtype) == pad, cls.__name__
-        assert _masked(ours, pad) == _masked(theirs, pad), cls.__name__
-        assert not any(ours[i] for i in pad), cls.__name__  # our padding is zero
-        assert deserialize_message(ours, cls) == msg, cls.__name__
-        expected = read(msg)
-        expected = expected if isinstance(expected, tuple) else (expected,)
-        for data in (ours, theirs):  # fast path (our bytes) and general decoder (rmw's padding)
-            got = decode(data, PERIOD)
-            assert got[0] == k
-            for a, b in zip(got[1:], expected):
-                assert a == pytest.approx(b, abs=1e-12), cls.__name__
-    clock = deserialize_message(conv.clock_bytes(k, PERIOD), Clock)
-    assert (clock.clock.sec, clock.clock.nanosec) == conv.stamp_from_step(k, PERIOD)
-    assert conv.step_from_bytes(conv.clock_bytes(k, PERIOD), PERIOD) == k
+        assert len(ours) == len(theirs), name
+        pad = _padding(theirs, name)
+        assert _padding(ours, name) == pad, name
+        back = deserialize_message(ours, CLASSES[entry])
+        assert back == msg, name
+        assert _masked(ours, pad) == _masked(theirs, pad), name
+        assert not any(ours[i] for i in pad), name  # our padding is zero
+        assert entry.template.decode_fast(ours) is not None, name
+        assert entry.decode(theirs, PERIOD) == entry.decode(ours, PERIOD), name
+        assert entry.decode(ours, PERIOD)[0] == k, name
 
 
 def test_general_decoder_reads_other_frames_and_names():
-    msg = PoseStamped()
-    conv.fill_pose_stamped(msg, 2, PERIOD, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+    msg = message(codec.POSE, 2, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
     msg.header.frame_id = "a_much_longer_frame_name"
-    sec, nanosec, frame, values = cdr.decode_pose_stamped(serialize_message(msg))
-    assert (sec, nanosec, frame) == (0, 2_000_000, "a_much_longer_frame_name")
-    assert values[:3] == (1.0, 2.0, 3.0)
+    fields = codec.cdr.decode(codec.POSE.layout, serialize_message(msg))
+    assert fields["header"] == {"stamp": (0, 2_000_000), "frame_id": "a_much_longer_frame_name"}
+    assert fields["pose"][:3] == (1.0, 2.0, 3.0)
     js = JointState()
+    js.header.frame_id = "any frame"
     js.name = ["rotor_4", "rotor_3", "rotor_2", "rotor_1"]
     js.position = [0.5, 0.5, 0.5, 0.5]
     js.velocity = [4.0, 3.0, 2.0, 1.0]
     js.effort = [9.0, 9.0, 9.0, 9.0]
-    assert conv.rotor_speeds_from_bytes(serialize_message(js), PERIOD) == (0, [1.0, 2.0, 3.0, 4.0])
+    assert decode(codec.ROTOR_SPEEDS, js) == (0, [1.0, 2.0, 3.0, 4.0])
 
 
 def test_fast_path_is_only_taken_for_the_exact_layout():
     """A reference with an acceleration has other sizes: the general decoder reads it, correctly."""
     ref, rate = random_pose(), random_vector(6)
-    msg = new_reference()
-    conv.fill_reference(msg, 9, PERIOD, ref, rate)
+    msg = message(codec.REFERENCE, 9, ref, rate)
     msg.points[0].accelerations = [Twist()]
     data = serialize_message(msg)
-    assert cdr.reference_template(WORLD_FRAME, BODY_FRAME).decode_fast(data) is None
-    k, got_ref, got_rate = conv.reference_from_bytes(data, PERIOD)
+    assert codec.REFERENCE.template.decode_fast(data) is None
+    k, got_ref, got_rate = codec.REFERENCE.decode(data, PERIOD)
     assert k == 9 and got_ref == pytest.approx(ref, abs=1e-12) and got_rate == rate
-    ours = conv.reference_bytes(9, PERIOD, ref, rate)
-    assert cdr.reference_template(WORLD_FRAME, BODY_FRAME).decode_fast(ours) is not None
+    ours = codec.REFERENCE.encode(9, PERIOD, ref, rate)
+    assert codec.REFERENCE.template.decode_fast(ours) is not None
