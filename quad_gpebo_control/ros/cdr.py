@@ -84,13 +84,9 @@ class _Writer:
         self.buf += b"\x00" * st.size
 
 
-def _align(off: int, n: int) -> int:
-    return off + ((-(off - _BASE)) % n)
-
-
 def _count(buf, off: int) -> tuple[int, int]:
     """A sequence's element count (checked against the buffer's size) and the offset after it."""
-    off = _align(off, 4)
+    off += (_BASE - off) % 4
     (n,) = _U32.unpack_from(buf, off)
     if n > len(buf):
         raise MessageError("malformed", "bad sequence length")
@@ -119,7 +115,7 @@ class Time:
             w.buf += _STAMP.pack(*(value or (0, 0)))
 
     def read(self, buf, off: int):
-        off = _align(off, 4)
+        off += (_BASE - off) % 4
         if self.skip:
             return None, off + 8
         return _STAMP.unpack_from(buf, off), off + 8
@@ -137,7 +133,7 @@ class String:
         w.buf += data
 
     def read(self, buf, off: int):
-        off = _align(off, 4)
+        off += (_BASE - off) % 4
         (n,) = _U32.unpack_from(buf, off)
         off += 4
         end = off + n
@@ -186,7 +182,7 @@ class Doubles:
             w.buf += b"\x00" * self._st.size
 
     def read(self, buf, off: int):
-        off = _align(off, 8)
+        off += (_BASE - off) % 8
         if self.skip:
             return None, off + self._st.size
         return self._st.unpack_from(buf, off), off + self._st.size
@@ -208,7 +204,7 @@ class DoubleSeq:
         n, off = _count(buf, off)
         if n == 0:
             return (), off
-        off = _align(off, 8)
+        off += (_BASE - off) % 8
         return _f64(n).unpack_from(buf, off), off + 8 * n
 
 
@@ -217,6 +213,7 @@ class Struct:
 
     def __init__(self, name: str, fields: tuple):
         self.name, self.fields = name, fields
+        self._readers = [(f.name, f.read) for f in fields]
 
     def write(self, w: _Writer, value: dict) -> None:
         for f in self.fields:
@@ -224,8 +221,8 @@ class Struct:
 
     def read(self, buf, off: int):
         out = {}
-        for f in self.fields:
-            out[f.name], off = f.read(buf, off)
+        for name, read in self._readers:
+            out[name], off = read(buf, off)
         return out, off
 
 
@@ -277,32 +274,88 @@ class Template:
             self._constant.append((start, off, data[start:off]))
             start = off + st.size
         self._constant.append((start, len(data), data[start:]))
+        self.encode = self._encoder()
+        self.decode_fast = self._fast_decoder()
 
-    def decode_fast(self, buf) -> tuple | None:
-        """``(sec, nanosec, *groups)`` if ``buf`` is this template with other numbers, else None.
+    def _fast_decoder(self):
+        """``decode_fast(buf) -> (sec, nanosec, *groups) | None``: ``buf`` is this template with other numbers.
 
         Only a message of the template's length whose every other byte (frames,
         names, counts, padding, fixed fields) equals the template's takes this
         path: what :meth:`encode` produced does. Anything else (e.g. rmw's
         undefined padding bytes, other frames or sizes) returns None and needs
-        the general decoder.
+        the general decoder. Written out for up to two groups (the nodes' hot path).
         """
-        if len(buf) != len(self.data):
-            return None
-        for start, end, const in self._constant:
-            if buf[start:end] != const:
-                return None
-        off, st = self._stamp
-        return (*st.unpack_from(buf, off), *(s.unpack_from(buf, o) for o, s in self._rest))
+        size, (s_off, s_st), rest = len(self.data), self._stamp, self._rest
+        constant = [(a, b, c) for a, b, c in self._constant if b > a]
+        stamp = s_st.unpack_from
 
-    def encode(self, sec: int, nanosec: int, *groups: Sequence[float]) -> bytes:
-        """The message bytes for a stamp and the value groups in slot order (after the stamp)."""
-        buf = bytearray(self.data)
-        off, st = self._stamp
-        st.pack_into(buf, off, sec, nanosec)
-        for (off, st), values in zip(self._rest, groups):
-            st.pack_into(buf, off, *values)
-        return bytes(buf)
+        def same(buf) -> bool:
+            if len(buf) != size:
+                return False
+            for start, end, const in constant:
+                if buf[start:end] != const:
+                    return False
+            return True
+
+        if len(rest) == 1:
+            (o0, u0), = [(o, st.unpack_from) for o, st in rest]
+
+            def decode_fast(buf) -> tuple | None:
+                if not same(buf):
+                    return None
+                sec, nanosec = stamp(buf, s_off)
+                return sec, nanosec, u0(buf, o0)
+        elif len(rest) == 2:
+            (o0, u0), (o1, u1) = [(o, st.unpack_from) for o, st in rest]
+
+            def decode_fast(buf) -> tuple | None:
+                if not same(buf):
+                    return None
+                sec, nanosec = stamp(buf, s_off)
+                return sec, nanosec, u0(buf, o0), u1(buf, o1)
+        else:
+            def decode_fast(buf) -> tuple | None:
+                if not same(buf):
+                    return None
+                return (*stamp(buf, s_off), *(st.unpack_from(buf, o) for o, st in rest))
+        return decode_fast
+
+    def _encoder(self):
+        """``encode(sec, nanosec, *groups) -> bytes``: the message bytes for a stamp and the value groups in
+        slot order (after the stamp); written out for up to two groups (the nodes' hot path)."""
+        data, (s_off, s_st), rest = self.data, self._stamp, self._rest
+        stamp = s_st.pack_into
+        if len(rest) == 0:
+            def encode(sec: int, nanosec: int) -> bytes:
+                buf = bytearray(data)
+                stamp(buf, s_off, sec, nanosec)
+                return bytes(buf)
+        elif len(rest) == 1:
+            (o0, p0), = [(o, st.pack_into) for o, st in rest]
+
+            def encode(sec: int, nanosec: int, g0: Sequence[float]) -> bytes:
+                buf = bytearray(data)
+                stamp(buf, s_off, sec, nanosec)
+                p0(buf, o0, *g0)
+                return bytes(buf)
+        elif len(rest) == 2:
+            (o0, p0), (o1, p1) = [(o, st.pack_into) for o, st in rest]
+
+            def encode(sec: int, nanosec: int, g0: Sequence[float], g1: Sequence[float]) -> bytes:
+                buf = bytearray(data)
+                stamp(buf, s_off, sec, nanosec)
+                p0(buf, o0, *g0)
+                p1(buf, o1, *g1)
+                return bytes(buf)
+        else:
+            def encode(sec: int, nanosec: int, *groups: Sequence[float]) -> bytes:
+                buf = bytearray(data)
+                stamp(buf, s_off, sec, nanosec)
+                for (off, st), values in zip(rest, groups):
+                    st.pack_into(buf, off, *values)
+                return bytes(buf)
+        return encode
 
 
 def template(layout: tuple, value: dict) -> Template:
@@ -317,11 +370,12 @@ def _check(buf) -> None:
         raise MessageError("malformed", f"not little-endian CDR (header {bytes(buf[:4]).hex()})")
 
 
-def decode(layout: tuple, buf) -> dict:
-    """Every field of a message of ``layout`` as a dict tree (``skip`` fields None); MessageError ``malformed``."""
+def decode(layout: tuple | Struct, buf) -> dict:
+    """Every field of a message of ``layout`` (fields, or their :class:`Struct`) as a dict tree (``skip``
+    fields None); MessageError ``malformed``."""
     _check(buf)
     try:
-        return Struct("", layout).read(buf, _BASE)[0]
+        return (layout if isinstance(layout, Struct) else Struct("", layout)).read(buf, _BASE)[0]
     except struct.error as err:
         raise MessageError("malformed", f"truncated message ({err})") from None
 

@@ -211,37 +211,72 @@ def _written(value):
     return value
 
 
-def _collect(fields: tuple, ours: dict, got: dict, path: str, groups: list, args: list) -> None:
-    """Check a decoded message ``got`` against ``ours`` (field order; reasons as the module says) and
-    collect the numbers of the SLOT fields into ``groups`` and the Passed fields into ``args``."""
+_STAMP, _GROUP, _PASSED, _FRAME, _NAMES, _COUNT, _STRUCT, _SEQ = range(8)
+
+
+def _plan(fields: tuple, ours: dict, path: str = "") -> list:
+    """What the general decoder checks and collects, field by field: ``(kind, name, want, where, sub)``.
+
+    Against ``ours``: a String must equal it (``bad_frame``), a Strings too
+    (``bad_names``), a sequence must have its size (``bad_length``); SLOT
+    fields are collected as groups, :class:`Passed` ones as arguments;
+    :class:`Free`, non-SLOT stamps and doubles are neither checked nor collected.
+    """
+    plan = []
     for f in fields:
-        want, have, where = ours.get(f.name), got.get(f.name), path + f.name
+        want, where = ours.get(f.name), path + f.name
         if isinstance(want, Free) or (isinstance(f, (Time, Doubles)) and want is not SLOT):
             continue
         if isinstance(want, Passed):
-            args.append(have)
+            plan.append((_PASSED, f.name, None, where, None))
         elif isinstance(f, Time):
-            groups[0:0] = have  # the stamp goes first
+            plan.append((_STAMP, f.name, None, where, None))
         elif isinstance(f, Doubles):
-            groups.append(have)
+            plan.append((_GROUP, f.name, None, where, None))
         elif isinstance(f, String):
+            plan.append((_FRAME, f.name, want, where, None))
+        elif isinstance(f, Strings):
+            plan.append((_NAMES, f.name, list(want), where, None))
+        elif isinstance(f, DoubleSeq):
+            plan.append((_COUNT, f.name, want, where, None))
+        elif isinstance(f, Struct):
+            plan.append((_STRUCT, f.name, None, where, _plan(f.fields, want, where + ".")))
+        elif isinstance(f, Seq):
+            plan.append((_SEQ, f.name, len(want), where,
+                         [_plan(f.fields, w, f"{where}[{i}].") for i, w in enumerate(want)]))
+        else:  # pragma: no cover
+            raise TypeError(f"no plan for {f!r}")
+    return plan
+
+
+def _collect(plan: list, got: dict, groups: list, args: list) -> None:
+    """Run a :func:`_plan` over a decoded message ``got``: MessageError at the first fault (field order)."""
+    for kind, name, want, where, sub in plan:
+        have = got[name]
+        if kind == _GROUP:
+            groups.append(have)
+        elif kind == _STAMP:
+            groups[0:0] = have  # the stamp goes first
+        elif kind == _FRAME:
             if have != want:
                 raise MessageError("bad_frame", f"{where} is {have!r}, expected {want!r}")
-        elif isinstance(f, Strings):
-            if have != list(want):
-                raise MessageError("bad_names", f"{where} are {have}, expected {list(want)}")
-        elif isinstance(f, DoubleSeq):
+        elif kind == _STRUCT:
+            _collect(sub, have, groups, args)
+        elif kind == _PASSED:
+            args.append(have)
+        elif kind == _NAMES:
+            if have != want:
+                raise MessageError("bad_names", f"{where} are {have}, expected {want}")
+        elif kind == _COUNT:
             if len(have) != want:
                 raise MessageError("bad_length", f"{where} has {len(have)} elements, expected {want}")
             if want:
                 groups.append(have)
-        elif isinstance(f, Struct):
-            _collect(f.fields, want, have, where + ".", groups, args)
-        elif isinstance(f, Seq):
-            if len(have) != len(want):
-                raise MessageError("bad_length", f"{where} has {len(have)} elements, expected {len(want)}")
-            for i, (w, h) in enumerate(zip(want, have)):
-                _collect(f.fields, w, h, f"{where}[{i}].", groups, args)
+        else:  # _SEQ
+            if len(have) != want:
+                raise MessageError("bad_length", f"{where} has {len(have)} elements, expected {want}")
+            for item_plan, item in zip(sub, have):
+                _collect(item_plan, item, groups, args)
 
 
 class TopicCodec:
@@ -264,32 +299,73 @@ class TopicCodec:
         self.layout = layout
         self.ours = ours
         self.template = cdr.template(layout, _written(ours))
+        self._root = Struct("", layout)
+        self._plan = _plan(layout, ours)
         self.encode, self.decode = self._build(groups, values)
 
     def general(self, data) -> tuple:
         """``(sec, nanosec, *groups, *args)`` of any message of the type, checked against :attr:`ours`."""
-        fields = cdr.decode(self.layout, data)
         groups: list = []
         args: list = []
-        _collect(self.layout, self.ours, fields, "", groups, args)
+        _collect(self._plan, cdr.decode(self._root, data), groups, args)
         return (*groups, *args)
 
     def _build(self, groups: Callable, values: Callable):
+        """``encode`` and ``decode``, written out for the arities of the table (the nodes' hot path)."""
         encode_t, fast, general = self.template.encode, self.template.decode_fast, self.general
+        n_groups = len(self.template.slots) - 1
 
-        def encode(k: int, period: int, *core) -> bytes:
-            sec, nanosec = divmod(k * period, _NS)
-            return encode_t(sec, nanosec, *groups(*core))
+        def stamp_error(ns: int, period: int) -> MessageError:
+            return MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
 
-        def decode(data, period: int) -> tuple:
+        def decode_any(data, period: int) -> tuple:
             fields = fast(data)
             if fields is None:
                 fields = general(data)
             ns = fields[0] * _NS + fields[1]
             k, rest = divmod(ns, period)
             if rest or ns < 0:
-                raise MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
+                raise stamp_error(ns, period)
             return (k, *values(*fields[2:]))
+
+        if n_groups == 1:
+            def decode(data, period: int) -> tuple:
+                fields = fast(data)
+                if fields is None:
+                    return decode_any(data, period)
+                sec, nanosec, g0 = fields
+                ns = sec * _NS + nanosec
+                k, rest = divmod(ns, period)
+                if rest or ns < 0:
+                    raise stamp_error(ns, period)
+                return (k, *values(g0))
+        elif n_groups == 2:
+            def decode(data, period: int) -> tuple:
+                fields = fast(data)
+                if fields is None:
+                    return decode_any(data, period)
+                sec, nanosec, g0, g1 = fields
+                ns = sec * _NS + nanosec
+                k, rest = divmod(ns, period)
+                if rest or ns < 0:
+                    raise stamp_error(ns, period)
+                return (k, *values(g0, g1))
+        else:
+            decode = decode_any
+
+        arity = groups.__code__.co_argcount
+        if arity == 1:
+            def encode(k: int, period: int, a) -> bytes:
+                sec, nanosec = divmod(k * period, _NS)
+                return encode_t(sec, nanosec, *groups(a))
+        elif arity == 2:
+            def encode(k: int, period: int, a, b) -> bytes:
+                sec, nanosec = divmod(k * period, _NS)
+                return encode_t(sec, nanosec, *groups(a, b))
+        else:
+            def encode(k: int, period: int, *core) -> bytes:
+                sec, nanosec = divmod(k * period, _NS)
+                return encode_t(sec, nanosec, *groups(*core))
 
         encode.__doc__ = f"CDR bytes of a {self.type} of step ``k``."
         decode.__doc__ = f"``(k, *values)`` of the CDR bytes of a {self.type}, validated."
@@ -297,40 +373,40 @@ class TopicCodec:
 
 
 def _header(frame) -> dict:
-    return {"stamp": SLOT, "frame_id": frame}
+    return {"header.stamp": SLOT, "header.frame_id": frame}
 
 
-HEADER = Struct("header", (Time("stamp"), String("frame_id")))
+HEADER = (Time("header.stamp"), String("header.frame_id"))  # std_msgs/Header, flattened (fewer dicts to build)
 
 POSE = TopicCodec(
     (topics.POSE,),
-    (HEADER, Doubles("pose", 7)),  # Pose: Point (3), Quaternion (4)
-    {"header": _header(WORLD_FRAME), "pose": SLOT},
+    (*HEADER, Doubles("pose", 7)),  # Pose: Point (3), Quaternion (4)
+    {**_header(WORLD_FRAME), "pose": SLOT},
     lambda pose: (_pose7(pose),),
     lambda pose7: (_pose_values(pose7),))
 """``(k, pose)``; encode ``(k, period, pose)``."""
 
 ODOMETRY = TopicCodec(
     (topics.ESTIMATE_ODOMETRY, topics.GROUND_TRUTH_ODOMETRY),
-    (HEADER, String("child_frame_id"), Doubles("pose", 7), Doubles("pose_covariance", 36, skip=True),
+    (*HEADER, String("child_frame_id"), Doubles("pose", 7), Doubles("pose_covariance", 36, skip=True),
      Doubles("twist", 6), Doubles("twist_covariance", 36, skip=True)),  # Twist: linear (3), angular (3)
-    {"header": _header(WORLD_FRAME), "child_frame_id": BODY_FRAME, "pose": SLOT, "twist": SLOT},
+    {**_header(WORLD_FRAME), "child_frame_id": BODY_FRAME, "pose": SLOT, "twist": SLOT},
     lambda pose, velocity: (_pose7(pose), body_twist(pose[3:6], velocity)),
     _odometry_values)
 """``(k, pose, velocity)`` (the core's velocity: world linear, Euler-angle rates); encode the same."""
 
 DISTURBANCE = TopicCodec(
     (topics.ESTIMATE_DISTURBANCE, topics.GROUND_TRUTH_DISTURBANCE),
-    (HEADER, Doubles("accel", 6)),  # Accel: linear (3), angular (3)
-    {"header": _header(WORLD_FRAME), "accel": SLOT},
+    (*HEADER, Doubles("accel", 6)),  # Accel: linear (3), angular (3)
+    {**_header(WORLD_FRAME), "accel": SLOT},
     lambda eta: ([float(v) for v in eta[:6]],),
     lambda accel: (_values6(accel, "accel"),))
 """``(k, eta_2)``; encode ``(k, period, eta_2)``."""
 
 ROTOR_SPEEDS = TopicCodec(
     (topics.ROTOR_SPEEDS,),
-    (HEADER, Strings("name"), DoubleSeq("position"), DoubleSeq("velocity"), DoubleSeq("effort")),
-    {"header": _header(Free("")), "name": Passed(ROTOR_NAMES), "position": Free(0), "velocity": 4, "effort": Free(0)},
+    (*HEADER, Strings("name"), DoubleSeq("position"), DoubleSeq("velocity"), DoubleSeq("effort")),
+    {**_header(Free("")), "name": Passed(ROTOR_NAMES), "position": Free(0), "velocity": 4, "effort": Free(0)},
     lambda omega: ([float(w) for w in omega[:4]],),
     _rotor_values)
 """``(k, omega)`` in ROTOR_NAMES order; encode ``(k, period, omega)``."""
@@ -338,10 +414,10 @@ ROTOR_SPEEDS = TopicCodec(
 _TWIST = (Doubles("twist", 6),)
 REFERENCE = TopicCodec(
     (topics.REFERENCE,),
-    (HEADER, Strings("joint_names"),
+    (*HEADER, Strings("joint_names"),
      Seq("points", (Seq("transforms", (Doubles("transform", 7),)),  # Transform: translation (3), rotation (4)
                     Seq("velocities", _TWIST), Seq("accelerations", _TWIST), Time("time_from_start", skip=True)))),
-    {"header": _header(WORLD_FRAME), "joint_names": [BODY_FRAME],
+    {**_header(WORLD_FRAME), "joint_names": [BODY_FRAME],
      "points": [{"transforms": [{"transform": SLOT}], "velocities": [{"twist": SLOT}], "accelerations": Free([]),
                  "time_from_start": None}]},
     lambda reference, rate: (_pose7(reference), [float(v) for v in rate[:6]]),

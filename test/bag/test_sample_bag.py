@@ -12,7 +12,7 @@ import pytest
 
 from quad_gpebo_control.bag.evaluate import evaluate_bags, load_run
 from quad_gpebo_control.bag.reader import bag_info
-from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.ros import codec
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "bags" / "sample-gpebo"
@@ -72,10 +72,12 @@ def test_replaying_the_sample_into_the_observer_node_reproduces_its_estimates(ro
     rclpy.init(context=context, domain_id=ros_env.domain_id)
     try:
         node = rclpy.create_node("replay_check", context=context)
-        node.create_subscription(Odometry, "/quad/estimate/odometry",
-                                 lambda m: received.__setitem__(conv.stamp_to_ns(m.header.stamp),
-                                                                conv.read_odometry(m)[1]),
-                                 QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE))
+        def on_odometry(data: bytes) -> None:
+            stamp, _pose, velocity = codec.ODOMETRY.decode(data, 1)
+            received[stamp] = velocity
+
+        node.create_subscription(Odometry, "/quad/estimate/odometry", on_odometry,
+                                 QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + 20

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import MessageError
-from quad_gpebo_control import frames as conv  # the convention the codec uses
+from quad_gpebo_control import frames  # the convention the codec uses
 from quad_gpebo_control.frames import thrust_direction
 from quad_gpebo_control.ros import codec, topics
 from quad_gpebo_control.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
@@ -64,9 +64,9 @@ def decode(entry, msg, period=PERIOD):
 
 @pytest.mark.parametrize("angles", random_angles())
 def test_euler_quaternion_round_trip(angles):
-    q = conv.euler_to_quaternion(*angles)
+    q = frames.euler_to_quaternion(*angles)
     assert math.isclose(sum(c * c for c in q), 1.0, rel_tol=1e-14)
-    back = conv.quaternion_to_euler(*q)
+    back = frames.quaternion_to_euler(*q)
     assert back == pytest.approx(angles, abs=1e-12)
 
 
@@ -77,16 +77,16 @@ def test_quaternion_is_rz_ry_rx_and_its_third_column_is_the_thrust_direction(ang
     ry = np.array([[math.cos(theta), 0, math.sin(theta)], [0, 1, 0], [-math.sin(theta), 0, math.cos(theta)]])
     rz = np.array([[math.cos(psi), -math.sin(psi), 0], [math.sin(psi), math.cos(psi), 0], [0, 0, 1]])
     r = rz @ ry @ rx
-    np.testing.assert_allclose(quat_matrix(*conv.euler_to_quaternion(*angles)), r, atol=1e-14)
-    np.testing.assert_allclose(np.array(conv.rotation_matrix(*angles)), r, atol=1e-14)
+    np.testing.assert_allclose(quat_matrix(*frames.euler_to_quaternion(*angles)), r, atol=1e-14)
+    np.testing.assert_allclose(np.array(frames.rotation_matrix(*angles)), r, atol=1e-14)
     np.testing.assert_allclose(r[:, 2], thrust_direction(angles), atol=1e-14)
 
 
 def test_unwrap_picks_the_branch_nearest_the_previous_yaw():
-    assert conv.unwrap(0.1, None) == 0.1
-    assert conv.unwrap(-math.pi + 0.1, math.pi - 0.05) == pytest.approx(math.pi + 0.1)
-    assert conv.unwrap(math.pi - 0.1, -math.pi + 0.05 - 4 * math.pi) == pytest.approx(-math.pi - 0.1 - 4 * math.pi)
-    assert conv.unwrap(0.3, 0.2) == 0.3
+    assert frames.unwrap(0.1, None) == 0.1
+    assert frames.unwrap(-math.pi + 0.1, math.pi - 0.05) == pytest.approx(math.pi + 0.1)
+    assert frames.unwrap(math.pi - 0.1, -math.pi + 0.05 - 4 * math.pi) == pytest.approx(-math.pi - 0.1 - 4 * math.pi)
+    assert frames.unwrap(0.3, 0.2) == 0.3
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -96,12 +96,12 @@ def test_body_rates_are_the_angular_velocity_of_r(seed):
     angles = rng.uniform([-2, -1.3, -3], [2, 1.3, 3])
     rates = rng.uniform(-2, 2, 3)
     h = 1e-6
-    r0 = np.array(conv.rotation_matrix(*(angles - h * rates)))
-    r1 = np.array(conv.rotation_matrix(*(angles + h * rates)))
-    omega_hat = np.array(conv.rotation_matrix(*angles)).T @ (r1 - r0) / (2 * h)
+    r0 = np.array(frames.rotation_matrix(*(angles - h * rates)))
+    r1 = np.array(frames.rotation_matrix(*(angles + h * rates)))
+    omega_hat = np.array(frames.rotation_matrix(*angles)).T @ (r1 - r0) / (2 * h)
     expected = [omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]]
-    assert conv.euler_rates_to_body(angles, rates) == pytest.approx(expected, abs=1e-7)
-    assert conv.body_rates_to_euler(angles, conv.euler_rates_to_body(angles, rates)) == pytest.approx(rates,
+    assert frames.euler_rates_to_body(angles, rates) == pytest.approx(expected, abs=1e-7)
+    assert frames.body_rates_to_euler(angles, frames.euler_rates_to_body(angles, rates)) == pytest.approx(rates,
                                                                                                    abs=1e-12)
 
 
@@ -153,11 +153,11 @@ def test_odometry_twist_is_body_frame_and_reads_back_to_world_velocity_and_euler
     pose, velocity = random_pose(), random_vector(6)
     msg = message(codec.ODOMETRY, 3, pose, velocity)
     assert (msg.header.frame_id, msg.child_frame_id) == (WORLD_FRAME, BODY_FRAME)
-    r = np.array(conv.rotation_matrix(*pose[3:]))
+    r = np.array(frames.rotation_matrix(*pose[3:]))
     lin = msg.twist.twist.linear
     np.testing.assert_allclose([lin.x, lin.y, lin.z], r.T @ velocity[:3], atol=1e-12)
     ang = msg.twist.twist.angular
-    assert [ang.x, ang.y, ang.z] == pytest.approx(conv.euler_rates_to_body(pose[3:], velocity[3:]), abs=1e-12)
+    assert [ang.x, ang.y, ang.z] == pytest.approx(frames.euler_rates_to_body(pose[3:], velocity[3:]), abs=1e-12)
     assert list(msg.pose.covariance) == [0.0] * 36 and list(msg.twist.covariance) == [0.0] * 36
     k, back_pose, back_velocity = decode(codec.ODOMETRY, msg)
     assert k == 3
@@ -397,7 +397,7 @@ def _by_hand(entry, k, *values):
 
     def pose_into(point, quat, pose):
         point.x, point.y, point.z = pose[:3]
-        quat.x, quat.y, quat.z, quat.w = conv.euler_to_quaternion(*pose[3:])
+        quat.x, quat.y, quat.z, quat.w = frames.euler_to_quaternion(*pose[3:])
 
     def vec6_into(twist, v):
         twist.linear.x, twist.linear.y, twist.linear.z = v[:3]
@@ -409,7 +409,7 @@ def _by_hand(entry, k, *values):
         pose, velocity = values
         msg.child_frame_id = BODY_FRAME
         pose_into(msg.pose.pose.position, msg.pose.pose.orientation, pose)
-        vec6_into(msg.twist.twist, conv.body_twist(pose[3:], velocity))  # checked against R^T v above
+        vec6_into(msg.twist.twist, frames.body_twist(pose[3:], velocity))  # checked against R^T v above
     elif entry is codec.DISTURBANCE:
         vec6_into(msg.accel, values[0])
     elif entry is codec.ROTOR_SPEEDS:
@@ -453,7 +453,7 @@ def test_general_decoder_reads_other_frames_and_names():
     msg = message(codec.POSE, 2, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
     msg.header.frame_id = "a_much_longer_frame_name"
     fields = codec.cdr.decode(codec.POSE.layout, serialize_message(msg))
-    assert fields["header"] == {"stamp": (0, 2_000_000), "frame_id": "a_much_longer_frame_name"}
+    assert (fields["header.stamp"], fields["header.frame_id"]) == ((0, 2_000_000), "a_much_longer_frame_name")
     assert fields["pose"][:3] == (1.0, 2.0, 3.0)
     js = JointState()
     js.header.frame_id = "any frame"

@@ -1,15 +1,16 @@
-"""Fuzzing the message converters: anything either reads as finite values or raises MessageError.
+"""Fuzzing the codec table (:mod:`quad_gpebo_control.ros.codec`): anything either decodes to finite
+values or raises MessageError.
 
-No DDS, no rclpy. Two ways in, as the nodes and the bag tools use them:
+No DDS. Two ways in, as the nodes and the bag tools see messages:
 
-* duck-typed messages (``read_*`` of :mod:`quad_gpebo_control.ros.conversions`, what rosbags'
-  objects go through): ``types.SimpleNamespace`` trees with random floats (NaN, +-inf, huge,
-  subnormal), unit and non-unit quaternions, frames, wrong sequence lengths, wrong, missing or
-  repeated rotor names, arrays as lists, tuples or numpy arrays;
-* raw CDR bytes (``*_from_bytes``, the nodes' hot path, and :mod:`quad_gpebo_control.ros.cdr`'s
-  decoders): random bytes, random bytes behind a valid encapsulation header, and valid messages of
-  every layout (fast-path templates and other frames / names, which take the general decoder)
-  truncated, extended or with random bytes overwritten.
+* messages of any shape, serialised by rclpy (what another ROS 2 program publishes; the general
+  decoder): trees with random floats (NaN, +-inf, huge, subnormal), unit and non-unit quaternions,
+  frames, stamps, wrong sequence lengths, wrong, missing or repeated rotor names, arrays as lists,
+  tuples or numpy arrays, built as ``types.SimpleNamespace`` and copied into rclpy messages;
+* raw CDR bytes (``decode``, the nodes' hot path, and :func:`quad_gpebo_control.ros.cdr.decode`
+  of each layout): random bytes, random bytes behind a valid encapsulation header, and valid
+  messages of every layout (fast-path templates and other frames / names, which take the general
+  decoder) truncated, extended or with random bytes overwritten.
 
 Injected: the above. Must happen: a converter returns values that are all finite (floats) of
 the documented shape, or raises MessageError with one of the documented ``reason`` keys.
@@ -27,12 +28,12 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from quad_gpebo_control.errors import MessageError
-from quad_gpebo_control.ros import cdr
-from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.frames import euler_to_quaternion
+from quad_gpebo_control.ros import cdr, codec
 from quad_gpebo_control.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 
 FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-PERIOD = conv.period_ns(1000.0)
+PERIOD = codec.period_ns(1000.0)
 REASONS = {"non_finite", "bad_length", "bad_names", "bad_frame", "bad_stamp", "bad_quaternion", "malformed"}
 
 # ----------------------------------------------------------------------------- strategies
@@ -163,14 +164,55 @@ def _shape(value):
     return None
 
 
-# ----------------------------------------------------------------------------- duck-typed messages
+# ----------------------------------------------------------------------------- messages of any shape
+
+_ELEMENT = {"points": "MultiDOFJointTrajectoryPoint", "transforms": "Transform", "velocities": "Twist",
+            "accelerations": "Twist"}
+
+
+def _fill(msg, tree):
+    """Copy a SimpleNamespace tree into the rclpy message ``msg`` (lists of trees become messages)."""
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
+
+    classes = {"MultiDOFJointTrajectoryPoint": MultiDOFJointTrajectoryPoint, "Transform": Transform, "Twist": Twist}
+    for name, value in vars(tree).items():
+        if isinstance(value, NS):
+            _fill(getattr(msg, name), value)
+        elif name in _ELEMENT:
+            items = []
+            for v in value:
+                item = classes[_ELEMENT[name]]()
+                _fill(item, v)
+                items.append(item)
+            setattr(msg, name, items)
+        elif isinstance(value, (list, tuple, np.ndarray)) and name != "name" and name != "joint_names":
+            setattr(msg, name, [float(v) for v in value])
+        else:
+            setattr(msg, name, value)
+    return msg
+
+
+def _bytes(tree, msgtype: str) -> bytes:
+    """rclpy's CDR bytes of the message ``tree`` describes."""
+    import importlib
+
+    from rclpy.serialization import serialize_message
+
+    pkg, _, name = msgtype.split("/")
+    return serialize_message(_fill(getattr(importlib.import_module(f"{pkg}.msg"), name)(), tree))
+
+
+def _decoded(entry, tree):
+    return entry.decode(_bytes(tree, entry.type), PERIOD)
+
 
 @FUZZ
 @given(msg=pose_stamped_msgs())
-def test_read_pose_stamped_is_finite_or_message_error(msg):
-    finite_or_message_error(lambda: conv.read_pose_stamped(msg), 6)
-    finite_or_message_error(lambda: conv.read_pose(msg.pose), 6)
-    finite_or_message_error(lambda: conv.step_from_stamp(msg.header.stamp, PERIOD))
+def test_any_pose_stamped_is_finite_or_message_error(msg):
+    finite_or_message_error(lambda: _decoded(codec.POSE, msg)[1], 6)
+    data = _bytes(msg, codec.POSE.type)
+    finite_or_message_error(lambda: codec.step(data, PERIOD))
 
 
 @FUZZ
@@ -179,20 +221,20 @@ def test_read_pose_stamped_is_finite_or_message_error(msg):
                 pose=NS(pose=NS(position=NS(x=0.0, y=0.0, z=0.0),
                                 orientation=NS(x=0.0, y=math.sqrt(0.5), z=0.0, w=math.sqrt(0.5)))),
                 twist=NS(twist=NS(linear=NS(x=0.0, y=0.0, z=0.0), angular=NS(x=0.0, y=0.0, z=1e300)))))
-def test_read_odometry_is_finite_or_message_error(msg):
-    finite_or_message_error(lambda: conv.read_odometry(msg), (6, 6))
+def test_any_odometry_is_finite_or_message_error(msg):
+    finite_or_message_error(lambda: _decoded(codec.ODOMETRY, msg)[1:], (6, 6))
 
 
 @FUZZ
 @given(msg=accel_msgs())
-def test_read_accel_is_finite_or_message_error(msg):
-    finite_or_message_error(lambda: conv.read_accel(msg), 6)
+def test_any_accel_is_finite_or_message_error(msg):
+    finite_or_message_error(lambda: _decoded(codec.DISTURBANCE, msg)[1], 6)
 
 
 @FUZZ
 @given(msg=joint_state_msgs())
-def test_read_rotor_speeds_is_finite_or_message_error(msg):
-    out = finite_or_message_error(lambda: conv.read_rotor_speeds(msg), 4)
+def test_any_rotor_speeds_is_finite_or_message_error(msg):
+    out = finite_or_message_error(lambda: _decoded(codec.ROTOR_SPEEDS, msg)[1], 4)
     if out is not None:  # accepted: exactly the four rotors, reordered by name
         assert sorted(msg.name) == sorted(ROTOR_NAMES) and len(msg.velocity) == 4
         assert out == [float(msg.velocity[list(msg.name).index(n)]) for n in ROTOR_NAMES]
@@ -200,8 +242,8 @@ def test_read_rotor_speeds_is_finite_or_message_error(msg):
 
 @FUZZ
 @given(msg=reference_msgs())
-def test_read_reference_is_finite_or_message_error(msg):
-    finite_or_message_error(lambda: conv.read_reference(msg), (6, 6))
+def test_any_reference_is_finite_or_message_error(msg):
+    finite_or_message_error(lambda: _decoded(codec.REFERENCE, msg)[1:], (6, 6))
 
 
 # ----------------------------------------------------------------------------- raw CDR bytes
@@ -213,24 +255,41 @@ def _valid_messages():
     f7, f6 = st.lists(floats, min_size=7, max_size=7), st.lists(floats, min_size=6, max_size=6)
     sec_ns = stamps
     world = frame(WORLD_FRAME)
-    pose = st.builds(lambda f, s, v: ("pose", cdr.pose_stamped_template(f).encode(*s, v)), world, sec_ns, f7)
-    odom = st.builds(lambda f, c, s, p, t: ("odometry", cdr.odometry_template(f, c).encode(*s, p, t)),
-                     world, frame(BODY_FRAME), sec_ns, f7, f6)
-    accel = st.builds(lambda f, s, v: ("accel", cdr.accel_stamped_template(f).encode(*s, v)), world, sec_ns, f6)
+    def header(f):
+        return {"header.stamp": cdr.SLOT, "header.frame_id": f}
+
+    def layout(entry, value):
+        """A template of ``entry``'s layout with other constants (frames, names): another sender's message."""
+        return cdr.template(entry.layout, value)
+
+    pose = st.builds(lambda f, s, v: ("pose", layout(codec.POSE, {**header(f), "pose": cdr.SLOT}).encode(
+        *s, v)), world, sec_ns, f7)
+    odom = st.builds(lambda f, c, s, p, t: ("odometry", layout(codec.ODOMETRY, {
+        **header(f), "child_frame_id": c, "pose": cdr.SLOT, "twist": cdr.SLOT}).encode(*s, p, t)),
+        world, frame(BODY_FRAME), sec_ns, f7, f6)
+    accel = st.builds(lambda f, s, v: ("accel", layout(codec.DISTURBANCE, {**header(f), "accel": cdr.SLOT})
+                                       .encode(*s, v)), world, sec_ns, f6)
 
     @st.composite
     def rotor(draw):
         names = draw(name_lists)
         values = draw(st.lists(floats, min_size=len(names), max_size=len(names)))
-        return "rotor_speeds", cdr.joint_state_template(draw(frame("")), names).encode(*draw(sec_ns), values)
+        value = {**header(draw(frame(""))), "name": names, "position": 0, "velocity": len(names),
+                 "effort": 0}
+        if not names:  # no velocity slot: a message without numbers
+            return "rotor_speeds", layout(codec.ROTOR_SPEEDS, value).encode(*draw(sec_ns))
+        return "rotor_speeds", layout(codec.ROTOR_SPEEDS, value).encode(*draw(sec_ns), values)
 
-    ref = st.builds(lambda f, j, s, t, v: ("reference", cdr.reference_template(f, j).encode(*s, t, v)),
-                    world, frame(BODY_FRAME), sec_ns, f7, f6)
-    clock = st.builds(lambda s: ("clock", cdr.clock_template().encode(*s)), sec_ns)
+    ref = st.builds(lambda f, j, s, t, v: ("reference", layout(codec.REFERENCE, {
+        **header(f), "joint_names": [j], "points": [{"transforms": [{"transform": cdr.SLOT}],
+                                                             "velocities": [{"twist": cdr.SLOT}],
+                                                             "accelerations": []}]}).encode(*s, t, v)),
+        world, frame(BODY_FRAME), sec_ns, f7, f6)
+    clock = st.builds(lambda s: ("clock", codec.CLOCK.template.encode(*s)), sec_ns)
     fast = st.builds(lambda k, pose6, vel6, omega: ("any", [
-        conv.pose_stamped_bytes(k, PERIOD, pose6), conv.odometry_bytes(k, PERIOD, pose6, vel6),
-        conv.accel_bytes(k, PERIOD, vel6), conv.rotor_speeds_bytes(k, PERIOD, omega),
-        conv.reference_bytes(k, PERIOD, pose6, vel6), conv.clock_bytes(k, PERIOD)]),
+        codec.POSE.encode(k, PERIOD, pose6), codec.ODOMETRY.encode(k, PERIOD, pose6, vel6),
+        codec.DISTURBANCE.encode(k, PERIOD, vel6), codec.ROTOR_SPEEDS.encode(k, PERIOD, omega),
+        codec.REFERENCE.encode(k, PERIOD, pose6, vel6), codec.CLOCK.encode(k, PERIOD)]),
         steps, st.lists(plain, min_size=6, max_size=6), st.lists(plain, min_size=6, max_size=6),
         st.lists(plain, min_size=4, max_size=4))
     return pose | odom | accel | rotor() | ref | clock | fast
@@ -259,21 +318,20 @@ def damaged(draw):
 
 raw_bytes = (st.binary(max_size=600) | st.binary(max_size=600).map(lambda b: cdr.ENCAPSULATION + b) | damaged())
 
-FROM_BYTES = {  # converter -> shape of what follows the step index
-    conv.pose_stamped_from_bytes: 6,
-    conv.odometry_from_bytes: (6, 6),
-    conv.accel_from_bytes: 6,
-    conv.rotor_speeds_from_bytes: 4,
-    conv.reference_from_bytes: (6, 6),
+FROM_BYTES = {  # decode -> shape of what follows the step index
+    codec.POSE.decode: 6,
+    codec.ODOMETRY.decode: (6, 6),
+    codec.DISTURBANCE.decode: 6,
+    codec.ROTOR_SPEEDS.decode: 4,
+    codec.REFERENCE.decode: (6, 6),
 }
-DECODERS = (cdr.decode_stamp, cdr.decode_pose_stamped, cdr.decode_odometry, cdr.decode_accel_stamped,
-            cdr.decode_joint_state, cdr.decode_reference)
+DECODERS = (cdr.decode_stamp, *(lambda data, e=entry: cdr.decode(e.layout, data) for entry in codec.BY_TYPE.values()))
 
 
 @settings(FUZZ, max_examples=600)
-@given(data=raw_bytes, period=st.sampled_from([PERIOD, conv.period_ns(500.0), conv.period_ns(333.0)]))
-@example(data=cdr.odometry_template(WORLD_FRAME, BODY_FRAME).encode(  # yaw 45 deg: two 1e308 sum to inf
-    0, 0, (0.0, 0.0, 0.0, *conv.euler_to_quaternion(0.0, 0.0, math.pi / 4)), (1.7e308, 1.7e308, 0.0, 0.0, 0.0, 0.0)),
+@given(data=raw_bytes, period=st.sampled_from([PERIOD, codec.period_ns(500.0), codec.period_ns(333.0)]))
+@example(data=codec.ODOMETRY.template.encode(  # yaw 45 deg: two 1e308 sum to inf
+    0, 0, (0.0, 0.0, 0.0, *euler_to_quaternion(0.0, 0.0, math.pi / 4)), (1.7e308, 1.7e308, 0.0, 0.0, 0.0, 0.0)),
     period=PERIOD)
 def test_from_bytes_is_finite_or_message_error(data, period):
     for convert, shape in FROM_BYTES.items():
@@ -281,8 +339,8 @@ def test_from_bytes_is_finite_or_message_error(data, period):
         if out is not None:
             k, *values = out
             assert isinstance(k, int) and k >= 0
-            assert _shape(values[0] if len(values) == 1 else values) == shape, (convert.__name__, out)
-    k = finite_or_message_error(lambda: conv.step_from_bytes(data, period))
+            assert _shape(values[0] if len(values) == 1 else values) == shape, (convert.__doc__, out)
+    k = finite_or_message_error(lambda: codec.step(data, period))
     assert k is None or (isinstance(k, int) and k >= 0)
 
 
@@ -305,4 +363,4 @@ def test_from_bytes_accepts_memoryview_and_bytearray_alike(data, memory):
     for convert in FROM_BYTES:
         want = finite_or_message_error(lambda c=convert: c(data, PERIOD))
         got = finite_or_message_error(lambda c=convert: c(other, PERIOD))
-        assert got == want, convert.__name__
+        assert got == want, convert.__doc__

@@ -141,7 +141,7 @@ def test_the_core_imports_no_numba_and_no_rclpy():
     ("from quad_gpebo_control.simulation import simulate\n", "quad_gpebo_control.model", "simulation"),
     ("def f():\n    from ..ros import topics\n", "quad_gpebo_control.params.schema", "ros.topics"),
     ("import rclpy\n", "quad_sim.plant", "rclpy"),
-    ("from quad_gpebo_control.ros.conversions import unwrap\n", "quad_sim.plant", "conversions"),
+    ("from quad_gpebo_control.ros.codec import period_ns\n", "quad_sim.plant", "codec"),
 ])
 def test_the_check_catches_an_upward_import(source, module, expected):
     """An upward import (here a made-up one, lazy or not) is reported."""

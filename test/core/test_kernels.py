@@ -75,7 +75,7 @@ def test_kernel_equals_the_python_classes_bit_for_bit(case):
 
 @pytest.mark.parametrize("case", ["gpebo", "eso", "nftsm"])
 def test_kernel_with_the_nodes_conversions_equals_the_python_classes_and_conversions(case):
-    """The default offline loop reads pose and estimate as the nodes do (ros/conversions.py), bit for bit."""
+    """The default offline loop reads pose and estimate as the nodes do (ros/codec.py), bit for bit."""
     scenario = CASES[case]
     np.testing.assert_array_equal(kernel_run(scenario, 0.3)[:, 0], reference_run(scenario, 0.3, nodes=True))
 

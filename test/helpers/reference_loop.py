@@ -12,7 +12,8 @@ import numpy as np
 
 from quad_gpebo_control.control.cnftsm import Cnftsm
 from quad_gpebo_control.observers import Estimate, make_observer
-from quad_gpebo_control.ros import conversions
+from quad_gpebo_control.frames import unwrap
+from quad_gpebo_control.ros import codec
 from quad_sim.disturbances import external_disturbance
 from quad_sim.plant import Plant
 from quad_gpebo_control.model import RigidBody, mixer
@@ -41,8 +42,8 @@ class PythonObserverStage:
 def reference_run(scenario, duration: float, nodes: bool = False) -> np.ndarray:
     """(N, 56): state, true disturbance, x2_hat, eta_2_hat, reference, its rate, U, omega, surfaces.
 
-    ``nodes``: with every conversion the nodes make (:mod:`quad_gpebo_control.ros.conversions`):
-    the observer reads the pose message, the controller the observer's odometry.
+    ``nodes``: with every conversion the nodes make (:mod:`quad_gpebo_control.ros.codec`, encoded and
+    decoded as the nodes do): the observer reads the pose message, the controller the observer's odometry.
     """
     rate = scenario.plant.control_rate
     steps = int(round(duration * rate))
@@ -58,15 +59,14 @@ def reference_run(scenario, duration: float, nodes: bool = False) -> np.ndarray:
     for k in range(steps):
         y = list(plant.pose())
         if nodes:  # observer node: PoseStamped -> pose, yaw unwrapped
-            y = conversions._pose_values(y[:3] + list(conversions.euler_to_quaternion(*y[3:])))
-            y[5] = obs_psi = conversions.unwrap(y[5], obs_psi)
+            _, y = codec.POSE.decode(codec.POSE.encode(k, 1, y), 1)
+            y[5] = obs_psi = unwrap(y[5], obs_psi)
         est = stage.step(y, omega)
         yc, est_c = y, est
         if nodes:  # controller node: Odometry (pose + body twist) -> pose, velocity; its own unwrap
-            twist = conversions._body_twist(y, est.velocity)
-            yc = conversions._pose_values(y[:3] + list(conversions.euler_to_quaternion(*y[3:])))
-            est_c = Estimate(velocity=conversions._core_velocity(yc, twist), disturbance=list(est.disturbance))
-            yc[5] = ctl_psi = conversions.unwrap(yc[5], ctl_psi)
+            _, yc, velocity = codec.ODOMETRY.decode(codec.ODOMETRY.encode(k, 1, y, est.velocity), 1)
+            est_c = Estimate(velocity=velocity, disturbance=list(est.disturbance))
+            yc[5] = ctl_psi = unwrap(yc[5], ctl_psi)
         out = controller.update(k / rate, yc, est_c)
         rows.append(list(plant.state) + plant.lumped_disturbance() + list(est.velocity) + list(est.disturbance)
                     + list(out.reference) + list(out.reference_rate) + list(out.u) + list(out.omega)

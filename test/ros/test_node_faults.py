@@ -44,8 +44,7 @@ import yaml
 
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import load_scenario
-from quad_gpebo_control.ros import cdr, shm
-from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.ros import cdr, codec, shm
 from quad_gpebo_control.launch import NODE_MODULES, REPORT_PREFIX, launch
 from quad_gpebo_control.ros.topics import ROTOR_NAMES
 from quad_gpebo_control.model import RigidBody
@@ -217,7 +216,7 @@ class _Probe:
         self.undecodable = 0  # rotor_speeds messages that do not decode (only our truncated injections may)
         self.diagnostics: dict[str, dict[str, str]] = {}  # status name -> newest counters
         self.k = -1  # step of the newest controller command
-        self.period = conv.period_ns(rate)
+        self.period = codec.period_ns(rate)
         qos = loop_qos(1000)
         self.qos = qos
         self.rotor_sub = self.node.create_subscription(JointState, "rotor_speeds", self._on_rotor, qos, raw=True)
@@ -311,11 +310,13 @@ class _Probe:
     # --- recording
     def _on_rotor(self, data: bytes) -> None:
         try:
-            sec, nanosec, frame, names, _pos, velocity, _eff = cdr.decode_joint_state(data)
+            fields = cdr.decode(codec.ROTOR_SPEEDS.layout, data)
         except MessageError:  # counted: the test compares the count with the truncated messages it injected
             with self.lock:
                 self.undecodable += 1
             return
+        sec, nanosec = fields["header.stamp"]
+        frame, names, velocity = fields["header.frame_id"], fields["name"], fields["velocity"]
         t = sec * 1_000_000_000 + nanosec
         with self.lock:
             self.commands.append((frame, t, names, velocity))
@@ -637,7 +638,7 @@ def test_controller_hovers_without_estimates_and_resumes_when_they_return(ros_en
     takes to receive its first pose varies (seen: 1-6 s after it is up; Fast DDS discovery after a
     SIGKILL), so a fixed duration could end before it.
     """
-    period = conv.period_ns(RT_RATE)
+    period = codec.period_ns(RT_RATE)
     overrides = _realtime_overrides(tmp_path, 120.0)  # stopped by the test once the law is back
     probe = _Probe(ros_env.domain_id, gate_pose=3)  # the plant waits for it, the observer and the controller
     observer = _Node("observer", ros_env, overrides, "timing:=realtime")
@@ -747,13 +748,14 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
     assert counts["/quad/pose"] >= 1000, counts
     for topic in ("/quad/rotor_speeds", "/quad/estimate/odometry", "/quad/ground_truth/odometry"):
         assert counts[topic] > 0, counts
-    period = conv.period_ns(SCENARIO.plant.control_rate)
+    period = codec.period_ns(SCENARIO.plant.control_rate)
     with open_bag(bag) as b:
         steps = []
-        for t_ns, msg in b.topic_messages("/quad/pose"):
-            assert all(math.isfinite(v) for v in conv.read_pose_stamped(msg))
-            assert t_ns == conv.stamp_to_ns(msg.header.stamp)  # the bag's time line is the header stamp
-            steps.append(conv.step_from_stamp(msg.header.stamp, period))
+        for m in b.messages("/quad/pose", raw=True):
+            k, pose = codec.POSE.decode(m.msg, period)  # a valid pose, on a step
+            assert all(math.isfinite(v) for v in pose)
+            assert m.t_ns == k * period  # the bag's time line is the header stamp
+            steps.append(k)
     assert steps == sorted(steps) and steps[0] == 0, steps[:5]
 
 

@@ -21,7 +21,8 @@ from helpers.procs import node_and_probe
 from quad_gpebo_control import simulation
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
-from quad_gpebo_control.ros import conversions as conv
+from quad_gpebo_control.frames import unwrap
+from quad_gpebo_control.ros import codec
 from quad_gpebo_control.launch import launch, run_via_nodes
 
 REPO = Path(__file__).resolve().parents[2]
@@ -52,6 +53,10 @@ def test_lockstep_through_the_nodes_equals_the_offline_loop(ros_env, scheme):
 
 
 # ----------------------------------------------------------------------------- another stack
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
 
 class _Listener:
     """A plain rclpy node in this process: standard message types only, its own context and domain."""
@@ -99,7 +104,7 @@ class _Listener:
 
     def _on_message(self, topic, msg) -> None:
         self.got[topic].append(msg)
-        self.newest[topic] = max(self.newest[topic], conv.stamp_to_ns(msg.header.stamp))
+        self.newest[topic] = max(self.newest[topic], _stamp_ns(msg))
         step = min(self.newest.values())
         if step > self.acked:
             self.acked = step
@@ -122,7 +127,7 @@ class _Listener:
 
 
 def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
-    period = conv.period_ns(1000.0)
+    period = codec.period_ns(1000.0)
     listener = _Listener(ros_env.domain_id)
     try:
         # the plant waits for the listener too (observer + listener on pose), and the observer and the
@@ -135,13 +140,23 @@ def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
         listener.close()
     assert result.returncode == 0, "\n".join(result.output[-20:])
     got = listener.got
-    poses = {conv.step_from_stamp(m.header.stamp, period): conv.read_pose_stamped(m) for m in got["pose"]}
-    estimates = {}
-    for m in got["estimate/odometry"]:
-        estimates[conv.step_from_stamp(m.header.stamp, period)] = conv.read_odometry(m)
-    disturbances = {conv.step_from_stamp(m.header.stamp, period) for m in got["estimate/disturbance"]}
-    commands = {conv.step_from_stamp(m.header.stamp, period): conv.read_rotor_speeds(m) for m in got["rotor_speeds"]}
-    references = {conv.step_from_stamp(m.header.stamp, period): conv.read_reference(m) for m in got["reference"]}
+
+    def decoded(topic: str, entry) -> dict:
+        """step -> values of the rclpy messages received, serialised again by rclpy (its padding: the
+        general decoder) and decoded by the nodes' table."""
+        from rclpy.serialization import serialize_message
+
+        out = {}
+        for m in got[topic]:
+            k, *values = entry.decode(serialize_message(m), period)
+            out[k] = values[0] if len(values) == 1 else values
+        return out
+
+    poses = decoded("pose", codec.POSE)
+    estimates = decoded("estimate/odometry", codec.ODOMETRY)
+    disturbances = set(decoded("estimate/disturbance", codec.DISTURBANCE))
+    commands = decoded("rotor_speeds", codec.ROTOR_SPEEDS)
+    references = decoded("reference", codec.REFERENCE)
 
     steps = set(range(1000))  # commands for steps 0..999; the plant also publishes the final pose 1000
     assert set(poses) == steps | {1000}
@@ -152,10 +167,10 @@ def test_a_plain_rclpy_node_sees_consistent_stamps(ros_env):
     for k in steps:
         # the estimate carries the very pose it was computed from
         assert estimates[k][0][:5] == pytest.approx(poses[k][:5], abs=1e-12)
-        assert conv.unwrap(estimates[k][0][5], poses[k][5]) == pytest.approx(poses[k][5], abs=1e-12)
+        assert unwrap(estimates[k][0][5], poses[k][5]) == pytest.approx(poses[k][5], abs=1e-12)
     # one message per step and topic (no duplicates in a clean lockstep run)
     for topic in listener.TOPICS:
-        stamps = [conv.stamp_to_ns(m.header.stamp) for m in got[topic]]
+        stamps = [_stamp_ns(m) for m in got[topic]]
         assert len(stamps) == len(set(stamps)), topic
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from quad_gpebo_control.params import ControllerParams, PlantParams
 from quad_gpebo_control.ros import viz
-from quad_gpebo_control.ros.conversions import euler_to_quaternion, rotation_matrix
+from quad_gpebo_control.frames import euler_to_quaternion, rotation_matrix
 from quad_gpebo_control.model import RigidBody, mixer
 
 
