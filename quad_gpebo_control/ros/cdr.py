@@ -30,7 +30,7 @@ numbers); :func:`decode` reads any message of the layout into a dict tree.
 from __future__ import annotations
 
 import struct
-from typing import Any, Sequence
+from typing import Sequence
 
 from quad_gpebo_control.errors import MessageError
 
@@ -142,27 +142,6 @@ class String:
         return bytes(buf[off:end - 1]).decode(errors="replace"), end
 
 
-class Strings:
-    """A ``string[]``: a list of str."""
-
-    def __init__(self, name: str):
-        self.name = name
-        self._item = String(name)
-
-    def write(self, w: _Writer, value: Sequence[str]) -> None:
-        w.u32(len(value))
-        for s in value:
-            self._item.write(w, s)
-
-    def read(self, buf, off: int):
-        n, off = _count(buf, off)
-        out = []
-        for _ in range(n):
-            s, off = self._item.read(buf, off)
-            out.append(s)
-        return out, off
-
-
 class Doubles:
     """A fixed group of ``n`` float64 (one or several nested fixed-size messages, e.g. a Pose is 7).
 
@@ -227,17 +206,18 @@ class Struct:
 
 
 class Seq:
-    """A sequence of nested messages: a list of dicts."""
+    """A sequence: a list of its item's values; ``item`` is a field (e.g. :class:`String`) or the fields of a
+    nested message (a tuple: the items are dicts)."""
 
-    def __init__(self, name: str, fields: tuple):
+    def __init__(self, name: str, item):
         self.name = name
-        self._item = Struct(name, fields)
+        self._item = Struct(name, item) if isinstance(item, tuple) else item
 
     @property
     def fields(self) -> tuple:
         return self._item.fields
 
-    def write(self, w: _Writer, value: Sequence[dict]) -> None:
+    def write(self, w: _Writer, value: Sequence) -> None:
         w.u32(len(value))
         for item in value:
             self._item.write(w, item)
@@ -249,6 +229,13 @@ class Seq:
             item, off = self._item.read(buf, off)
             out.append(item)
         return out, off
+
+
+class Strings(Seq):
+    """A ``string[]``: a list of str."""
+
+    def __init__(self, name: str):
+        super().__init__(name, String(name))
 
 
 # --------------------------------------------------------------------------
@@ -393,14 +380,3 @@ def leading_stamp_ns(buf) -> int:
     """Stamp (ns) of a message that begins with a Time, either endianness, unchecked (the recorder's time line)."""
     sec, nsec = (_STAMP if buf[1] else _STAMP_BE).unpack_from(buf, _BASE)
     return sec * 1_000_000_000 + nsec
-
-
-def walk(layout: tuple, value: Any, path: str = ""):
-    """``(path, field, value)`` of every leaf of a template value tree (constants and :data:`SLOT`), in order."""
-    for f in layout:
-        v = value.get(f.name) if isinstance(value, dict) else None
-        p = f"{path}{f.name}"
-        if isinstance(f, Struct):
-            yield from walk(f.fields, v or {}, p + ".")
-        else:
-            yield p, f, v
