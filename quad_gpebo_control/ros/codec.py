@@ -95,11 +95,15 @@ def stamp_from_step(k: int, period: int) -> tuple[int, int]:
     return divmod(int(k) * int(period), _NS)
 
 
+def _bad_stamp(ns: int, period: int) -> MessageError:
+    return MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
+
+
 def _step_of(sec: int, nanosec: int, period: int) -> int:
     ns = sec * _NS + nanosec
     k, rest = divmod(ns, period)
     if rest or ns < 0:
-        raise MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
+        raise _bad_stamp(ns, period)
     return k
 
 
@@ -315,9 +319,6 @@ class TopicCodec:
         encode_t, fast, general = self.template.encode, self.template.decode_fast, self.general
         n_groups = len(self.template.slots) - 1
 
-        def stamp_error(ns: int, period: int) -> MessageError:
-            return MessageError("bad_stamp", f"{ns} ns is not a step of the {period} ns period")
-
         def decode_any(data, period: int) -> tuple:
             fields = fast(data)
             if fields is None:
@@ -325,7 +326,7 @@ class TopicCodec:
             ns = fields[0] * _NS + fields[1]
             k, rest = divmod(ns, period)
             if rest or ns < 0:
-                raise stamp_error(ns, period)
+                raise _bad_stamp(ns, period)
             return (k, *values(*fields[2:]))
 
         if n_groups == 1:
@@ -337,7 +338,7 @@ class TopicCodec:
                 ns = sec * _NS + nanosec
                 k, rest = divmod(ns, period)
                 if rest or ns < 0:
-                    raise stamp_error(ns, period)
+                    raise _bad_stamp(ns, period)
                 return (k, *values(g0))
         elif n_groups == 2:
             def decode(data, period: int) -> tuple:
@@ -348,7 +349,7 @@ class TopicCodec:
                 ns = sec * _NS + nanosec
                 k, rest = divmod(ns, period)
                 if rest or ns < 0:
-                    raise stamp_error(ns, period)
+                    raise _bad_stamp(ns, period)
                 return (k, *values(g0, g1))
         else:
             decode = decode_any
