@@ -27,6 +27,7 @@ from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from quad_gpebo_control.params import TIME_SOURCES  # noqa: F401 - re-exported (test_node_local_params)
+from quad_gpebo_control.ros import codec
 from quad_gpebo_control.ros import topics as contract
 from quad_gpebo_control.ros.lifecycle import print_report
 from quad_gpebo_control.ros.loop_node import LoopNode, RCLError
@@ -36,7 +37,7 @@ from quad_gpebo_control.ros.spin import running, signal_count, stop_signal
 from .qos import default_offered_qos, qos_from_rclpy
 from .recording import STEP_TOPICS, Drain, Gate, RecorderParams, Recording, StepAcks, default_bag_path, \
     message_class, open_writer, topic_names
-from .writer import leading_stamp_reader
+from .writer import jazzy_typestore
 
 NODE_NAME = "recorder"
 ACK_TOPIC = "recorder/ack"
@@ -73,7 +74,7 @@ class RecorderNode(LoopNode):
         # unstamped types, they take the latest loop stamp, so the bag keeps one time base
         if self.params.time_source == "header":
             stamped = msgtype != contract.DIAGNOSTICS.type
-            cb = self.rec.callback(resolved, leading_stamp_reader(msgtype) if stamped else None)
+            cb = self.rec.callback(resolved, codec.stamp_reader(msgtype, jazzy_typestore()) if stamped else None)
         else:
             cb = self.rec.callback(resolved, now_ns=lambda clock=self.get_clock(): clock.now().nanoseconds)
         self._subs.append(self.create_subscription(message_class(msgtype), resolved, cb, self._qos, raw=True))

@@ -26,14 +26,14 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from quad_gpebo_control.control.trajectories import make_trajectory
 from quad_gpebo_control.errors import ConfigError, MessageError
+from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # the compiled CNFTSM, one step per message
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import ControllerParams
 
-from . import topics
-from .conversions import accel_from_bytes, odometry_from_bytes, period_ns, pose_stamped_from_bytes, reference_bytes, \
-    rotor_speeds_bytes, step_from_bytes, unwrap
+from . import codec, topics
+from .codec import period_ns
 from .gate import InputGate
 from .loop_node import LoopNode
 from .qos import loop_qos, publisher_qos
@@ -89,14 +89,14 @@ class ControllerNode(LoopNode):
     # ------------------------------------------------------------ messages -> core
     def _new_step(self, msg, topic: str) -> int | None:
         """The step of an estimate, if it is a new one (:meth:`.sync.EstimatePairing.accept`)."""
-        k = self.decode(step_from_bytes, msg, f"a {topic} message")
+        k = self.decode(codec.step, msg, f"a {topic} message")
         return k if k is not None and self.sync.accept(k, topic) else None
 
     def _on_odometry(self, msg) -> None:
         k = self._new_step(msg, "estimate/odometry")
         if k is None:
             return
-        odom = self.decode(odometry_from_bytes, msg, "an estimate/odometry message")  # (k, y, velocity)
+        odom = self.decode(codec.ODOMETRY.decode, msg, "an estimate/odometry message")  # (k, y, velocity)
         if odom is not None:
             _, y, velocity = odom
             y[5] = unwrap(y[5], self.sync.yaw)
@@ -108,13 +108,13 @@ class ControllerNode(LoopNode):
         k = self._new_step(msg, "estimate/disturbance")
         if k is None:
             return
-        dist = self.decode(accel_from_bytes, msg, "an estimate/disturbance message")
+        dist = self.decode(codec.DISTURBANCE.decode, msg, "an estimate/disturbance message")
         if self.sync.disturbance(k, dist if dist is None else dist[1]) is not None:
             self.sync.compute(k)
 
     def _on_pose(self, msg) -> None:
         try:  # the whole pose, not only its stamp: a bad pose must not move the stale-estimate time base
-            k, _ = pose_stamped_from_bytes(msg, self.pns)
+            k, _ = codec.POSE.decode(msg, self.pns)
         except MessageError:
             return  # the observer counts bad poses
         self.sync.on_pose(k)
@@ -133,10 +133,10 @@ class ControllerNode(LoopNode):
             self.ref_pub.publish(self.ref_data)
 
     def send(self, k: int, omega, out) -> None:
-        self.cmd_data = rotor_speeds_bytes(k, self.pns, omega)
+        self.cmd_data = codec.ROTOR_SPEEDS.encode(k, self.pns, omega)
         self.cmd_pub.publish(self.cmd_data)  # first: the loop's critical path
         if out is not None:
-            self.ref_data = reference_bytes(k, self.pns, out.reference, out.reference_rate)
+            self.ref_data = codec.REFERENCE.encode(k, self.pns, out.reference, out.reference_rate)
             self.ref_pub.publish(self.ref_data)
             if self.viz is not None and self.viz.due(k):
                 self.viz.add(k, out.reference[0:3], out.reference[3:6])

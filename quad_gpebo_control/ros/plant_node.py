@@ -32,9 +32,8 @@ from quad_sim.disturbances import external_disturbance
 from quad_sim.plant_loop import PlantLoop
 from quad_sim.stepping import COUNTS
 
-from . import topics
-from .conversions import accel_bytes, clock_bytes, odometry_bytes, period_ns, pose_stamped_bytes, \
-    reference_from_bytes, rotor_speeds_from_bytes, step_from_bytes
+from . import codec, topics
+from .codec import period_ns
 from .lifecycle import REPORT_PREFIX, print_report
 from .loop_node import LoopNode
 from .qos import PUBLISHER_DEPTH, clock_qos, loop_qos, publisher_qos
@@ -81,15 +80,15 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ core -> messages (PlantIO)
     def publish_pose(self, k: int, st) -> None:
-        self.pose_data = pose_stamped_bytes(k, self.pns, st)
+        self.pose_data = codec.POSE.encode(k, self.pns, st)
         self.pose_pub.publish(self.pose_data)
 
     def publish_rest(self, k: int, st, eta) -> None:
         pns = self.pns
         if k % self.clock_every == 0:  # /clock at a fixed rate, as ``ros2 bag play --clock`` (~75 us each for a reader)
-            self.clock_pub.publish(clock_bytes(k, pns))
-        self.gt_odom_pub.publish(odometry_bytes(k, pns, st, st[6:12]))
-        self.gt_dist_pub.publish(accel_bytes(k, pns, eta))
+            self.clock_pub.publish(codec.CLOCK.encode(k, pns))
+        self.gt_odom_pub.publish(codec.ODOMETRY.encode(k, pns, st, st[6:12]))
+        self.gt_dist_pub.publish(codec.DISTURBANCE.encode(k, pns, eta))
         if self.viz is not None and self.viz.due(k):
             self.viz.publish(k, st)
 
@@ -106,17 +105,17 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
-        decoded = self.decode(rotor_speeds_from_bytes, msg, "a rotor_speeds message")
+        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.loop.on_command(*decoded)
 
     def _on_ack(self, msg) -> None:
-        j = self.decode(step_from_bytes, msg, f"a {RECORDER_ACK} message")
+        j = self.decode(codec.step, msg, f"a {RECORDER_ACK} message")
         if j is not None:
             self.loop.on_ack(j)
 
     def _on_reference(self, msg) -> None:
-        decoded = self.decode(reference_from_bytes, msg, "a reference message")
+        decoded = self.decode(codec.REFERENCE.decode, msg, "a reference message")
         if decoded is not None:
             self.loop.trace.add_reference(decoded[0], decoded[1])
 
