@@ -23,9 +23,9 @@ topic; 0 in lockstep, where the recorder gates the plant).
 
 Overrides (``scheme``, ``timing``, ``duration``, ``extra_params``) go into a
 generated params file passed after the config (:mod:`.overrides`); node-local
-parameters that are not part of the schemas (``use_sim_time``, ``timing`` of
-the observer and controller, ``trace_path``, ``wait_for_subscribers``,
-``executor``) are passed with ``-p``.
+parameters that are not part of the schemas (``use_sim_time``, ``trace_path``,
+``wait_for_subscribers``, ``executor``) are passed with ``-p``; ``timing`` (node-local too) goes into the
+file, as a config may set it.
 """
 
 from __future__ import annotations
@@ -221,13 +221,13 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
 
     sections = split_extra(extra_params, NODE_MODULES)
     sections["observer"] = {**sections["observer"], "kind": scheme}
-    sections["plant"] = {**sections["plant"], "timing": timing}
+    for node in ("plant", "observer", "controller"):  # in the file: a config may set the plant's (see .overrides)
+        sections[node] = {**sections[node], "timing": timing}
     if duration is not None:
         sections["plant"]["duration"] = float(duration)
     local = split_extra(node_params, NODE_MODULES)
-    for node in ("observer", "controller"):
-        local[node] = {"timing": timing, **local[node]}
-        if timing == "lockstep":
+    if timing == "lockstep":
+        for node in ("observer", "controller"):
             local[node].setdefault("use_sim_time", True)
     if trace_path is not None:
         local["plant"]["trace_path"] = str(trace_path)

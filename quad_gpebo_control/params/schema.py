@@ -167,9 +167,6 @@ class PlantParams:
     duration: float = _positive("length of the run", 50.0, "s", read_only=True)
     initial_state: tuple[float, ...] = param((0.0,) * 12, "x, y, z [m], phi, theta, psi [rad], then their "
                                              "rates [m/s, rad/s]", read_only=True)
-    timing: str = param("lockstep", "'lockstep': advance one period per command (deterministic); "
-                        "'realtime': wall-clock timer, last command held", choices=TIMINGS,
-                        read_only=True)
     disturbance: DisturbanceParams = section(DisturbanceParams)
     watchdog: WatchdogParams = section(WatchdogParams)
     loop: str = param("sampled", "offline runner only: 'sampled' (the nodes' loop: observer and controller once "

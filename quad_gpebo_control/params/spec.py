@@ -141,9 +141,16 @@ def _executor(doc: str = "rclpy executor") -> "ParamSpec":
     return local_param("executor", "events", doc, choices=EXECUTORS)
 
 
+def _timing(doc: str) -> "ParamSpec":
+    """The loop's schedule, one parameter of the three loop nodes (the launcher sets it on all of them)."""
+    return local_param("timing", "lockstep", doc, choices=TIMINGS)
+
+
 def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
     return {
         "plant": (
+            _timing("'lockstep': advance one period per command (deterministic); 'realtime': wall-clock timer, "
+                    "last command held"),
             local_param("trace_path", "", "write a .npz trace of the run here at the end (empty: no trace)"),
             local_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the "
                         "observer, plus the controller in realtime (it subscribes to pose only then)", low=0),
@@ -155,15 +162,13 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             *_viz_params(),
         ),
         "observer": (
-            local_param("timing", "lockstep", "as the plant's 'timing': lockstep waits for the exact command",
-                        choices=TIMINGS),
+            _timing("as the plant's: lockstep waits for the exact command"),
             _executor(),
             local_param("wait_for_subscribers", 0, "subscribe to pose only once estimate/* each have this many "
                         "matched subscribers (the controller, + a recorder, ...); 0: at once", low=0),
         ),
         "controller": (
-            local_param("timing", "lockstep", "as the plant's 'timing': realtime enables the stale-estimate "
-                        "fallback", choices=TIMINGS),
+            _timing("as the plant's: realtime enables the stale-estimate fallback"),
             _executor(),
             local_param("wait_for_subscribers", 0, "subscribe to the estimates only once rotor_speeds has this "
                         "many matched subscribers (the plant and the observer, + a recorder, ...); 0: at once",

@@ -51,7 +51,8 @@ class PlantNode(LoopNode):
     WARN_COUNTS = ("rejected", "missed_deadlines", "watchdog_ticks")
 
     def setup(self, p: PlantParams) -> None:
-        self.rate, self.pns, self.lockstep = p.control_rate, period_ns(p.control_rate), p.timing == "lockstep"
+        self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
+        self.lockstep = self.extra("timing") == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
         self.viz = plant_views(self, self.cfg, plant)  # live views (ros/viz.py); None when off
         self.pose_data = b""
