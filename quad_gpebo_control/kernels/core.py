@@ -48,6 +48,8 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 SQRT2_2 = math.sqrt(2.0) / 2.0
 _S4 = math.sqrt(2.0) / 4.0
@@ -182,6 +184,33 @@ M_SIZE = 19
 
 
 # ---------------------------------------------------------------- numerics
+
+@intrinsic
+def borrowed(typingctx, arr):
+    """The array ``arr`` (same data, shape, strides) without its reference count: for arrays the caller keeps
+    alive for the whole call.
+
+    numba counts references to an array's memory with atomic operations: every
+    function that receives an array increments the count on entry and
+    decrements it on exit, about 50 atomic operations per closed-loop step
+    (15 % of a Monte Carlo run). A borrowed view has no count (``meminfo`` NULL),
+    so the compiled code skips them; its slices are borrowed too. Only
+    :func:`run_steps` uses it, on arrays its caller :func:`run_one` holds.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        dst = context.make_array(arr)(context, builder)
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        dst.nitems, dst.itemsize, dst.data = src.nitems, src.itemsize, src.data
+        dst.shape, dst.strides = src.shape, src.strides
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
 
 @njit(cache=True, error_model="numpy")
 def clip(v, low, high):
@@ -1021,6 +1050,30 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     yc = np.empty(6)
     twist = np.empty(6)
     est_c = np.empty(12)
+    run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+              m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
+
+
+@njit(cache=True, error_model="numpy")
+def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+              m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
+    """:func:`run_one`'s loop, on :func:`borrowed` views of every array (``run_one`` holds them; scratch: ``ws``
+    (:data:`W_SIZE`), ``pws`` (6, 12), ``out`` (5, 6), vectors ``y`` (6), ``est`` (12), ``eta_true`` (6),
+    ``rt`` (3), ``omega`` (4), ``xsave`` (12), ``yc`` (6), ``twist`` (6), ``est_c`` (12))."""
+    lo, plant_body, fam_tab, fam_n, fam_gain = borrowed(lo), borrowed(plant_body), borrowed(fam_tab), \
+        borrowed(fam_n), borrowed(fam_gain)
+    oc, m_chan, m_reg, reg_w, m_eso = borrowed(oc), borrowed(m_chan), borrowed(m_reg), borrowed(reg_w), \
+        borrowed(m_eso)
+    obs_body, cc, tc, ctl_body, st = borrowed(obs_body), borrowed(cc), borrowed(tc), borrowed(ctl_body), borrowed(st)
+    quanta, std, noise, hist, metrics = borrowed(quanta), borrowed(std), borrowed(noise), borrowed(hist), \
+        borrowed(metrics)
+    rec, rec_omega, reft = borrowed(rec), borrowed(rec_omega), borrowed(reft)
+    ws, pws, y, est, out, eta_true = borrowed(ws), borrowed(pws), borrowed(y), borrowed(est), borrowed(out), \
+        borrowed(eta_true)
+    rt, omega, xsave, yc, twist, est_c = borrowed(rt), borrowed(omega), borrowed(xsave), borrowed(yc), \
+        borrowed(twist), borrowed(est_c)
     rate, period, substeps = lo[L_RATE], lo[L_PERIOD], int(lo[L_SUBSTEPS])
     x = st[ST_X:ST_X + 12]
     monitor = lo[L_MONITOR] != 0.0
@@ -1119,27 +1172,29 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                 metrics[M_REF + i] = reft[k + 1 - k0, i]
 
 
-@njit(cache=True, error_model="numpy")
-def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-               m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-               rec_omega):
-    """:func:`run_one` for every run (rows of the per-run arrays), one after the other."""
-    reft = np.empty((k1 - k0 + 1, 12))
-    reference_table(tc, lo[L_RATE], k0, k1, reft)
-    for b in range(state.shape[0]):
-        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
-                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+def _batch_kernel(parallel: bool):
+    """The batch kernel: :func:`run_one` for every run (rows of the per-run arrays); ``parallel``: runs spread
+    over numba's threads (``prange``), else one after the other (``prange`` is ``range`` then).
+
+    One body compiled twice, :func:`run_serial` and :func:`run_parallel` (each its own name, so their cache
+    entries stay apart).
+    """
+
+    def run(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+            m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            rec_omega):
+        reft = np.empty((k1 - k0 + 1, 12))
+        reference_table(tc, lo[L_RATE], k0, k1, reft)
+        for b in prange(state.shape[0]):
+            run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
+                    m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
+                    noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+
+    run.__name__ = run.__qualname__ = "run_parallel" if parallel else "run_serial"
+    run.__doc__ = (":func:`run_one` for every run, runs spread over numba's threads (``prange``)." if parallel
+                   else ":func:`run_one` for every run (rows of the per-run arrays), one after the other.")
+    return njit(cache=True, error_model="numpy", parallel=parallel)(run)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def run_parallel(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg,
-                 reg_w, m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist,
-                 metrics, rec, rec_omega):
-    """:func:`run_one` for every run, runs spread over numba's threads (``prange``)."""
-    reft = np.empty((k1 - k0 + 1, 12))
-    reference_table(tc, lo[L_RATE], k0, k1, reft)
-    for b in prange(state.shape[0]):
-        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
-                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+run_serial = _batch_kernel(False)
+run_parallel = _batch_kernel(True)
