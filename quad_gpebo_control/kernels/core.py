@@ -249,29 +249,28 @@ def finite(v):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def linear_step(m, c, v, vo, out, o):
-    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k), as :class:`~quad_gpebo_control.observers.base.LinearStep`
-    evaluates it.
+    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k) stored as a row table (:func:`.program.row_table`),
+    as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
 
     ``M`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
     (an exact step of ``s' = A s + B u`` for ``u`` linear over the step).
     Exact zeros are skipped and each row summed left to right from its first
     term (an all-zero row gives ``0 * v[0]``), so the rounding is the
-    reference's. Offsets instead of array views: a view costs two atomic
-    reference-count operations, more than the row itself.
+    reference's. Row ``i`` of the table, ``m[c, i]`` (2k + 1): the row's nonzero
+    coefficients in column order, their count at ``k``, their columns after it
+    (the sum runs over the nonzero terms only: no test per coefficient).
+    Offsets instead of array views: a view costs two atomic reference-count
+    operations, more than the row itself.
     """
+    k = (m.shape[2] - 1) // 2
     for i in range(m.shape[1]):
-        acc = 0.0
-        started = False
-        for j in range(m.shape[2]):
-            cf = m[c, i, j]
-            if cf != 0.0:
-                if started:
-                    acc = acc + cf * v[vo + j]
-                else:
-                    acc = cf * v[vo + j]
-                    started = True
-        if not started:
-            acc = 0.0 * v[vo]
+        n = int(m[c, i, k])
+        if n == 0:
+            out[o + i] = 0.0 * v[vo]
+            continue
+        acc = m[c, i, 0] * v[vo + int(m[c, i, k + 1])]
+        for q in range(1, n):
+            acc = acc + m[c, i, q] * v[vo + int(m[c, i, k + 1 + q])]
         out[o + i] = acc
 
 

@@ -137,13 +137,29 @@ def observer_arrays(params, drag: tuple) -> tuple[np.ndarray, ...]:
     return arrays_of_observer(make_observer(params, drag, 1.0 / params.control_rate))
 
 
+def row_table(matrices: np.ndarray) -> np.ndarray:
+    """Matrices (N, n, k) as the row tables :func:`.core.linear_step` steps (N, n, 2k + 1): per row its nonzero
+    coefficients in column order, their count at ``k``, their columns after it (floats)."""
+    count, n, k = matrices.shape
+    table = np.zeros((count, n, 2 * k + 1))
+    for c in range(count):
+        for i in range(n):
+            cols = [j for j in range(k) if matrices[c, i, j] != 0.0]
+            table[c, i, :len(cols)] = matrices[c, i, cols]
+            table[c, i, k] = len(cols)
+            table[c, i, k + 1:k + 1 + len(cols)] = cols
+    return table
+
+
 def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
     """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an observer object (``observers.make_observer``).
 
     The exact one-step maps are the observer classes' own set-up
     (:class:`~quad_gpebo_control.observers.Gpebo`, :class:`~quad_gpebo_control.observers.Eso`),
     so the kernels step the very coefficients they compute; run-time gains
-    (``set_gains``) are read from the object too.
+    (``set_gains``) are read from the object too. ``m_chan`` (channels' steps,
+    6 x 4 x 8), ``m_reg`` (regressors', 6 x 8 x 8) and ``m_eso`` (6 x 3 x 7)
+    reach the kernels as :func:`row_table` s.
     """
     period = obs.period
     oc = np.zeros(core.O_SIZE)
@@ -180,7 +196,7 @@ def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
         oc[core.O_KIND] = 2.0
     else:
         raise TypeError(f"no kernel for observer {obs!r}")
-    return oc, m_chan, m_reg, reg_w, m_eso
+    return oc, row_table(m_chan), row_table(m_reg), reg_w, row_table(m_eso)
 
 
 def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
