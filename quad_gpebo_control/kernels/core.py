@@ -25,7 +25,11 @@ one float64 row per run (layout: the ``ST_*`` offsets below), so a run can be
 stepped in pieces (progress, noise drawn in chunks) and a single run is a
 batch of one: :func:`run_serial` and :func:`run_parallel` (``prange`` over
 runs) both call :func:`run_one` for every run, so run i of a batch is the
-single run bit for bit.
+single run bit for bit. The loop's arrays are :func:`borrowed` (no atomic
+reference counts per step) and the large per-step stages
+(:func:`observer_stage`, :func:`gpebo_update`, :func:`plant_step`) are inlined
+into it (``inline="always"``: about 14 % of a Monte Carlo step, about 6 s more
+of a cold compile).
 
 Numerical guards kept (documented where they are derived):
 
@@ -373,7 +377,7 @@ def derivative(body, xs, xr, a, ext, out, orow):
     out[o, 11] = body[B_DRAG + 5] * r + a[3] + body[B_COUP + 2] * p * q + ext[5]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_n, fam_gain, family, fscale,
                tscale, ws):
     """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
@@ -659,7 +663,7 @@ def regressor_step(m_reg, j, reg_w, st, reg, ws):
     st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
     """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`).
 
@@ -827,7 +831,7 @@ def fd_update(oc, st, y, est):
         st[ST_OBS + i] = y[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
     """The observer node's step: reset at the first pose, else update with the held rotor speeds.
 
