@@ -251,30 +251,32 @@ def finite(v):
     return math.isfinite(v)
 
 
+LS_CHAN, LS_REG, LS_ESO = 0, 1, 2  # the step tables of m_cols: GPEBO channels, DREM regressors, ESO channels
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def linear_step(m, c, v, vo, out, o):
-    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k) stored as a row table (:func:`.program.row_table`),
-    as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
+def linear_step(m, m_cols, f, c, v, vo, out, o):
+    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k) stored by rows of nonzero terms
+    (:func:`.program.row_tables`), as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
 
     ``M`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
     (an exact step of ``s' = A s + B u`` for ``u`` linear over the step).
     Exact zeros are skipped and each row summed left to right from its first
     term (an all-zero row gives ``0 * v[0]``), so the rounding is the
-    reference's. Row ``i`` of the table, ``m[c, i]`` (2k + 1): the row's nonzero
-    coefficients in column order, their count at ``k``, their columns after it
-    (the sum runs over the nonzero terms only: no test per coefficient).
-    Offsets instead of array views: a view costs two atomic reference-count
-    operations, more than the row itself.
+    reference's. ``m[c, i]``: row i's nonzero coefficients in column order;
+    ``m_cols[f, c, i]`` (int): their count, then their columns (table ``f``:
+    :data:`LS_CHAN`, :data:`LS_REG`, :data:`LS_ESO`). The sum runs over the
+    nonzero terms only, no test per coefficient. Offsets instead of array views:
+    a view costs two atomic reference-count operations, more than the row itself.
     """
-    k = (m.shape[2] - 1) // 2
     for i in range(m.shape[1]):
-        n = int(m[c, i, k])
+        n = m_cols[f, c, i, 0]
         if n == 0:
             out[o + i] = 0.0 * v[vo]
             continue
-        acc = m[c, i, 0] * v[vo + int(m[c, i, k + 1])]
+        acc = m[c, i, 0] * v[vo + m_cols[f, c, i, 1]]
         for q in range(1, n):
-            acc = acc + m[c, i, q] * v[vo + int(m[c, i, k + 1 + q])]
+            acc = acc + m[c, i, q] * v[vo + m_cols[f, c, i, 1 + q]]
         out[o + i] = acc
 
 
@@ -645,12 +647,12 @@ def adaptation_step(gamma, det, h):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def regressor_step(m_reg, j, reg_w, st, reg, ws):
+def regressor_step(m_reg, m_cols, j, reg_w, st, reg, ws):
     """One (sub)step of DREM regressor ``j`` at ``st[reg:]``: ``z <- e^{M h} z``, ``delta`` filtered,
     ``Delta = det(delta)``."""
     for m in range(8):
         ws[W_Z + m] = st[reg + m]
-    linear_step(m_reg, j, ws, W_Z, st, reg)
+    linear_step(m_reg, m_cols, LS_REG, j, ws, W_Z, st, reg)
     kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
     p0 = kf11 * kf11 + kf21 * kf21
     p1 = kf11 * kf12 + kf21 * kf22
@@ -664,7 +666,7 @@ def regressor_step(m_reg, j, reg_w, st, reg, ws):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
+def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo, ws):
     """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`).
 
     ``b0``, ``b1``: the channel inputs (6-tuples) at the previous and current
@@ -678,7 +680,7 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
     for sub in range(n):
         w0, w1 = sub / n, (sub + 1) / n
         for j in range(int(oc[O_NREG])):
-            regressor_step(m_reg, j, reg_w, st, base + G_REG + REG_SIZE * j, ws)
+            regressor_step(m_reg, m_cols, j, reg_w, st, base + G_REG + REG_SIZE * j, ws)
         for i in range(6):
             y0, y1, bb0, bb1 = st[base + G_Y + i], y[i], b0[i], b1[i]
             s = base + G_S + 4 * i
@@ -688,7 +690,7 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
             ws[W_V + 5] = y0 + (y1 - y0) * w0
             ws[W_V + 6] = bb0 + (bb1 - bb0) * w1
             ws[W_V + 7] = y0 + (y1 - y0) * w1
-            linear_step(m_chan, i, ws, W_V, st, s)
+            linear_step(m_chan, m_cols, LS_CHAN, i, ws, W_V, st, s)
             reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
             kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
             p0 = kf11 * st[s + 2] + kf21 * st[s + 3]  # kappa_f^T q_f
@@ -752,13 +754,13 @@ def restarting_reset(oc, st, y, est):
 
 
 @njit(cache=True, error_model="numpy")
-def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
+def restarting_update(oc, m_chan, m_reg, m_cols, reg_w, st, y, b0, b1, est, ws):
     """Two staggered GPEBOs, periodic restarts, smootherstep hand-over."""
     r = ST_OBS
     st[r + R_K] += 1.0
     k = st[r + R_K]
     serving = int(st[r + R_SERVING])
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, serving), y, b0, b1, est, 0, ws)
+    gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, _slot(oc, serving), y, b0, b1, est, 0, ws)
     fresh = int(st[r + R_FRESH])
     if fresh < 0:
         if k >= st[r + R_NEXT]:
@@ -770,7 +772,7 @@ def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
             while st[r + R_NEXT] <= k:  # skipped if a hand-over overran a grid time
                 st[r + R_NEXT] += oc[O_RESTART_SAMPLES]
         return
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, fresh), y, b0, b1, ws, W_NEW, ws)
+    gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, _slot(oc, fresh), y, b0, b1, ws, W_NEW, ws)
     if st[r + R_READY] < 0.0:
         nu_max = st[_slot(oc, fresh) + G_NU]
         for i in range(1, 6):
@@ -803,13 +805,13 @@ def eso_reset(st, y, est):
 
 
 @njit(cache=True, error_model="numpy")
-def eso_update(m_eso, st, y, b0, b1, est, ws):
+def eso_update(m_eso, m_cols, st, y, b0, b1, est, ws):
     """Linear ESO per channel, stepped exactly for inputs ``[b, x1]`` linear over the step."""
     for i in range(6):
         z = ST_OBS + 3 * i
         ws[W_V], ws[W_V + 1], ws[W_V + 2] = st[z], st[z + 1], st[z + 2]
         ws[W_V + 3], ws[W_V + 4], ws[W_V + 5], ws[W_V + 6] = b0[i], st[ST_OBS + 18 + i], b1[i], y[i]
-        linear_step(m_eso, i, ws, W_V, st, z)
+        linear_step(m_eso, m_cols, LS_ESO, i, ws, W_V, st, z)
         st[ST_OBS + 18 + i] = y[i]
         est[i], est[6 + i] = st[z + 1], st[z + 2]
 
@@ -832,7 +834,7 @@ def fd_update(oc, st, y, est):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
+def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est, ws):
     """The observer node's step: reset at the first pose, else update with the held rotor speeds.
 
     ``est`` (12) receives ``x2_hat`` (6) and ``eta_2_hat`` (6). The channel inputs
@@ -859,11 +861,11 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
         b1 = channel_inputs(obs_body, u, ws, W_TR)
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
-                restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws)
+                restarting_update(oc, m_chan, m_reg, m_cols, reg_w, st, y, b0, b1, est, ws)
             else:
-                gpebo_update(oc, m_chan, m_reg, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
+                gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
         elif kind == 1.0:
-            eso_update(m_eso, st, y, b0, b1, est, ws)
+            eso_update(m_eso, m_cols, st, y, b0, b1, est, ws)
         else:
             fd_update(oc, st, y, est)
     for i in range(6):
@@ -1019,7 +1021,7 @@ def reference_table(tc, rate, k0, k1, reft):
 
 @njit(cache=True, error_model="numpy")
 def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-            m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
             rec_omega, reft):
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
 
@@ -1054,13 +1056,13 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     twist = np.empty(6)
     est_c = np.empty(12)
     run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-              m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
               rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
 
 
 @njit(cache=True, error_model="numpy")
 def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-              m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
               rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
     """:func:`run_one`'s loop, on :func:`borrowed` views of every array (``run_one`` holds them; scratch: ``ws``
     (:data:`W_SIZE`), ``pws`` (6, 12), ``out`` (5, 6), vectors ``y`` (6), ``est`` (12), ``eta_true`` (6),
@@ -1069,6 +1071,7 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
         borrowed(fam_n), borrowed(fam_gain)
     oc, m_chan, m_reg, reg_w, m_eso = borrowed(oc), borrowed(m_chan), borrowed(m_reg), borrowed(reg_w), \
         borrowed(m_eso)
+    m_cols = borrowed(m_cols)
     obs_body, cc, tc, ctl_body, st = borrowed(obs_body), borrowed(cc), borrowed(tc), borrowed(ctl_body), borrowed(st)
     quanta, std, noise, hist, metrics = borrowed(quanta), borrowed(std), borrowed(noise), borrowed(hist), \
         borrowed(metrics)
@@ -1095,7 +1098,7 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
             y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
             st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
         # 2. observer, 3. controller (the reference at t_k from the batch's table)
-        observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws)
+        observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est, ws)
         for i in range(12):
             ws[W_REF + i] = reft[k - k0, i]
         if nodes:  # the controller node reads the odometry: pose round trip, body twist back to Euler rates
@@ -1184,14 +1187,14 @@ def _batch_kernel(parallel: bool):
     """
 
     def run(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-            m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            m_eso, m_cols, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
             rec_omega):
         reft = np.empty((k1 - k0 + 1, 12))
         reference_table(tc, lo[L_RATE], k0, k1, reft)
         for b in prange(state.shape[0]):
             run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
-                    m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                    noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+                    m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, cc, tc, ctl_body, state[b], quanta, std[b],
+                    latency[b], noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
 
     run.__name__ = run.__qualname__ = "run_parallel" if parallel else "run_serial"
     run.__doc__ = (":func:`run_one` for every run, runs spread over numba's threads (``prange``)." if parallel

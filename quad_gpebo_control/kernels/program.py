@@ -129,7 +129,8 @@ def runs_of_scenario(scenario, batch: int = 1) -> Runs:
 
 @functools.lru_cache(maxsize=64)
 def observer_arrays(params, drag: tuple) -> tuple[np.ndarray, ...]:
-    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an ObserverParams with nominal ``drag`` (6), shared, not to be changed.
+    """``(oc, m_chan, m_reg, reg_w, m_eso, m_cols)`` of an ObserverParams with nominal ``drag`` (6), shared, not to
+    be changed.
 
     Memoised per process: the GPEBO's set-up (matrix exponentials in decimal
     arithmetic, :func:`~quad_gpebo_control.numerics.expm`) takes about a second.
@@ -137,29 +138,40 @@ def observer_arrays(params, drag: tuple) -> tuple[np.ndarray, ...]:
     return arrays_of_observer(make_observer(params, drag, 1.0 / params.control_rate))
 
 
-def row_table(matrices: np.ndarray) -> np.ndarray:
-    """Matrices (N, n, k) as the row tables :func:`.core.linear_step` steps (N, n, 2k + 1): per row its nonzero
-    coefficients in column order, their count at ``k``, their columns after it (floats)."""
-    count, n, k = matrices.shape
-    table = np.zeros((count, n, 2 * k + 1))
-    for c in range(count):
-        for i in range(n):
-            cols = [j for j in range(k) if matrices[c, i, j] != 0.0]
-            table[c, i, :len(cols)] = matrices[c, i, cols]
-            table[c, i, k] = len(cols)
-            table[c, i, k + 1:k + 1 + len(cols)] = cols
-    return table
+def row_tables(*families: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Matrices (N, n, k) of each family by rows of nonzero terms, as :func:`.core.linear_step` steps them.
+
+    Returns one coefficient table per family (N, n, k: each row's nonzero
+    coefficients in column order, zeros after them) and ``m_cols`` (int,
+    (families, N, most rows, most columns + 1): per row the count of nonzero
+    coefficients, then their columns).
+    """
+    shape = (len(families), max(m.shape[0] for m in families), max(m.shape[1] for m in families),
+             max(m.shape[2] for m in families) + 1)
+    m_cols = np.zeros(shape, dtype=np.int64)
+    tables = []
+    for f, matrices in enumerate(families):
+        table = np.zeros_like(matrices)
+        for c in range(matrices.shape[0]):
+            for i in range(matrices.shape[1]):
+                cols = [j for j in range(matrices.shape[2]) if matrices[c, i, j] != 0.0]
+                table[c, i, :len(cols)] = matrices[c, i, cols]
+                m_cols[f, c, i, 0] = len(cols)
+                m_cols[f, c, i, 1:1 + len(cols)] = cols
+        tables.append(table)
+    return (*tables, m_cols)
 
 
 def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
-    """``(oc, m_chan, m_reg, reg_w, m_eso)`` of an observer object (``observers.make_observer``).
+    """``(oc, m_chan, m_reg, reg_w, m_eso, m_cols)`` of an observer object (``observers.make_observer``).
 
     The exact one-step maps are the observer classes' own set-up
     (:class:`~quad_gpebo_control.observers.Gpebo`, :class:`~quad_gpebo_control.observers.Eso`),
     so the kernels step the very coefficients they compute; run-time gains
     (``set_gains``) are read from the object too. ``m_chan`` (channels' steps,
     6 x 4 x 8), ``m_reg`` (regressors', 6 x 8 x 8) and ``m_eso`` (6 x 3 x 7)
-    reach the kernels as :func:`row_table` s.
+    reach the kernels by rows of nonzero terms, their columns in ``m_cols``
+    (:func:`row_tables`).
     """
     period = obs.period
     oc = np.zeros(core.O_SIZE)
@@ -196,7 +208,8 @@ def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
         oc[core.O_KIND] = 2.0
     else:
         raise TypeError(f"no kernel for observer {obs!r}")
-    return oc, row_table(m_chan), row_table(m_reg), reg_w, row_table(m_eso)
+    m_chan, m_reg, m_eso, m_cols = row_tables(m_chan, m_reg, m_eso)
+    return oc, m_chan, m_reg, reg_w, m_eso, m_cols
 
 
 def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +283,7 @@ class Program:
         self.obs_body = body_of(scenario.observer.model)
         self.ctl_body = body_of(scenario.controller.model)
         nominal = RigidBody.from_params(scenario.observer.model)
-        self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso = observer_arrays(scenario.observer,
+        self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso, self.m_cols = observer_arrays(scenario.observer,
                                                                                     tuple(nominal.drag))
         self.cc, self.tc = controller_arrays(scenario.controller)
 
@@ -297,8 +310,8 @@ class Program:
         lo = self.lo if lo is None else lo
         kernel = core.run_parallel if parallel and b > 1 else core.run_serial
         kernel(k0, k1, lo, runs.body, runs.family, runs.force_scale, runs.torque_scale, runs.fam_tab, runs.fam_n,
-               runs.fam_gain, self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso, self.obs_body, self.cc,
-               self.tc, self.ctl_body, state, np.zeros(6) if quanta is None else quanta, runs.noise_std,
+               runs.fam_gain, self.oc, self.m_chan, self.m_reg, self.reg_w, self.m_eso, self.m_cols, self.obs_body,
+               self.cc, self.tc, self.ctl_body, state, np.zeros(6) if quanta is None else quanta, runs.noise_std,
                runs.latency, np.zeros((b, 0, 6)) if noise is None else noise, k0,
                np.zeros((b, 1, 6)) if hist is None else hist,
                np.zeros((b, core.M_SIZE)) if metrics is None else metrics,

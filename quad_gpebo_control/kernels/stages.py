@@ -59,9 +59,9 @@ class CompiledObserverStage:
             st[core.ST_STARTED] = 0.0
         else:
             st[core.ST_OMEGA:core.ST_OMEGA + 4] = omega_prev
-        oc, m_chan, m_reg, reg_w, m_eso = self._arrays
-        core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, self._body, st, np.array(y, dtype=float), self._est,
-                            self._ws)
+        oc, m_chan, m_reg, reg_w, m_eso, m_cols = self._arrays
+        core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, self._body, st, np.array(y, dtype=float),
+                            self._est, self._ws)
         self.y_prev = y
         e = self._est.tolist()
         return Estimate(velocity=e[:6], disturbance=e[6:])
