@@ -28,8 +28,8 @@ runs) both call :func:`run_one` for every run, so run i of a batch is the
 single run bit for bit. The loop's arrays are :func:`borrowed` (no atomic
 reference counts per step) and the large per-step stages
 (:func:`observer_stage`, :func:`gpebo_update`, :func:`plant_step`) are inlined
-into it (``inline="always"``: about 14 % of a Monte Carlo step, about 6 s more
-of a cold compile).
+into it (about 14 % of a Monte Carlo step; :func:`gpebo_update` into the loop
+only, :func:`inlined_into_the_loop`, as each inlined copy costs compile time).
 
 Numerical guards kept (documented where they are derived):
 
@@ -188,6 +188,12 @@ M_SIZE = 19
 
 
 # ---------------------------------------------------------------- numerics
+
+def inlined_into_the_loop(call, caller_ir, callee_ir) -> bool:
+    """numba's inline cost model for the largest stage: inlined into :func:`run_steps` only (the Monte Carlo
+    loop, ~8 % of a step), called everywhere else (each inlined copy costs compile time)."""
+    return caller_ir.func_id.func_qualname == "run_steps"
+
 
 @intrinsic
 def borrowed(typingctx, arr):
@@ -665,7 +671,7 @@ def regressor_step(m_reg, m_cols, j, reg_w, st, reg, ws):
     st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline=inlined_into_the_loop)
 def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo, ws):
     """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`).
 
