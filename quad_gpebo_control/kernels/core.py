@@ -25,7 +25,11 @@ one float64 row per run (layout: the ``ST_*`` offsets below), so a run can be
 stepped in pieces (progress, noise drawn in chunks) and a single run is a
 batch of one: :func:`run_serial` and :func:`run_parallel` (``prange`` over
 runs) both call :func:`run_one` for every run, so run i of a batch is the
-single run bit for bit.
+single run bit for bit. The loop's arrays are :func:`borrowed` (no atomic
+reference counts per step) and the large per-step stages
+(:func:`observer_stage`, :func:`gpebo_update`, :func:`plant_step`) are inlined
+into it (about 14 % of a Monte Carlo step; :func:`gpebo_update` into the loop
+only, :func:`inlined_into_the_loop`, as each inlined copy costs compile time).
 
 Numerical guards kept (documented where they are derived):
 
@@ -48,6 +52,8 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 SQRT2_2 = math.sqrt(2.0) / 2.0
 _S4 = math.sqrt(2.0) / 4.0
@@ -183,6 +189,39 @@ M_SIZE = 19
 
 # ---------------------------------------------------------------- numerics
 
+def inlined_into_the_loop(call, caller_ir, callee_ir) -> bool:
+    """numba's inline cost model for the largest stage: inlined into :func:`run_steps` only (the Monte Carlo
+    loop, ~8 % of a step), called everywhere else (each inlined copy costs compile time)."""
+    return caller_ir.func_id.func_qualname == "run_steps"
+
+
+@intrinsic
+def borrowed(typingctx, arr):
+    """The array ``arr`` (same data, shape, strides) without its reference count: for arrays the caller keeps
+    alive for the whole call.
+
+    numba counts references to an array's memory with atomic operations: every
+    function that receives an array increments the count on entry and
+    decrements it on exit, about 50 atomic operations per closed-loop step
+    (15 % of a Monte Carlo run). A borrowed view has no count (``meminfo`` NULL),
+    so the compiled code skips them; its slices are borrowed too. Only
+    :func:`run_steps` uses it, on arrays its caller :func:`run_one` holds.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        dst = context.make_array(arr)(context, builder)
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        dst.nitems, dst.itemsize, dst.data = src.nitems, src.itemsize, src.data
+        dst.shape, dst.strides = src.shape, src.strides
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
 @njit(cache=True, error_model="numpy")
 def clip(v, low, high):
     """``low if v < low else high if v > high else v`` (NaN passes through)."""
@@ -218,31 +257,32 @@ def finite(v):
     return math.isfinite(v)
 
 
+LS_CHAN, LS_REG, LS_ESO = 0, 1, 2  # the step tables of m_cols: GPEBO channels, DREM regressors, ESO channels
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def linear_step(m, c, v, vo, out, o):
-    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k), as :class:`~quad_gpebo_control.observers.base.LinearStep`
-    evaluates it.
+def linear_step(m, m_cols, f, c, v, vo, out, o):
+    """``out[o:o+n] = M v[vo:vo+k]``, ``M = m[c]`` (n x k) stored by rows of nonzero terms
+    (:func:`.program.row_tables`), as :class:`~quad_gpebo_control.observers.base.LinearStep` evaluates it.
 
     ``M`` is ``[Phi, Gamma0, Gamma1]`` side by side and ``v`` is ``[s, u(0), u(h)]``
     (an exact step of ``s' = A s + B u`` for ``u`` linear over the step).
     Exact zeros are skipped and each row summed left to right from its first
     term (an all-zero row gives ``0 * v[0]``), so the rounding is the
-    reference's. Offsets instead of array views: a view costs two atomic
-    reference-count operations, more than the row itself.
+    reference's. ``m[c, i]``: row i's nonzero coefficients in column order;
+    ``m_cols[f, c, i]`` (int): their count, then their columns (table ``f``:
+    :data:`LS_CHAN`, :data:`LS_REG`, :data:`LS_ESO`). The sum runs over the
+    nonzero terms only, no test per coefficient. Offsets instead of array views:
+    a view costs two atomic reference-count operations, more than the row itself.
     """
     for i in range(m.shape[1]):
-        acc = 0.0
-        started = False
-        for j in range(m.shape[2]):
-            cf = m[c, i, j]
-            if cf != 0.0:
-                if started:
-                    acc = acc + cf * v[vo + j]
-                else:
-                    acc = cf * v[vo + j]
-                    started = True
-        if not started:
-            acc = 0.0 * v[vo]
+        n = m_cols[f, c, i, 0]
+        if n == 0:
+            out[o + i] = 0.0 * v[vo]
+            continue
+        acc = m[c, i, 0] * v[vo + m_cols[f, c, i, 1]]
+        for q in range(1, n):
+            acc = acc + m[c, i, q] * v[vo + m_cols[f, c, i, 1 + q]]
         out[o + i] = acc
 
 
@@ -345,7 +385,7 @@ def derivative(body, xs, xr, a, ext, out, orow):
     out[o, 11] = body[B_DRAG + 5] * r + a[3] + body[B_COUP + 2] * p * q + ext[5]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_n, fam_gain, family, fscale,
                tscale, ws):
     """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
@@ -613,12 +653,12 @@ def adaptation_step(gamma, det, h):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def regressor_step(m_reg, j, reg_w, st, reg, ws):
+def regressor_step(m_reg, m_cols, j, reg_w, st, reg, ws):
     """One (sub)step of DREM regressor ``j`` at ``st[reg:]``: ``z <- e^{M h} z``, ``delta`` filtered,
     ``Delta = det(delta)``."""
     for m in range(8):
         ws[W_Z + m] = st[reg + m]
-    linear_step(m_reg, j, ws, W_Z, st, reg)
+    linear_step(m_reg, m_cols, LS_REG, j, ws, W_Z, st, reg)
     kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
     p0 = kf11 * kf11 + kf21 * kf21
     p1 = kf11 * kf12 + kf21 * kf22
@@ -631,8 +671,8 @@ def regressor_step(m_reg, j, reg_w, st, reg, ws):
     st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
 
 
-@njit(cache=True, error_model="numpy")
-def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
+@njit(cache=True, error_model="numpy", inline=inlined_into_the_loop)
+def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo, ws):
     """One sample of the six-channel ARGPEBO (:class:`~quad_gpebo_control.observers.gpebo.Gpebo`).
 
     ``b0``, ``b1``: the channel inputs (6-tuples) at the previous and current
@@ -646,7 +686,7 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
     for sub in range(n):
         w0, w1 = sub / n, (sub + 1) / n
         for j in range(int(oc[O_NREG])):
-            regressor_step(m_reg, j, reg_w, st, base + G_REG + REG_SIZE * j, ws)
+            regressor_step(m_reg, m_cols, j, reg_w, st, base + G_REG + REG_SIZE * j, ws)
         for i in range(6):
             y0, y1, bb0, bb1 = st[base + G_Y + i], y[i], b0[i], b1[i]
             s = base + G_S + 4 * i
@@ -656,7 +696,7 @@ def gpebo_update(oc, m_chan, m_reg, reg_w, st, base, y, b0, b1, est, eo, ws):
             ws[W_V + 5] = y0 + (y1 - y0) * w0
             ws[W_V + 6] = bb0 + (bb1 - bb0) * w1
             ws[W_V + 7] = y0 + (y1 - y0) * w1
-            linear_step(m_chan, i, ws, W_V, st, s)
+            linear_step(m_chan, m_cols, LS_CHAN, i, ws, W_V, st, s)
             reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
             kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
             p0 = kf11 * st[s + 2] + kf21 * st[s + 3]  # kappa_f^T q_f
@@ -720,13 +760,13 @@ def restarting_reset(oc, st, y, est):
 
 
 @njit(cache=True, error_model="numpy")
-def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
+def restarting_update(oc, m_chan, m_reg, m_cols, reg_w, st, y, b0, b1, est, ws):
     """Two staggered GPEBOs, periodic restarts, smootherstep hand-over."""
     r = ST_OBS
     st[r + R_K] += 1.0
     k = st[r + R_K]
     serving = int(st[r + R_SERVING])
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, serving), y, b0, b1, est, 0, ws)
+    gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, _slot(oc, serving), y, b0, b1, est, 0, ws)
     fresh = int(st[r + R_FRESH])
     if fresh < 0:
         if k >= st[r + R_NEXT]:
@@ -738,7 +778,7 @@ def restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws):
             while st[r + R_NEXT] <= k:  # skipped if a hand-over overran a grid time
                 st[r + R_NEXT] += oc[O_RESTART_SAMPLES]
         return
-    gpebo_update(oc, m_chan, m_reg, reg_w, st, _slot(oc, fresh), y, b0, b1, ws, W_NEW, ws)
+    gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, _slot(oc, fresh), y, b0, b1, ws, W_NEW, ws)
     if st[r + R_READY] < 0.0:
         nu_max = st[_slot(oc, fresh) + G_NU]
         for i in range(1, 6):
@@ -771,13 +811,13 @@ def eso_reset(st, y, est):
 
 
 @njit(cache=True, error_model="numpy")
-def eso_update(m_eso, st, y, b0, b1, est, ws):
+def eso_update(m_eso, m_cols, st, y, b0, b1, est, ws):
     """Linear ESO per channel, stepped exactly for inputs ``[b, x1]`` linear over the step."""
     for i in range(6):
         z = ST_OBS + 3 * i
         ws[W_V], ws[W_V + 1], ws[W_V + 2] = st[z], st[z + 1], st[z + 2]
         ws[W_V + 3], ws[W_V + 4], ws[W_V + 5], ws[W_V + 6] = b0[i], st[ST_OBS + 18 + i], b1[i], y[i]
-        linear_step(m_eso, i, ws, W_V, st, z)
+        linear_step(m_eso, m_cols, LS_ESO, i, ws, W_V, st, z)
         st[ST_OBS + 18 + i] = y[i]
         est[i], est[6 + i] = st[z + 1], st[z + 2]
 
@@ -799,8 +839,8 @@ def fd_update(oc, st, y, est):
         st[ST_OBS + i] = y[i]
 
 
-@njit(cache=True, error_model="numpy")
-def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est, ws):
     """The observer node's step: reset at the first pose, else update with the held rotor speeds.
 
     ``est`` (12) receives ``x2_hat`` (6) and ``eta_2_hat`` (6). The channel inputs
@@ -827,11 +867,11 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws):
         b1 = channel_inputs(obs_body, u, ws, W_TR)
         if kind == 0.0:
             if oc[O_RESTARTING] != 0.0:
-                restarting_update(oc, m_chan, m_reg, reg_w, st, y, b0, b1, est, ws)
+                restarting_update(oc, m_chan, m_reg, m_cols, reg_w, st, y, b0, b1, est, ws)
             else:
-                gpebo_update(oc, m_chan, m_reg, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
+                gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
         elif kind == 1.0:
-            eso_update(m_eso, st, y, b0, b1, est, ws)
+            eso_update(m_eso, m_cols, st, y, b0, b1, est, ws)
         else:
             fd_update(oc, st, y, est)
     for i in range(6):
@@ -987,7 +1027,7 @@ def reference_table(tc, rate, k0, k1, reft):
 
 @njit(cache=True, error_model="numpy")
 def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-            m_eso, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
             rec_omega, reft):
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
 
@@ -1021,6 +1061,31 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     yc = np.empty(6)
     twist = np.empty(6)
     est_c = np.empty(12)
+    run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+              m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
+
+
+@njit(cache=True, error_model="numpy")
+def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+              m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
+    """:func:`run_one`'s loop, on :func:`borrowed` views of every array (``run_one`` holds them; scratch: ``ws``
+    (:data:`W_SIZE`), ``pws`` (6, 12), ``out`` (5, 6), vectors ``y`` (6), ``est`` (12), ``eta_true`` (6),
+    ``rt`` (3), ``omega`` (4), ``xsave`` (12), ``yc`` (6), ``twist`` (6), ``est_c`` (12))."""
+    lo, plant_body, fam_tab, fam_n, fam_gain = borrowed(lo), borrowed(plant_body), borrowed(fam_tab), \
+        borrowed(fam_n), borrowed(fam_gain)
+    oc, m_chan, m_reg, reg_w, m_eso = borrowed(oc), borrowed(m_chan), borrowed(m_reg), borrowed(reg_w), \
+        borrowed(m_eso)
+    m_cols = borrowed(m_cols)
+    obs_body, cc, tc, ctl_body, st = borrowed(obs_body), borrowed(cc), borrowed(tc), borrowed(ctl_body), borrowed(st)
+    quanta, std, noise, hist, metrics = borrowed(quanta), borrowed(std), borrowed(noise), borrowed(hist), \
+        borrowed(metrics)
+    rec, rec_omega, reft = borrowed(rec), borrowed(rec_omega), borrowed(reft)
+    ws, pws, y, est, out, eta_true = borrowed(ws), borrowed(pws), borrowed(y), borrowed(est), borrowed(out), \
+        borrowed(eta_true)
+    rt, omega, xsave, yc, twist, est_c = borrowed(rt), borrowed(omega), borrowed(xsave), borrowed(yc), \
+        borrowed(twist), borrowed(est_c)
     rate, period, substeps = lo[L_RATE], lo[L_PERIOD], int(lo[L_SUBSTEPS])
     x = st[ST_X:ST_X + 12]
     monitor = lo[L_MONITOR] != 0.0
@@ -1039,7 +1104,7 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
             y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
             st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
         # 2. observer, 3. controller (the reference at t_k from the batch's table)
-        observer_stage(oc, m_chan, m_reg, reg_w, m_eso, obs_body, st, y, est, ws)
+        observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est, ws)
         for i in range(12):
             ws[W_REF + i] = reft[k - k0, i]
         if nodes:  # the controller node reads the odometry: pose round trip, body twist back to Euler rates
@@ -1119,27 +1184,29 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
                 metrics[M_REF + i] = reft[k + 1 - k0, i]
 
 
-@njit(cache=True, error_model="numpy")
-def run_serial(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
-               m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-               rec_omega):
-    """:func:`run_one` for every run (rows of the per-run arrays), one after the other."""
-    reft = np.empty((k1 - k0 + 1, 12))
-    reference_table(tc, lo[L_RATE], k0, k1, reft)
-    for b in range(state.shape[0]):
-        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
-                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+def _batch_kernel(parallel: bool):
+    """The batch kernel: :func:`run_one` for every run (rows of the per-run arrays); ``parallel``: runs spread
+    over numba's threads (``prange``), else one after the other (``prange`` is ``range`` then).
+
+    One body compiled twice, :func:`run_serial` and :func:`run_parallel` (each its own name, so their cache
+    entries stay apart).
+    """
+
+    def run(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+            m_eso, m_cols, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
+            rec_omega):
+        reft = np.empty((k1 - k0 + 1, 12))
+        reference_table(tc, lo[L_RATE], k0, k1, reft)
+        for b in prange(state.shape[0]):
+            run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
+                    m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, cc, tc, ctl_body, state[b], quanta, std[b],
+                    latency[b], noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+
+    run.__name__ = run.__qualname__ = "run_parallel" if parallel else "run_serial"
+    run.__doc__ = (":func:`run_one` for every run, runs spread over numba's threads (``prange``)." if parallel
+                   else ":func:`run_one` for every run (rows of the per-run arrays), one after the other.")
+    return njit(cache=True, error_model="numpy", parallel=parallel)(run)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def run_parallel(k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg,
-                 reg_w, m_eso, obs_body, cc, tc, ctl_body, state, quanta, std, latency, noise, noise_k0, hist,
-                 metrics, rec, rec_omega):
-    """:func:`run_one` for every run, runs spread over numba's threads (``prange``)."""
-    reft = np.empty((k1 - k0 + 1, 12))
-    reference_table(tc, lo[L_RATE], k0, k1, reft)
-    for b in prange(state.shape[0]):
-        run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
-                m_chan, m_reg, reg_w, m_eso, obs_body, cc, tc, ctl_body, state[b], quanta, std[b], latency[b],
-                noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+run_serial = _batch_kernel(False)
+run_parallel = _batch_kernel(True)
