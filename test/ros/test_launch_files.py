@@ -3,8 +3,9 @@
 The checker colcon-builds the package from this source tree (with this .venv's colcon), resolves the
 launch file in share/quad_gpebo_control/launch as ``ros2 launch`` does, runs it under
 ``launch.LaunchService`` and reports one JSON line (processes, exit codes, nodes and topics in the
-graph). Each run gets its own leased ROS domain (``--domain-id``); the five runs go concurrently (three
-at a time) to keep the suite short. Skipped, with the reason, where the checker is absent (a user's
+graph). Each run gets its own leased ROS domain (``--domain-id``); the four runs go concurrently (three
+at a time) to keep the suite short: sim.launch.py flies gpebo and none, sim.launch.xml eso, so each
+scheme flies once. Skipped, with the reason, where the checker is absent (a user's
 checkout) or its venv cannot be set up.
 
 Also here (no checker needed): parameters given the way launch_ros passes ``parameters=[{...}]`` -- a
@@ -94,7 +95,7 @@ def runs(checker, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("launch_check")
     expect = [a for t in LOOP_TOPICS + VIZ_TOPICS for a in ("--expect-topic", f"/quad/{t}")]
     jobs = {}
-    for scheme in ("gpebo", "eso", "none"):
+    for scheme in ("gpebo", "none"):  # eso: the XML file's run
         bags = tmp / f"bags-{scheme}"
         jobs[f"sim-{scheme}"] = ("sim.launch.py", [*expect, f"scheme:={scheme}", f"duration:={SIM_DURATION}",
                                                    f"bag_dir:={bags}"], bags)
@@ -144,8 +145,8 @@ SIM_NODES = {"/quad/plant", "/quad/observer", "/quad/controller", "/quad/recorde
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("scheme", ["gpebo", "eso", "none"])
-def test_sim_launch_py_flies_each_scheme_and_ends_cleanly(runs, scheme):
+@pytest.mark.parametrize("scheme", ["gpebo", "none"])
+def test_sim_launch_py_flies_a_scheme_and_ends_cleanly(runs, scheme):
     result, bags = runs[f"sim-{scheme}"]
     _assert_clean_run(result, SIM_NODES)
     assert result["mode"] == "pkg file" and result["launch_file_in_share"].endswith(
