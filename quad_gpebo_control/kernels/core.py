@@ -461,7 +461,7 @@ def channel_inputs(body, u, tr, o):
 
 @njit(cache=True, error_model="numpy")
 def quaternion_round_trip(phi, theta, psi, out):
-    """Euler -> quaternion -> Euler (:mod:`quad_gpebo_control.ros.conversions`): the attitude a node reads."""
+    """Euler -> quaternion -> Euler (:mod:`quad_gpebo_control.ros.codec`): the attitude a node reads."""
     cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
     cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
     cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)

@@ -2,17 +2,12 @@
 
     python -m quad_gpebo_control.ros.controller_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
-At step k it calls ``Cnftsm.update(t_k, y, estimate)`` with ``t_k = k / control_rate``, the measured
-pose ``y`` carried in the odometry, and the estimated velocity and disturbance, as the offline loop
-does. Subscribes ``estimate/odometry`` and ``estimate/disturbance`` (paired by stamp) and, with
-``timing: realtime`` only, ``pose`` (the time base of the stale-estimate check; in lockstep it would
-only cost CPU); publishes ``rotor_speeds`` and ``reference`` stamped with the step they were
-computed for, and ``diagnostics``; never subscribes to ground truth. Parameters:
-:class:`~quad_gpebo_control.params.ControllerParams` plus node-local ``timing`` and ``executor``.
-Changeable while running: the sliding-mode gains (``position.*``, ``attitude.*``,
-``boundary_layer``, ``thrust_floor``), the trajectory shape (``trajectory.*`` but ``kind``) and
-``estimate_timeout``; the command filter is refused (its state would be lost: restart the node).
-The pairing, the stale check and the hover fallbacks are :class:`.sync.EstimatePairing`.
+At step k, ``Cnftsm.update(t_k, y, estimate)`` (``t_k = k / control_rate``) on the pose carried in
+``estimate/odometry`` and the estimates (``estimate/odometry`` + ``estimate/disturbance``, paired by
+stamp), as the offline loop does; publishes ``rotor_speeds`` and ``reference`` stamped k. With
+``timing: realtime`` it also reads ``pose``, the stale-estimate time base. Gains, trajectory shape and
+``estimate_timeout`` change at run time; the command filter does not (restart the node). Pairing, stale
+check and hover fallbacks: :class:`.sync.EstimatePairing`.
 """
 
 from __future__ import annotations

@@ -2,16 +2,12 @@
 
     python -m quad_gpebo_control.ros.plant_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
-One control period of the loop (README, How the parts fit): publish the pose y_k, take the rotor
-speeds stamped t_k, hold them over [t_k, t_{k+1}] (RK4). Publishes (namespace ``/quad``) ``pose``,
-``ground_truth/odometry``, ``ground_truth/disturbance`` (true lumped eta_2, gyroscopic terms included),
-``/clock`` (``clock_rate``) and ``diagnostics``; subscribes ``rotor_speeds``, ``recorder/ack`` (with
-``wait_for_recorder``) and ``reference`` (with ``trace_path``). Parameters:
-:class:`~quad_gpebo_control.params.PlantParams` plus the node-local ones (README, Parameters).
-
-The run starts once ``pose`` has its subscribers matched, ``rotor_speeds`` its publisher and the
-estimate topics both ends; the run itself -- lockstep or real time, the watchdog, the recorder's
-acks, the trace and the ``QUAD_GPEBO_REPORT {json}`` line -- is :class:`quad_sim.plant_loop.PlantLoop`.
+Publishes the pose y_k, takes the rotor speeds stamped t_k and holds them over [t_k, t_{k+1}] (RK4);
+also publishes ``ground_truth/odometry``, ``ground_truth/disturbance`` (the true lumped eta_2),
+``/clock`` and ``diagnostics`` (README, Topic contract). Parameters:
+:class:`~quad_gpebo_control.params.PlantParams` plus the node-local ones. It starts once the loop's
+topics are matched (``_graph_ready``); the run itself -- lockstep or real time, watchdog, recorder
+acks, trace, report -- is :class:`quad_sim.plant_loop.PlantLoop`.
 """
 
 from __future__ import annotations
