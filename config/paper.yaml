@@ -35,7 +35,8 @@
     # OPEN: the paper gives no initial state. At rest at the origin (on the ground),
     # 1 m from x_d(0) = 1 and 2 m below z_d(0) = 2.
     initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    timing: lockstep
+    # timing (lockstep | realtime) is node-local, default lockstep: not set here, so that
+    # `-p timing:=realtime` works (rcl lets a node section of a params file beat -p).
     # Offline runner only (the nodes are always 'sampled'): 'continuous' is the
     # paper-style reference (controller, command filter, observer at every RK4 stage).
     loop: sampled
