@@ -182,7 +182,7 @@ class EstimatePairing:
     io, log, hover, realtime : to act, not only decide: the node (:class:`ControllerIO`), its logger,
         the hover speeds, the timing.
 
-    The node asks :meth:`accept` (or :meth:`stamp`) about every estimate's step, stores the decoded
+    The node asks :meth:`accept` about every estimate's step, stores the decoded
     values with :meth:`odometry` / :meth:`disturbance` (None if unusable): each returns the step to
     compute when the pair is complete (:meth:`compute`). :meth:`pose` / :meth:`on_pose` (realtime
     only) are the stale-estimate time base.
@@ -202,10 +202,6 @@ class EstimatePairing:
         self.latest_pose_k = -1
         self.stale = False
         self.stale_k = -1
-
-    def stamp(self, k: int) -> str:
-        """:func:`classify` of an estimate's step against the last computed one."""
-        return classify(k, self.last_k)
 
     def odometry(self, k: int, value) -> int | None:
         self.odom_k, self.odom = k, value

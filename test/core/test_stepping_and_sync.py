@@ -155,7 +155,7 @@ def test_estimates_pair_by_step_and_go_stale_against_the_pose_time_base():
     timeout = [0.05]
     s = EstimatePairing(period=0.01, timeout=lambda: timeout[0], counts=counts)
     assert s.odometry(0, "odom") is None and s.disturbance(0, "dist") == 0  # the pair is complete
-    assert s.computed(0) and s.stamp(0) == DUPLICATE and s.stamp(1) == NEW
+    assert s.computed(0) and classify(0, s.last_k) == DUPLICATE and classify(1, s.last_k) == NEW
     assert not s.pose(5)  # 0.05 s: not more than the timeout
     assert s.pose(6) and counts["stale_steps"] == 1
     assert not s.pose(6)  # one hover per pose step
