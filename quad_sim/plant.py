@@ -59,6 +59,7 @@ class Plant:
         else:
             self.state = [np.array(np.broadcast_to(np.asarray(v, dtype=float), (batch,))) for v in init]
         self._ws = np.zeros((10, 12))
+        self._prof = np.zeros((1, 1, 2 * self.substeps + 1, 2))  # this step's disturbance profiles
         self.k = 0  # periods stepped; time is k * period (no accumulated rounding)
         self.t = 0.0
 
@@ -119,8 +120,9 @@ class Plant:
         body, tab, n, gain = self._kernel
         x = np.array(self.state, dtype=float)
         limited = self.rotor_limits is not None
-        core.plant_step(body, x, np.asarray(omega, dtype=float), self.k, self.period, self.substeps, limited,
-                        self.rotor_limits[1] if limited else 0.0, tab, n, gain, 0, 1.0, 1.0, self._ws)
+        core.profile_table(tab, n, self.period, self.substeps, self.k, self.k + 1, self._prof)
+        core.plant_step(body, x, np.asarray(omega, dtype=float), self.period, self.substeps, limited,
+                        self.rotor_limits[1] if limited else 0.0, self._prof, 0, gain, 0, 1.0, 1.0, self._ws)
         state = x.tolist()
         if not math.isfinite(sum(state)):
             raise DivergedError(f"the simulated vehicle diverged at t = {self.t:g} s: its state left the float range")

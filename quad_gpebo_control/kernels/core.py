@@ -347,13 +347,19 @@ def piecewise(tab, fam_n, f, j, t):
 
 
 @njit(cache=True, error_model="numpy")
-def external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t):
-    """``(F_d, tau_d)`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
-    f = piecewise(fam_tab, fam_n, family, 0, t)
-    tau = piecewise(fam_tab, fam_n, family, 1, t)
+def scaled_values(fam_gain, family, fscale, tscale, f, tau):
+    """``(F_d, tau_d)`` (6, accelerations) from the profile values ``f``, ``tau`` of the run's family: times
+    the family's gains and the run's scales."""
     return (fscale * (fam_gain[family, 0] * f), fscale * (fam_gain[family, 1] * f),
             fscale * (fam_gain[family, 2] * f), tscale * (fam_gain[family, 3] * tau),
             tscale * (fam_gain[family, 4] * tau), tscale * (fam_gain[family, 5] * tau))
+
+
+@njit(cache=True, error_model="numpy")
+def external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t):
+    """``(F_d, tau_d)`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
+    return scaled_values(fam_gain, family, fscale, tscale, piecewise(fam_tab, fam_n, family, 0, t),
+                         piecewise(fam_tab, fam_n, family, 1, t))
 
 
 @njit(cache=True, error_model="numpy")
@@ -362,6 +368,27 @@ def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
     e = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t)
     for i in range(6):
         out[i] = e[i]
+
+
+@njit(cache=True, error_model="numpy")
+def profile_table(fam_tab, fam_n, period, substeps, k0, k1, prof):
+    """Every family's profile values at the RK4 stage times of steps ``k0 .. k1-1`` (the same for every run of
+    a batch, so a batch evaluates them once): ``prof[f, k - k0, s]`` = (F_d, tau_d profile) of family f at
+    ``t_k = k period`` (s = 0), ``t_k + i h + h/2`` (s = 2i + 1) and ``t_k + i h + h`` (s = 2i + 2) for
+    substep i, ``h = period / substeps`` (the times :func:`plant_step` uses, computed the same way)."""
+    h = period / substeps
+    for f in range(prof.shape[0]):
+        for k in range(k0, k1):
+            row = prof[f, k - k0]
+            t = k * period
+            row[0, 0], row[0, 1] = piecewise(fam_tab, fam_n, f, 0, t), piecewise(fam_tab, fam_n, f, 1, t)
+            for i in range(substeps):
+                t0 = t + i * h
+                tm, t1 = t0 + 0.5 * h, t0 + h
+                row[2 * i + 1, 0], row[2 * i + 1, 1] = piecewise(fam_tab, fam_n, f, 0, tm), \
+                    piecewise(fam_tab, fam_n, f, 1, tm)
+                row[2 * i + 2, 0], row[2 * i + 2, 1] = piecewise(fam_tab, fam_n, f, 0, t1), \
+                    piecewise(fam_tab, fam_n, f, 1, t1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -386,14 +413,15 @@ def derivative(body, xs, xr, a, ext, out, orow):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_n, fam_gain, family, fscale,
-               tscale, ws):
+def plant_step(body, x, omega, period, substeps, limited, wmax, prof, kk, fam_gain, family, fscale, tscale, ws):
     """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
 
-    ``t_k = k period``; the disturbance is evaluated at the RK4 stage times. In
-    limited mode the rotor speeds are clipped to ``[0, w_max]`` first.
-    ``ws`` is a (>= 6, 12) work array: rows ``P_X`` (the state being
-    integrated), ``P_K1 .. P_K4`` (slopes), ``P_TMP`` (stage state).
+    The disturbance is evaluated at the RK4 stage times: ``prof[family, kk]``
+    holds the profile values there (:func:`profile_table` of step k), scaled
+    per run (:func:`scaled_values`). In limited mode the rotor speeds are
+    clipped to ``[0, w_max]`` first. ``ws`` is a (>= 6, 12) work array: rows
+    ``P_X`` (the state being integrated), ``P_K1 .. P_K4`` (slopes), ``P_TMP``
+    (stage state).
     """
     if limited:
         u = mixer(clip(omega[0], 0.0, wmax), clip(omega[1], 0.0, wmax), clip(omega[2], 0.0, wmax),
@@ -402,15 +430,14 @@ def plant_step(body, x, omega, k, period, substeps, limited, wmax, fam_tab, fam_
         u = mixer(omega[0], omega[1], omega[2], omega[3], body)
     a = (u[0] / body[B_MASS], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ])
     h = period / substeps
-    t = k * period
+    row = prof[family, kk]
     for j in range(12):
         ws[P_X, j] = x[j]
-    d1 = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t)
+    d1 = scaled_values(fam_gain, family, fscale, tscale, row[0, 0], row[0, 1])
     for i in range(substeps):
-        t0 = t + i * h
         d0 = d1
-        dm = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + 0.5 * h)
-        d1 = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t0 + h)
+        dm = scaled_values(fam_gain, family, fscale, tscale, row[2 * i + 1, 0], row[2 * i + 1, 1])
+        d1 = scaled_values(fam_gain, family, fscale, tscale, row[2 * i + 2, 0], row[2 * i + 2, 1])
         derivative(body, ws, P_X, a, d0, ws, P_K1)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K1, j]
@@ -1028,7 +1055,7 @@ def reference_table(tc, rate, k0, k1, reft):
 @njit(cache=True, error_model="numpy")
 def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
             m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-            rec_omega, reft):
+            rec_omega, reft, prof):
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
 
     1. the pose ``y_k`` is measured: the plant's pose, optionally ``latency`` steps
@@ -1042,7 +1069,8 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
        monitored run; the plant holds the speeds over ``[t_k, t_{k+1}]``.
 
     ``reft`` (k1 - k0 + 1, 12): the reference at ``t_k`` for ``k = k0 .. k1``
-    (:func:`reference_table`, computed once for the whole batch).
+    (:func:`reference_table`, computed once for the whole batch); ``prof`` (F, k1 - k0, 2 substeps + 1, 2):
+    the disturbance profiles at the plant's RK4 stage times (:func:`profile_table`, once for the batch).
     ``rec`` (N, B, 56) receives, if it has rows, per step (layout :data:`REC_FIELDS`):
     state (12), true lumped disturbance (6), x2_hat (6), eta_2_hat (6),
     reference (6), its rate (6), U (4), rotor speeds (4), surfaces (6);
@@ -1063,13 +1091,13 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     est_c = np.empty(12)
     run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
               m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
+              rec_omega, reft, prof, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
 
 
 @njit(cache=True, error_model="numpy")
 def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
               m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
-              rec_omega, reft, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
+              rec_omega, reft, prof, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
     """:func:`run_one`'s loop, on :func:`borrowed` views of every array (``run_one`` holds them; scratch: ``ws``
     (:data:`W_SIZE`), ``pws`` (6, 12), ``out`` (5, 6), vectors ``y`` (6), ``est`` (12), ``eta_true`` (6),
     ``rt`` (3), ``omega`` (4), ``xsave`` (12), ``yc`` (6), ``twist`` (6), ``est_c`` (12))."""
@@ -1081,7 +1109,7 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
     obs_body, cc, tc, ctl_body, st = borrowed(obs_body), borrowed(cc), borrowed(tc), borrowed(ctl_body), borrowed(st)
     quanta, std, noise, hist, metrics = borrowed(quanta), borrowed(std), borrowed(noise), borrowed(hist), \
         borrowed(metrics)
-    rec, rec_omega, reft = borrowed(rec), borrowed(rec_omega), borrowed(reft)
+    rec, rec_omega, reft, prof = borrowed(rec), borrowed(rec_omega), borrowed(reft), borrowed(prof)
     ws, pws, y, est, out, eta_true = borrowed(ws), borrowed(pws), borrowed(y), borrowed(est), borrowed(out), \
         borrowed(eta_true)
     rt, omega, xsave, yc, twist, est_c = borrowed(rt), borrowed(omega), borrowed(xsave), borrowed(yc), \
@@ -1127,7 +1155,8 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
             r = rec[k, b]
             for i in range(12):
                 r[i] = x[i]
-            ext = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, k * period)
+            now = prof[family, k - k0, 0]  # the profiles at t_k
+            ext = scaled_values(fam_gain, family, fscale, tscale, now[0], now[1])
             lumped_disturbance(plant_body, x, ext, eta_true)
             for i in range(6):
                 r[12 + i] = eta_true[i]
@@ -1159,8 +1188,8 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n,
                 xsave[i] = x[i]
         for i in range(4):
             st[ST_OMEGA + i] = omega[i]
-        plant_step(plant_body, x, omega, k, period, substeps, lo[L_PLANT_LIMITED] != 0.0, lo[L_WMAX], fam_tab,
-                   fam_n, fam_gain, family, fscale, tscale, pws)
+        plant_step(plant_body, x, omega, period, substeps, lo[L_PLANT_LIMITED] != 0.0, lo[L_WMAX], prof, k - k0,
+                   fam_gain, family, fscale, tscale, pws)
         if monitor:
             t1 = (k + 1) / rate
             total = 0.0
@@ -1197,10 +1226,13 @@ def _batch_kernel(parallel: bool):
             rec_omega):
         reft = np.empty((k1 - k0 + 1, 12))
         reference_table(tc, lo[L_RATE], k0, k1, reft)
+        substeps = int(lo[L_SUBSTEPS])
+        prof = np.empty((fam_tab.shape[0], k1 - k0, 2 * substeps + 1, 2))
+        profile_table(fam_tab, fam_n, lo[L_PERIOD], substeps, k0, k1, prof)
         for b in prange(state.shape[0]):
             run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
                     m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, cc, tc, ctl_body, state[b], quanta, std[b],
-                    latency[b], noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft)
+                    latency[b], noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft, prof)
 
     run.__name__ = run.__qualname__ = "run_parallel" if parallel else "run_serial"
     run.__doc__ = (":func:`run_one` for every run, runs spread over numba's threads (``prange``)." if parallel
