@@ -78,9 +78,12 @@ from quad_sim.disturbances import external_disturbance
 from quad_gpebo_control.model import RigidBody
 
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
+from .kernels.libm import bind_math
 from .control.cnftsm import SIGNAL_LIMIT, SlidingModeLoop
 from .simulation import RunLog
 from .control.trajectories import make_trajectory
+
+bind_math()  # glibc's pow, atan2, asin without their wrappers, the same values (kernels/libm.py)
 
 __all__ = ["simulate_continuous", "OBSERVER_CODES"]
 

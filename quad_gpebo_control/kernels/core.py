@@ -55,6 +55,10 @@ from numba import njit, prange
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from .libm import bind_math
+
+bind_math()  # glibc's pow, atan2, asin without their wrappers (the same values): before any kernel loads
+
 SQRT2_2 = math.sqrt(2.0) / 2.0
 _S4 = math.sqrt(2.0) / 4.0
 SIGNAL_LIMIT = 1e6

@@ -136,3 +136,39 @@ def test_compiled_controller_keeps_the_guards_of_the_python_law():
         ref = Cnftsm(SCENARIO.controller, body).update(0.0, y, est)
         assert all(np.isfinite(mine.omega))
         assert mine.omega == ref.omega and mine.u == ref.u and mine.surface == ref.surface
+
+
+def test_the_kernels_math_calls_give_pythons_values_bit_for_bit():
+    """pow, atan2 and asin are bound to glibc's bare implementations (kernels/libm.py): the values of ``**`` and
+    ``math.atan2`` here, including underflow, zeros, NaN and the edges of the kernels' domain (asin: the
+    closed-loop comparisons above)."""
+    import math
+
+    from quad_gpebo_control.kernels import core, libm
+
+    if sys.platform.startswith("linux"):
+        assert set(libm.BOUND) == {"pow", "atan2", "asin"}
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.standard_normal(2000) * 10.0 ** rng.integers(-12, 7, 2000),
+                             [0.0, -0.0, 5e-324, -5e-324, 1e-310, 1e-160, 1e6, -1e6, math.nan, 1.0, -1.0]])
+    for r in (7 / 5, 2 / 5, 15 / 13, 11 / 13, 9 / 5, 4 / 5, 5 / 3, 1 / 3):
+        for v in values:
+            got, want = core.odd_power(v, r), (math.copysign(abs(v) ** r, v) if v else 0.0)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (v, r)
+            got, want = core.even_power(v, r), abs(v) ** r
+            assert got == want or (math.isnan(got) and math.isnan(want)), (v, r)
+    rt = np.empty(3)
+    for phi, theta, psi in zip(values[:300] % 3.0, values[300:600] % 1.5, values[600:900] % 6.0):
+        core.quaternion_round_trip(phi, theta, psi, rt)  # three atan2 and a sqrt, against the codec's float code
+        cr, sr, cp, sp = math.cos(0.5 * phi), math.sin(0.5 * phi), math.cos(0.5 * theta), math.sin(0.5 * theta)
+        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+        x, y = sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy
+        z, w = cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy
+        n2 = x * x + y * y + z * z + w * w
+        if abs(n2 - 1.0) > 1e-12:
+            n = math.sqrt(n2)
+            x, y, z, w = x / n, y / n, z / n, w / n
+        r32, r33 = 2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)
+        want = (math.atan2(r32, r33), math.atan2(-2.0 * (x * z - w * y), math.sqrt(r32 * r32 + r33 * r33)),
+                math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        assert tuple(rt) == want
