@@ -95,7 +95,7 @@ def run_sweep(args) -> int:
         return _rerun(spec, variant, args.out)
 
     variants = sample_variants(spec)
-    jobs = plan_jobs(spec, variants)
+    jobs = plan_jobs(spec, variants, workers=1 if args.executor == "serial" else args.workers)
     total = sum(j.run_steps for j in jobs)
     where = args.scheduler or ("local Dask cluster" if args.executor == "dask" else f"{args.workers} processes")
     print(f"{spec.runs} variants x {len(spec.schemes)} schemes, {spec.run_duration:g} s each, in {len(jobs)} "

@@ -38,8 +38,10 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import queue as queue_module
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from collections.abc import Callable, Sequence
 
@@ -61,6 +63,7 @@ __all__ = ["Job", "Batch", "build_batch", "run_batch", "run_variant", "simulate_
 REASONS = {0: "", 1: "non-finite state", 2: "attitude limit", 3: "position error limit"}
 BATCH_EXECUTORS = ("serial", "process", "dask")
 CHUNK = 1000  # steps per kernel call (and per noise draw)
+TAIL_BATCH = 32  # runs: the smallest batch plan_jobs makes to balance the workers' last batches
 
 
 @dataclass(frozen=True)
@@ -259,18 +262,32 @@ def measure(job: Job, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def plan_jobs(spec: SweepSpec, variants: Sequence[Variant], schemes: Sequence[str] | None = None) -> list[Job]:
-    """Batches of at most ``spec.batch_size`` runs per scheme and group, split evenly, largest first."""
+def plan_jobs(spec: SweepSpec, variants: Sequence[Variant], schemes: Sequence[str] | None = None, *,
+              workers: int = 1) -> list[Job]:
+    """Batches of at most ``spec.batch_size`` runs per scheme and group, split evenly, largest first.
+
+    With ``workers`` > 1 the last batches get smaller, so that the workers finish
+    together instead of one idling through the other's last batch (guided
+    self-scheduling): no batch holds more than ``1 / (2 workers)`` of the runs not yet
+    planned, nor fewer than :data:`TAIL_BATCH` (10,000 runs on 2 workers: 17 batches
+    of 500, then 375, 282, ..., 38, three of 32 and the last 15). Which runs share a batch
+    changes no result: each run is the same bit for bit in any batch.
+    """
     groups: dict[tuple, list[Variant]] = {}
     for v in variants:
         groups.setdefault(v.group, []).append(v)
+    pieces = [(scheme, members) for scheme in schemes or spec.schemes for members in groups.values()]
+    unplanned = sum(len(members) for _, members in pieces)
     jobs = []
-    for scheme in schemes or spec.schemes:
-        for members in groups.values():
-            n = len(members)
-            pieces = math.ceil(n / spec.batch_size)
-            for chunk in np.array_split(np.arange(n), pieces):
-                jobs.append(Job(scheme, spec, tuple(members[i] for i in chunk)))
+    for scheme, members in pieces:
+        i, n = 0, len(members)
+        while i < n:
+            rest = n - i
+            size = math.ceil(rest / math.ceil(rest / spec.batch_size))  # the even split of the rest
+            if workers > 1:
+                size = min(size, max(TAIL_BATCH, math.ceil(unplanned / (2 * workers))))
+            jobs.append(Job(scheme, spec, tuple(members[i:i + size])))
+            i, unplanned = i + size, unplanned - size
     return sorted(jobs, key=lambda j: -j.run_steps)
 
 
@@ -291,6 +308,23 @@ def _report(n: int) -> None:
 
 def _run_in_worker(task: Callable, job: Job):
     return task(job, progress=_report)
+
+
+@contextmanager
+def _one_blas_thread_per_worker():
+    """Worker processes started in this block get one BLAS thread (``OPENBLAS_NUM_THREADS=1``) unless the user
+    chose otherwise: a worker already has a core, and its BLAS threads, woken by the set-up's small matrix
+    products, busy-wait on the other workers' cores (``perf``: 2.5 % of a worker's CPU samples in
+    ``blas_thread_server``, none with one thread)."""
+    key = "OPENBLAS_NUM_THREADS"
+    before = os.environ.get(key)
+    if before is None:
+        os.environ[key] = "1"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(key, None)
 
 
 def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2, scheduler: str | None = None,
@@ -323,7 +357,8 @@ def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2,
     results: list = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) or 1, mp_context=ctx, initializer=_init_worker,
                              initargs=(q,)) as pool:
-        pending = {pool.submit(_run_in_worker, task, job): i for i, job in enumerate(jobs)}
+        with _one_blas_thread_per_worker():  # the workers start at the first submit
+            pending = {pool.submit(_run_in_worker, task, job): i for i, job in enumerate(jobs)}
         while pending:
             done, _ = wait(list(pending), timeout=0.25, return_when=FIRST_COMPLETED)
             drain()
@@ -338,8 +373,9 @@ def _execute_dask(jobs, workers, scheduler, progress, task) -> list:
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None)
+        with _one_blas_thread_per_worker():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             futures = [client.submit(task, job, pure=False) for job in jobs]

@@ -209,6 +209,18 @@ def test_groups_of_equal_rate_and_actuator_share_batches():
     assert slow.steps == 150  # 0.3 s at 500 Hz
 
 
+def test_several_workers_get_smaller_last_batches_and_every_run_once():
+    spec = spec_of(runs=1000, batch_size=128)
+    variants = sample_variants(spec)
+    one = plan_jobs(spec, variants, ["gpebo"])
+    assert [len(j.variants) for j in one] == [125] * 8  # one worker: the even split
+    sizes = [len(j.variants) for j in plan_jobs(spec, variants, ["gpebo"], workers=2)]
+    assert sizes[0] == 125 and sizes[-1] < 32 and sizes == sorted(sizes, reverse=True)
+    assert all(s <= max(32, -(-(1000 - sum(sizes[:i])) // 4)) for i, s in enumerate(sizes))  # <= 1/(2 workers)
+    planned = [v.index for j in plan_jobs(spec, variants, ["gpebo"], workers=2) for v in j.variants]
+    assert sorted(planned) == list(range(1000))
+
+
 # ---------------------------------------------------------------- executors
 
 def _small_jobs():
