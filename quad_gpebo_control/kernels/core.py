@@ -261,6 +261,7 @@ def finite(v):
     return math.isfinite(v)
 
 
+LINEAR_STEP_TERMS = 8  # most nonzero terms in a row of a linear step (written out in linear_step)
 LS_CHAN, LS_REG, LS_ESO = 0, 1, 2  # the step tables of m_cols: GPEBO channels, DREM regressors, ESO channels
 
 
@@ -278,6 +279,11 @@ def linear_step(m, m_cols, f, c, v, vo, out, o):
     :data:`LS_CHAN`, :data:`LS_REG`, :data:`LS_ESO`). The sum runs over the
     nonzero terms only, no test per coefficient. Offsets instead of array views:
     a view costs two atomic reference-count operations, more than the row itself.
+
+    A row holds at most :data:`LINEAR_STEP_TERMS` terms (``row_tables`` checks), so
+    the sum is written out term by term: a loop over 1 to 7 terms spent more on
+    its own set-up and exit than on the terms (-40 ns a Monte Carlo step, 6 channel
+    and 3 regressor maps, measured in one process against the loop).
     """
     for i in range(m.shape[1]):
         n = m_cols[f, c, i, 0]
@@ -285,8 +291,20 @@ def linear_step(m, m_cols, f, c, v, vo, out, o):
             out[o + i] = 0.0 * v[vo]
             continue
         acc = m[c, i, 0] * v[vo + m_cols[f, c, i, 1]]
-        for q in range(1, n):
-            acc = acc + m[c, i, q] * v[vo + m_cols[f, c, i, 1 + q]]
+        if n > 1:
+            acc = acc + m[c, i, 1] * v[vo + m_cols[f, c, i, 2]]
+            if n > 2:
+                acc = acc + m[c, i, 2] * v[vo + m_cols[f, c, i, 3]]
+                if n > 3:
+                    acc = acc + m[c, i, 3] * v[vo + m_cols[f, c, i, 4]]
+                    if n > 4:
+                        acc = acc + m[c, i, 4] * v[vo + m_cols[f, c, i, 5]]
+                        if n > 5:
+                            acc = acc + m[c, i, 5] * v[vo + m_cols[f, c, i, 6]]
+                            if n > 6:
+                                acc = acc + m[c, i, 6] * v[vo + m_cols[f, c, i, 7]]
+                                if n > 7:
+                                    acc = acc + m[c, i, 7] * v[vo + m_cols[f, c, i, 8]]
         out[o + i] = acc
 
 

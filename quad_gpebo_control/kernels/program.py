@@ -148,6 +148,9 @@ def row_tables(*families: np.ndarray) -> tuple[np.ndarray, ...]:
     """
     shape = (len(families), max(m.shape[0] for m in families), max(m.shape[1] for m in families),
              max(m.shape[2] for m in families) + 1)
+    if shape[3] - 1 > core.LINEAR_STEP_TERMS:
+        raise ValueError(f"a linear step of {shape[3] - 1} columns: core.linear_step sums at most "
+                         f"{core.LINEAR_STEP_TERMS} terms a row")
     m_cols = np.zeros(shape, dtype=np.int64)
     tables = []
     for f, matrices in enumerate(families):
