@@ -12,12 +12,16 @@ import argparse
 import sys
 import time
 
+import numpy as np
+
 from ..continuous import simulate_continuous  # experiment --loop continuous
 from ..experiment import scenario_for
 from ..model import RigidBody
+from ..montecarlo.sampling import noise_generator
 from ..observers import make_observer
 from ..params import default_config_path, load_scenario
 from ..simulation import build_plant, simulate
+from . import core
 from .stages import CompiledController, CompiledObserverStage  # the nodes' one-step calls
 
 
@@ -39,6 +43,7 @@ def warm(verbose: bool = True) -> dict:
         for k in range(3):
             omega = ctl.update(k / sc.controller.control_rate, y, stage.step(y, omega)).omega
     build_plant(base).step([400.0] * 4)  # the plant node's one-step call
+    core.standard_normal_into(noise_generator(0), np.empty((1, 6)))  # a sweep's pose noise
     for scheme in ("gpebo", "eso", "nftsm"):
         simulate_continuous(scenario_for(base, scheme), 0.01)
     out["kernels_s"] = time.perf_counter() - start

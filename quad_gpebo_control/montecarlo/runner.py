@@ -134,15 +134,15 @@ class Batch:
     def noise(self, k0: int) -> np.ndarray:
         """The runs' standard normal draws for steps ``k0 .. k0 + CHUNK``: (B, CHUNK, 6), or (B, 0, 6).
 
-        Drawn in place into one buffer (the same numbers as ``standard_normal((CHUNK, 6))`` per run);
-        the buffer is reused by the next call.
+        Drawn in place into one buffer (the same numbers as ``standard_normal((CHUNK, 6))`` per run, by
+        :func:`~quad_gpebo_control.kernels.core.standard_normal_into`); the buffer is reused by the next call.
         """
         if not self.generators:
             return np.zeros((self.runs.size, 0, 6))
         if self._noise is None:
             self._noise = np.empty((self.runs.size, CHUNK, 6))
         for g, row in zip(self.generators, self._noise):
-            g.standard_normal(out=row)
+            core.standard_normal_into(g, row)
         return self._noise
 
 

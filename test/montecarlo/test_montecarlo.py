@@ -149,6 +149,18 @@ def test_latency_noise_and_quantisation_of_the_pose():
     assert again.tolist() == samples[:100].tolist()
 
 
+def test_the_compiled_pose_noise_is_numpys_stream_draw_for_draw():
+    """core.standard_normal_into draws what Generator.standard_normal draws, the ziggurat's tails included."""
+    from quad_gpebo_control.montecarlo.sampling import noise_generator
+
+    for seed in (0, 7, 2024):
+        ours, numpys = np.empty((50_000, 6)), np.empty((50_000, 6))
+        core.standard_normal_into(noise_generator(seed), ours)
+        noise_generator(seed).standard_normal(out=numpys)
+        assert ours.tobytes() == numpys.tobytes()
+        assert np.abs(ours).max() > 3.7  # past the ziggurat's last layer (r = 3.654): its tail was drawn too
+
+
 def test_family_disturbance_picks_each_runs_family_and_scale():
     def const(value):
         piece = ProfileParams(starts=(0.0,), pieces=(f"constant {value}",), gain=(1.0, 1.0, 1.0))
