@@ -226,6 +226,27 @@ def borrowed(typingctx, arr):
     return arr(arr), codegen
 
 
+@intrinsic
+def at(typingctx, v, index):
+    """``v[index]`` of a 1-D C-contiguous array for an ``index`` known to lie in ``0 .. len(v) - 1``.
+
+    numba reads ``v[i]`` for a signed ``i`` as ``v[i + len(v)]`` when ``i < 0``
+    (Python's negative indices: two more instructions a read). The linear
+    steps read ``v`` at column indices from :func:`.program.row_tables`, never
+    negative, two hundred times a step, so they read with :func:`at` (-44 ns a
+    Monte Carlo step, measured in one process). Like every read here it is not
+    bounds-checked.
+    """
+    if not (isinstance(v, types.Array) and v.ndim == 1 and v.layout == "C" and isinstance(index, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, value=args[0])
+        return builder.load(builder.gep(array.data, [args[1]]))
+
+    return v.dtype(v, index), codegen
+
+
 @njit(cache=True, error_model="numpy")
 def clip(v, low, high):
     """``low if v < low else high if v > high else v`` (NaN passes through)."""
@@ -283,28 +304,29 @@ def linear_step(m, m_cols, f, c, v, vo, out, o):
     A row holds at most :data:`LINEAR_STEP_TERMS` terms (``row_tables`` checks), so
     the sum is written out term by term: a loop over 1 to 7 terms spent more on
     its own set-up and exit than on the terms (-40 ns a Monte Carlo step, 6 channel
-    and 3 regressor maps, measured in one process against the loop).
+    and 3 regressor maps, measured in one process against the loop); ``v`` is read
+    with :func:`at` (no negative-index handling, -44 ns more).
     """
     for i in range(m.shape[1]):
         n = m_cols[f, c, i, 0]
         if n == 0:
             out[o + i] = 0.0 * v[vo]
             continue
-        acc = m[c, i, 0] * v[vo + m_cols[f, c, i, 1]]
+        acc = m[c, i, 0] * at(v, vo + m_cols[f, c, i, 1])
         if n > 1:
-            acc = acc + m[c, i, 1] * v[vo + m_cols[f, c, i, 2]]
+            acc = acc + m[c, i, 1] * at(v, vo + m_cols[f, c, i, 2])
             if n > 2:
-                acc = acc + m[c, i, 2] * v[vo + m_cols[f, c, i, 3]]
+                acc = acc + m[c, i, 2] * at(v, vo + m_cols[f, c, i, 3])
                 if n > 3:
-                    acc = acc + m[c, i, 3] * v[vo + m_cols[f, c, i, 4]]
+                    acc = acc + m[c, i, 3] * at(v, vo + m_cols[f, c, i, 4])
                     if n > 4:
-                        acc = acc + m[c, i, 4] * v[vo + m_cols[f, c, i, 5]]
+                        acc = acc + m[c, i, 4] * at(v, vo + m_cols[f, c, i, 5])
                         if n > 5:
-                            acc = acc + m[c, i, 5] * v[vo + m_cols[f, c, i, 6]]
+                            acc = acc + m[c, i, 5] * at(v, vo + m_cols[f, c, i, 6])
                             if n > 6:
-                                acc = acc + m[c, i, 6] * v[vo + m_cols[f, c, i, 7]]
+                                acc = acc + m[c, i, 6] * at(v, vo + m_cols[f, c, i, 7])
                                 if n > 7:
-                                    acc = acc + m[c, i, 7] * v[vo + m_cols[f, c, i, 8]]
+                                    acc = acc + m[c, i, 7] * at(v, vo + m_cols[f, c, i, 8])
         out[o + i] = acc
 
 
