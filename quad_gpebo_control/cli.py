@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from .blas import single_threaded_blas
 from .errors import ConfigError, QuadGpeboError
 
 COMMANDS: dict[str, tuple[str, str, str, str]] = {
@@ -393,6 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    single_threaded_blas()  # numpy's BLAS threads only spin on the cores our kernels need (blas.py)
     try:
         return int(args._run(args) or 0)
     except QuadGpeboError as err:

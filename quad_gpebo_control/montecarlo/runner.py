@@ -38,16 +38,15 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import os
 import queue as queue_module
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
 from dataclasses import dataclass
 from collections.abc import Callable, Sequence
 
 import dataclasses
 import numpy as np
 
+from ..blas import single_threaded_blas
 from ..errors import ConfigError
 from ..experiment import scenario_for
 from ..kernels import core
@@ -224,7 +223,13 @@ def run_batch(job: Job, progress: Callable[[int], None] | None = None) -> list[d
 
 def simulate_job(job: Job, progress: Callable[[int], None] | None = None, *, record_omega: bool = False,
                  parallel: bool = False) -> tuple[list[dict], np.ndarray | None]:
-    """:func:`run_batch`, also returning the commanded rotor speeds (N, B, 4) if ``record_omega``."""
+    """:func:`run_batch`, also returning the commanded rotor speeds (N, B, 4) if ``record_omega``.
+
+    Whatever process runs it (this one, a pool worker, a Dask worker) gets one BLAS thread first
+    (:func:`~quad_gpebo_control.blas.single_threaded_blas`: idle OpenBLAS threads spun on the other
+    worker's core, 2.5 % of a worker's CPU samples).
+    """
+    single_threaded_blas()
     batch = build_batch(job)
     b = batch.runs.size
     omega = np.zeros((batch.steps if record_omega else 0, b, 4))
@@ -310,23 +315,6 @@ def _run_in_worker(task: Callable, job: Job):
     return task(job, progress=_report)
 
 
-@contextmanager
-def _one_blas_thread_per_worker():
-    """Worker processes started in this block get one BLAS thread (``OPENBLAS_NUM_THREADS=1``) unless the user
-    chose otherwise: a worker already has a core, and its BLAS threads, woken by the set-up's small matrix
-    products, busy-wait on the other workers' cores (``perf``: 2.5 % of a worker's CPU samples in
-    ``blas_thread_server``, none with one thread)."""
-    key = "OPENBLAS_NUM_THREADS"
-    before = os.environ.get(key)
-    if before is None:
-        os.environ[key] = "1"
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(key, None)
-
-
 def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2, scheduler: str | None = None,
             progress: Callable[[int], None] | None = None, task: Callable = run_batch) -> list:
     """``task(job, progress=...)`` for every job (default :func:`run_batch`); results in job order.
@@ -357,8 +345,7 @@ def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2,
     results: list = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) or 1, mp_context=ctx, initializer=_init_worker,
                              initargs=(q,)) as pool:
-        with _one_blas_thread_per_worker():  # the workers start at the first submit
-            pending = {pool.submit(_run_in_worker, task, job): i for i, job in enumerate(jobs)}
+        pending = {pool.submit(_run_in_worker, task, job): i for i, job in enumerate(jobs)}
         while pending:
             done, _ = wait(list(pending), timeout=0.25, return_when=FIRST_COMPLETED)
             drain()
@@ -373,9 +360,8 @@ def _execute_dask(jobs, workers, scheduler, progress, task) -> list:
 
     cluster = None
     if scheduler is None:
-        with _one_blas_thread_per_worker():
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             futures = [client.submit(task, job, pure=False) for job in jobs]

@@ -14,6 +14,7 @@ import sys
 import time
 from typing import Any, Callable, Sequence
 
+from quad_gpebo_control.blas import single_threaded_blas
 from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 
 from . import dds
@@ -112,6 +113,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
     action (KeyboardInterrupt / termination) in case a node is stuck.
     """
     dds.apply_dds_defaults()
+    single_threaded_blas()  # the loop's other nodes need these cores (quad_gpebo_control/blas.py)
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
