@@ -37,7 +37,8 @@ def _loaded_openblas() -> list[str]:
     try:
         with open("/proc/self/maps") as maps:
             for line in maps:
-                path = line.split(maxsplit=5)[-1].strip() if line.count(" ") >= 5 else ""
+                fields = line.split(maxsplit=5)  # address, perms, offset, dev, inode[, path]
+                path = fields[5].strip() if len(fields) == 6 else ""
                 if "openblas" in os.path.basename(path).lower() and path not in paths:
                     paths.append(path)
     except OSError:

@@ -302,10 +302,12 @@ def linear_step(m, m_cols, f, c, v, vo, out, o):
     a view costs two atomic reference-count operations, more than the row itself.
 
     A row holds at most :data:`LINEAR_STEP_TERMS` terms (``row_tables`` checks), so
-    the sum is written out term by term: a loop over 1 to 7 terms spent more on
-    its own set-up and exit than on the terms (-40 ns a Monte Carlo step, 6 channel
-    and 3 regressor maps, measured in one process against the loop); ``v`` is read
-    with :func:`at` (no negative-index handling, -44 ns more).
+    the terms after the first run over a loop of that constant length, which LLVM
+    unrolls into straight-line code with an exit after the row's last term: a loop
+    of the row's own length (1 to 7 terms) spent more on its set-up and exit than
+    on the terms (-40 ns a Monte Carlo step, 6 channel and 3 regressor maps,
+    measured in one process); ``v`` is read with :func:`at` (no negative-index
+    handling, -44 ns more).
     """
     for i in range(m.shape[1]):
         n = m_cols[f, c, i, 0]
@@ -313,20 +315,10 @@ def linear_step(m, m_cols, f, c, v, vo, out, o):
             out[o + i] = 0.0 * v[vo]
             continue
         acc = m[c, i, 0] * at(v, vo + m_cols[f, c, i, 1])
-        if n > 1:
-            acc = acc + m[c, i, 1] * at(v, vo + m_cols[f, c, i, 2])
-            if n > 2:
-                acc = acc + m[c, i, 2] * at(v, vo + m_cols[f, c, i, 3])
-                if n > 3:
-                    acc = acc + m[c, i, 3] * at(v, vo + m_cols[f, c, i, 4])
-                    if n > 4:
-                        acc = acc + m[c, i, 4] * at(v, vo + m_cols[f, c, i, 5])
-                        if n > 5:
-                            acc = acc + m[c, i, 5] * at(v, vo + m_cols[f, c, i, 6])
-                            if n > 6:
-                                acc = acc + m[c, i, 6] * at(v, vo + m_cols[f, c, i, 7])
-                                if n > 7:
-                                    acc = acc + m[c, i, 7] * at(v, vo + m_cols[f, c, i, 8])
+        for q in range(1, LINEAR_STEP_TERMS):  # a constant trip count: compiled as straight-line code
+            if q >= n:
+                break
+            acc = acc + m[c, i, q] * at(v, vo + m_cols[f, c, i, 1 + q])
         out[o + i] = acc
 
 
@@ -400,21 +392,6 @@ def scaled_values(fam_gain, family, fscale, tscale, f, tau):
 
 
 @njit(cache=True, error_model="numpy")
-def external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t):
-    """``(F_d, tau_d)`` (6, accelerations) of the run's profile family at ``t``, times its scales."""
-    return scaled_values(fam_gain, family, fscale, tscale, piecewise(fam_tab, fam_n, family, 0, t),
-                         piecewise(fam_tab, fam_n, family, 1, t))
-
-
-@njit(cache=True, error_model="numpy")
-def external(fam_tab, fam_n, fam_gain, family, fscale, tscale, t, out):
-    """:func:`external_values` into ``out`` (6)."""
-    e = external_values(fam_tab, fam_n, fam_gain, family, fscale, tscale, t)
-    for i in range(6):
-        out[i] = e[i]
-
-
-@njit(cache=True, error_model="numpy")
 def profile_table(fam_tab, fam_n, period, substeps, k0, k1, prof):
     """Every family's profile values at the RK4 stage times of steps ``k0 .. k1-1`` (the same for every run of
     a batch, so a batch evaluates them once): ``prof[f, k - k0, s]`` = (F_d, tau_d profile) of family f at
@@ -425,14 +402,17 @@ def profile_table(fam_tab, fam_n, period, substeps, k0, k1, prof):
         for k in range(k0, k1):
             row = prof[f, k - k0]
             t = k * period
-            row[0, 0], row[0, 1] = piecewise(fam_tab, fam_n, f, 0, t), piecewise(fam_tab, fam_n, f, 1, t)
+            _profiles_at(fam_tab, fam_n, f, t, row, 0)
             for i in range(substeps):
                 t0 = t + i * h
-                tm, t1 = t0 + 0.5 * h, t0 + h
-                row[2 * i + 1, 0], row[2 * i + 1, 1] = piecewise(fam_tab, fam_n, f, 0, tm), \
-                    piecewise(fam_tab, fam_n, f, 1, tm)
-                row[2 * i + 2, 0], row[2 * i + 2, 1] = piecewise(fam_tab, fam_n, f, 0, t1), \
-                    piecewise(fam_tab, fam_n, f, 1, t1)
+                _profiles_at(fam_tab, fam_n, f, t0 + 0.5 * h, row, 2 * i + 1)
+                _profiles_at(fam_tab, fam_n, f, t0 + h, row, 2 * i + 2)
+
+
+@njit(cache=True, error_model="numpy")
+def _profiles_at(fam_tab, fam_n, f, t, row, s):
+    """``row[s] = (F_d profile, tau_d profile)`` of family ``f`` at ``t``."""
+    row[s, 0], row[s, 1] = piecewise(fam_tab, fam_n, f, 0, t), piecewise(fam_tab, fam_n, f, 1, t)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1113,7 +1093,7 @@ def reference_table(tc, rate, k0, k1, reft):
 
 
 @njit(cache=True, error_model="numpy")
-def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m_chan, m_reg, reg_w,
             m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
             rec_omega, reft, prof):
     """Steps ``k0 .. k1-1`` of run ``b`` (one control period each, ``t_k = k / rate``):
@@ -1149,20 +1129,19 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, f
     yc = np.empty(6)
     twist = np.empty(6)
     est_c = np.empty(12)
-    run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+    run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m_chan, m_reg, reg_w,
               m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
               rec_omega, reft, prof, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c)
 
 
 @njit(cache=True, error_model="numpy")
-def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_tab, fam_n, fam_gain, oc, m_chan, m_reg, reg_w,
+def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m_chan, m_reg, reg_w,
               m_eso, m_cols, obs_body, cc, tc, ctl_body, st, quanta, std, latency, noise, noise_k0, hist, metrics, rec,
               rec_omega, reft, prof, ws, pws, y, est, out, eta_true, rt, omega, xsave, yc, twist, est_c):
     """:func:`run_one`'s loop, on :func:`borrowed` views of every array (``run_one`` holds them; scratch: ``ws``
     (:data:`W_SIZE`), ``pws`` (6, 12), ``out`` (5, 6), vectors ``y`` (6), ``est`` (12), ``eta_true`` (6),
     ``rt`` (3), ``omega`` (4), ``xsave`` (12), ``yc`` (6), ``twist`` (6), ``est_c`` (12))."""
-    lo, plant_body, fam_tab, fam_n, fam_gain = borrowed(lo), borrowed(plant_body), borrowed(fam_tab), \
-        borrowed(fam_n), borrowed(fam_gain)
+    lo, plant_body, fam_gain = borrowed(lo), borrowed(plant_body), borrowed(fam_gain)
     oc, m_chan, m_reg, reg_w, m_eso = borrowed(oc), borrowed(m_chan), borrowed(m_reg), borrowed(reg_w), \
         borrowed(m_eso)
     m_cols = borrowed(m_cols)
@@ -1290,7 +1269,7 @@ def _batch_kernel(parallel: bool):
         prof = np.empty((fam_tab.shape[0], k1 - k0, 2 * substeps + 1, 2))
         profile_table(fam_tab, fam_n, lo[L_PERIOD], substeps, k0, k1, prof)
         for b in prange(state.shape[0]):
-            run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_tab, fam_n, fam_gain, oc,
+            run_one(b, k0, k1, lo, plant_body[b], family[b], fscale[b], tscale[b], fam_gain, oc,
                     m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, cc, tc, ctl_body, state[b], quanta, std[b],
                     latency[b], noise[b], noise_k0, hist[b], metrics[b], rec, rec_omega, reft, prof)
 

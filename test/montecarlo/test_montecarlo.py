@@ -167,11 +167,11 @@ def test_family_disturbance_picks_each_runs_family_and_scale():
         return DisturbanceParams(force=piece, torque=piece)
 
     tab, n, gain = family_table([const(1.0), const(-2.0)])
-    out = np.empty(6)
+    prof = np.empty((2, 1, 3, 2))
+    core.profile_table(tab, n, 0.3, 1, 1, 2, prof)  # both families at t = 0.3 (step 1 of period 0.3)
     got = []
     for family, fs, ts in ((0, 1.0, 0.5), (1, 2.0, 0.5), (1, 3.0, 1.0)):
-        core.external(tab, n, gain, family, fs, ts, 0.3, out)
-        got.append(out.copy())
+        got.append(np.array(core.scaled_values(gain, family, fs, ts, *prof[family, 0, 0])))
     np.testing.assert_array_equal([g[0] for g in got], [1.0, -4.0, -6.0])
     np.testing.assert_array_equal([g[5] for g in got], [0.5, -1.0, -2.0])
 
