@@ -21,6 +21,7 @@ setup(
             f"share/{package_name}/config",
             sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.rviz")),
         ),
+        (f"share/{package_name}/config/vehicles", sorted(glob("config/vehicles/*.yaml"))),
         (f"share/{package_name}/launch", sorted(glob("launch/*.launch.*"))),
     ],
     zip_safe=False,

@@ -7,8 +7,10 @@ Your plant publishes ``geometry_msgs/PoseStamped`` (frame ``world``, ENU, one me
 period) on ``pose_topic`` and takes ``sensor_msgs/JointState`` rotor speeds (``rotor_1..rotor_4``,
 signed rad/s) from ``rotor_speeds_topic``; the estimates go to ``odometry_topic`` and
 ``disturbance_topic``, the tracked reference to ``reference_topic`` (relative names resolve in
-``namespace``). ``scheme`` is the observer (gpebo | eso | none), ``params_file`` the vehicle and gains
-(the package's config/paper.yaml by default). In ``timing:=lockstep`` your plant must also publish
+``namespace``). ``scheme`` is the observer (gpebo | eso | none), ``params_file`` the scenario and gains
+(the package's config/paper.yaml by default), ``vehicle`` a shipped vehicle layered over it
+(config/vehicles/NAME.yaml: hummingbird, crazyflie, x500, paper) and ``extra_params_files`` more files
+after it (comma-separated): a later file wins (docs/vehicles.md). In ``timing:=lockstep`` your plant must also publish
 ``/clock`` and wait for each command (``use_sim_time`` is then true unless given).
 """
 import os
@@ -30,6 +32,19 @@ TOPICS = {  # launch argument -> the nodes' own (relative) topic name
 }
 
 
+def params_files(arg):
+    """``params_file``, the ``vehicle``'s file, then ``extra_params_files``: layered, a later file wins."""
+    files = [arg['params_file']]
+    if arg['vehicle']:
+        path = os.path.join(get_package_share_directory(PKG), 'config', 'vehicles', arg['vehicle'] + '.yaml')
+        if not os.path.isfile(path):
+            known = sorted(f[:-5] for f in os.listdir(os.path.dirname(path)) if f.endswith('.yaml'))
+            raise RuntimeError(f"launch argument 'vehicle': got {arg['vehicle']!r}; allowed: {', '.join(known)}")
+        files.append(path)
+    files += [f.strip() for f in arg['extra_params_files'].split(',') if f.strip()]
+    return files
+
+
 def _nodes(context):
     arg = context.launch_configurations
     if arg['scheme'] not in KINDS:
@@ -46,7 +61,7 @@ def _nodes(context):
 
     def node(executable, name, values):
         return Node(package=PKG, executable=executable, name=name, namespace=arg['namespace'], output='screen',
-                    parameters=[arg['params_file'], {**common, **values}], remappings=remaps)
+                    parameters=[*params_files(arg), {**common, **values}], remappings=remaps)
 
     return [node('observer_node', 'observer', {'kind': KINDS[arg['scheme']]}),
             node('controller_node', 'controller', {})]
@@ -59,7 +74,10 @@ def generate_launch_description():
         DeclareLaunchArgument('timing', default_value='realtime', choices=['lockstep', 'realtime'],
                               description='realtime for a real vehicle; lockstep for a plant that waits'),
         DeclareLaunchArgument('namespace', default_value='quad'),
-        DeclareLaunchArgument('params_file', default_value=config, description='vehicle model and gains'),
+        DeclareLaunchArgument('params_file', default_value=config, description='scenario and gains'),
+        DeclareLaunchArgument('vehicle', default_value='', description='config/vehicles/NAME.yaml over params_file'),
+        DeclareLaunchArgument('extra_params_files', default_value='',
+                              description='more params files after those (comma-separated; a later file wins)'),
         DeclareLaunchArgument('control_rate', default_value='', description="[Hz] (empty: the file's)"),
         DeclareLaunchArgument('use_sim_time', default_value='', description='empty: true in lockstep'),
         *(DeclareLaunchArgument(name, default_value=ours, description=f"remap of '{ours}'")

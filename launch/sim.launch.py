@@ -6,7 +6,9 @@ Arguments (``ros2 launch ... --show-args``):
 
 ``scheme`` gpebo | eso | none (nftsm = none): the observer's kind, the paper's three schemes;
 ``timing`` lockstep (deterministic, the plant waits for every command) | realtime;
-``namespace`` (quad); ``params_file`` (the package's config/paper.yaml);
+``namespace`` (quad); ``params_file`` (the package's config/paper.yaml); ``vehicle`` (a shipped vehicle,
+config/vehicles/NAME.yaml, layered over params_file) and ``extra_params_files`` (comma-separated, after
+it; a later file wins);
 ``record`` (true: the recorder writes ``<bag_dir>/<scheme>-<UTC time>/``); ``bag_dir`` (bags);
 ``duration`` [s] and ``control_rate`` [Hz] (empty: the params file's);
 ``use_sim_time`` for observer and controller (empty: true in lockstep, false in realtime);
@@ -48,10 +50,22 @@ def _float(name, text):
     return value
 
 
+def _params_files(arg):
+    """``params_file``, the ``vehicle``'s file, then ``extra_params_files``: layered, a later file wins."""
+    files = [arg['params_file']]
+    if arg['vehicle']:
+        path = os.path.join(get_package_share_directory(PKG), 'config', 'vehicles', arg['vehicle'] + '.yaml')
+        if not os.path.isfile(path):
+            known = sorted(f[:-5] for f in os.listdir(os.path.dirname(path)) if f.endswith('.yaml'))
+            raise RuntimeError(f"launch argument 'vehicle': got {arg['vehicle']!r}; allowed: {', '.join(known)}")
+        files.append(path)
+    return files + [f.strip() for f in arg['extra_params_files'].split(',') if f.strip()]
+
+
 def _nodes(context):
     arg = {name: context.launch_configurations[name] for name in (
         'scheme', 'timing', 'namespace', 'params_file', 'record', 'bag_dir', 'duration', 'control_rate',
-        'use_sim_time', 'viz')}
+        'use_sim_time', 'viz', 'vehicle', 'extra_params_files')}
     if arg['scheme'] not in SCHEMES:
         raise RuntimeError(f"launch argument 'scheme': got {arg['scheme']!r}; allowed: {', '.join(SCHEMES)}")
     if arg['timing'] not in TIMINGS:
@@ -74,12 +88,12 @@ def _nodes(context):
     # answers of step 0 reach every reader before the plant starts (observer -> controller -> plant, observer,
     # + the recorder): each node subscribes to its trigger only once its outputs are matched
     readers = int(record)
-    params_file = arg['params_file']
+    params_files = _params_files(arg)
     ns = arg['namespace']
 
     def node(executable, name, values):
         return Node(package=PKG, executable=executable, name=name, namespace=ns, output='screen',
-                    parameters=[params_file, values])
+                    parameters=[*params_files, values])
 
     plant_node = node('plant_node', 'plant', plant)
     actions = [
@@ -109,6 +123,10 @@ def generate_launch_description():
                               description='lockstep (deterministic) or realtime (wall-clock plant)'),
         DeclareLaunchArgument('namespace', default_value='quad', description='namespace of every node'),
         DeclareLaunchArgument('params_file', default_value=config, description='scenario params file'),
+        DeclareLaunchArgument('vehicle', default_value='',
+                              description='a shipped vehicle (config/vehicles/NAME.yaml) over params_file'),
+        DeclareLaunchArgument('extra_params_files', default_value='',
+                              description='more params files after those (comma-separated; a later file wins)'),
         DeclareLaunchArgument('record', default_value='true', description='record a bag'),
         DeclareLaunchArgument('bag_dir', default_value='bags', description='where bags go'),
         DeclareLaunchArgument('duration', default_value='', description='run length [s] (empty: the file\'s)'),

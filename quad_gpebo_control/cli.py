@@ -44,14 +44,28 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
 def _config_argument(parser: argparse.ArgumentParser) -> None:
     from .params import default_config_path
 
-    parser.add_argument("--config", type=Path, default=None,
-                        help=f"ROS 2 params file (default: the paper scenario, {default_config_path()})")
+    parser.add_argument("--config", type=Path, nargs="+", default=None, metavar="FILE",
+                        help="ROS 2 params file(s), layered: a later file wins (default: the paper scenario, "
+                             f"{default_config_path()})")
+    parser.add_argument("--vehicle", default=None, metavar="NAME",
+                        help="fly a shipped vehicle: config/vehicles/NAME.yaml layered over --config (its helix, "
+                             "disturbance scaled to its authority, limited rotors; docs/vehicles.md)")
+
+
+def config_files(args) -> list[Path]:
+    """The params files of ``--config`` and ``--vehicle``, first to last (an unknown vehicle: ConfigError)."""
+    from .params import default_config_path, vehicle_path
+
+    files = list(args.config or [default_config_path()])
+    if getattr(args, "vehicle", None):
+        files.append(vehicle_path(args.vehicle))
+    return files
 
 
 def _load(args):
-    from .params import default_config_path, load_scenario
+    from .params import load_scenario
 
-    return load_scenario(args.config or default_config_path())
+    return load_scenario(config_files(args))
 
 
 # ---------------------------------------------------------------- experiment
@@ -114,9 +128,13 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     from .bag.evaluate import load_run
     from .experiment import metrics_of
     from .launch.via_nodes import run_via_nodes
+    from .params import one_params_file
 
-    config = args.config or scenario.source
+    import tempfile
+
     results, logs = {}, {}
+    tmp = tempfile.TemporaryDirectory(prefix="quad_gpebo_config_")
+    config = one_params_file(config_files(args), tmp.name)
     for scheme in args.schemes:
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         bag = args.bags / f"{scheme}-{stamp}"
@@ -138,15 +156,16 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
                         for m in ("ISE", "IAE") for a in "xyz")
             print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "
                   "(relative, worst axis)", flush=True)
+    tmp.cleanup()
     return results, logs
 
 
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_discretisation, \
-        format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, run_schemes, with_loop, \
-        write_json
+    from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
+        format_actuator, format_discretisation, format_ranges, format_sweep, format_table, metrics_of, \
+        ordering_holds, ranges, run_schemes, with_loop, write_json
 
     scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
     if args.filter_start or args.filter_scheme:
@@ -172,15 +191,17 @@ def run_experiment(args) -> int:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
-        results = {s: metrics_of(log) for s, log in logs.items()}
+        results = {s: {**metrics_of(log), **actuator_metrics(log, scenario)} for s, log in logs.items()}
         payload = {"schemes": results}
-    payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
+    payload.update(paper=PAPER_TABLE, config=str(scenario.source), vehicle=args.vehicle, duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
                    command_filter={"start": scenario.controller.command_filter.start,
                                    "scheme": scenario.controller.command_filter.scheme})
     print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
           f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
+    if any("rotor_speed_range" in m for m in results.values()):
+        print(format_actuator(results))
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
             held = ordering_holds(results, metric)
@@ -265,7 +286,7 @@ def bench_experiment_wall(config) -> float:
 
     cmd = [sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--no-figures", "--no-progress"]
     if config:
-        cmd += ["--config", str(config)]
+        cmd += ["--config", *(str(c) for c in config)]
     start = time.perf_counter()
     subprocess.run(cmd, capture_output=True, check=True)
     return time.perf_counter() - start
@@ -293,7 +314,7 @@ def run_bench(args) -> int:
         steps = duration * scenario.plant.control_rate
         print(f"{scheme:>8s}{wall:10.3f}{duration / wall:13.1f}{wall / steps * 1e6:10.2f}{cpu / steps * 1e6:13.2f}")
     print(f"the 3-scheme experiment (quad-gpebo experiment --no-figures), incl. process start: "
-          f"{bench_experiment_wall(args.config):.2f} s wall")
+          f"{bench_experiment_wall(config_files(args)):.2f} s wall")
     if not args.skip_batch:
         try:
             from .montecarlo.bench import print_batch_bench
@@ -303,10 +324,14 @@ def run_bench(args) -> int:
             print_batch_bench(scenario)
     if not args.skip_nodes:
         from .launch.via_nodes import bench_nodes
+        from .params import one_params_file
 
-        config = args.config or scenario.source
-        report = bench_nodes(config, duration=duration)
-        report["lockstep_recording"] = bench_recording(config, duration)
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="quad_gpebo_config_") as tmp:
+            config = one_params_file(config_files(args), tmp)
+            report = bench_nodes(config, duration=duration)
+            report["lockstep_recording"] = bench_recording(config, duration)
         print_node_bench(report)
     return 0
 

@@ -26,7 +26,8 @@ from .params import SCHEMES, Scenario
 from .simulation import RunLog, simulate
 
 __all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
-           "metrics_of", "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
+           "metrics_of", "actuator_metrics", "format_actuator",
+           "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
 LOOPS = ("continuous", "sampled")
@@ -75,6 +76,52 @@ def metrics_of(log: RunLog, run: int = 0) -> dict:
     out = tracking_metrics(log.t, log.position_error[:, run])
     out["diverged_at"] = divergence_time(log.t, log.state[:, run], log.reference[:, run])
     return out
+
+
+def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float = 1.0) -> dict:
+    """The rotor commands of one run against the vehicle's limits ``[rotor_speed_min, rotor_speed_max]``.
+
+    ``rotor_speed_range``: the smallest and largest commanded speed [rad/s] (whole run);
+    ``within_limits_fraction``: steps whose four commanded speeds are all within the limits;
+    ``saturated_fraction``: steps after ``after`` seconds on which the allocation's demand
+    ``w_i^2`` (:func:`~quad_gpebo_control.control.allocation.squared_speeds` of the demanded U, the
+    controller's nominal model) is outside ``[w_min^2, w_max^2]`` for some rotor -- in ``limited``
+    mode the steps the rotors saturate on, in ``signed`` mode the steps limited rotors could not
+    follow; ``saturated_fraction_per_rotor`` the same per core rotor (1..4).
+    """
+    from .control.allocation import squared_speeds
+    from .model import RigidBody
+
+    a = scenario.controller.actuator
+    omega = np.asarray(log.omega[:, run])
+    u = np.asarray(log.u[:, run])
+    lo, hi = a.rotor_speed_min, a.rotor_speed_max
+    within = np.all((omega >= lo) & (omega <= hi), axis=1)
+    w2 = np.stack(squared_speeds([u[:, i] for i in range(4)], RigidBody.from_params(scenario.controller.model)),
+                  axis=1)
+    late = np.asarray(log.t) >= after
+    beyond = ((w2 < lo * lo) | (w2 > hi * hi))[late]
+    n = max(int(late.sum()), 1)
+    return {"rotor_speed_range": [float(omega.min()), float(omega.max())],
+            "within_limits_fraction": float(within.mean()),
+            "saturated_fraction": float(np.any(beyond, axis=1).sum() / n),
+            "saturated_fraction_per_rotor": [float(v) / n for v in beyond.sum(axis=0)],
+            "limits": [lo, hi], "actuator_mode": a.mode}
+
+
+def format_actuator(results: dict[str, dict]) -> str:
+    """One line per scheme: rotor speed range, steps within the limits, saturated steps after 1 s."""
+    lines = []
+    for s in SCHEMES:
+        m = results.get(s, {})
+        if "rotor_speed_range" not in m:
+            continue
+        lo, hi = m["rotor_speed_range"]
+        lines.append(f"{LABELS[s]:>15s}: rotor speeds [{lo:.5g}, {hi:.5g}] rad/s ({m['actuator_mode']}, limits "
+                     f"[{m['limits'][0]:g}, {m['limits'][1]:g}]), within the limits on "
+                     f"{100 * m['within_limits_fraction']:.4g} % of steps, demand beyond them on "
+                     f"{100 * m['saturated_fraction']:.3g} % after 1 s")
+    return "\n".join(lines)
 
 
 def run_schemes(scenario: Scenario, schemes: Iterable[str] = SCHEMES, duration: float | None = None,

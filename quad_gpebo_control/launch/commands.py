@@ -1,6 +1,6 @@
 """``quad-gpebo launch``: the command line of :func:`~.supervisor.launch`.
 
-    quad-gpebo launch [config.yaml] --scheme gpebo [--timing realtime]
+    quad-gpebo launch [config.yaml ...] [--vehicle NAME] --scheme gpebo [--timing realtime]
     python -m quad_gpebo_control.launch [config.yaml] --scheme gpebo [--timing realtime]
 """
 
@@ -24,8 +24,10 @@ _DESCRIPTION = "Start the plant, observer and controller as three processes (no 
 
 def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``quad-gpebo launch`` arguments."""
-    parser.add_argument("config", nargs="?", default=None,
-                        help="scenario params file (default: the packaged paper.yaml)")
+    parser.add_argument("config", nargs="*", default=None,
+                        help="scenario params file(s), layered: a later file wins (default: the packaged paper.yaml)")
+    parser.add_argument("--vehicle", default=None, metavar="NAME",
+                        help="a shipped vehicle, config/vehicles/NAME.yaml, layered over the config (docs/vehicles.md)")
     parser.add_argument("--scheme", choices=(*OBSERVER_KINDS, "nftsm"), default="gpebo",
                         help="observer kind (nftsm = none)")
     parser.add_argument("--timing", choices=TIMINGS, default="lockstep")
@@ -51,8 +53,11 @@ def _default_config() -> Path:
 
 def run_launch(args: argparse.Namespace) -> int:
     """Run :func:`launch` from parsed :func:`add_launch_arguments` arguments; returns the exit code."""
+    import tempfile
+
+    tmp = tempfile.TemporaryDirectory(prefix="quad_gpebo_config_")
     try:
-        config = args.config or _default_config()
+        config = _one_config(args, Path(tmp.name))
         record = {"output_dir": args.output_dir, "storage": args.storage} if args.record else None
         node_params = {"all": {"executor": args.executor}} if args.executor else None
         previous = None
@@ -68,7 +73,20 @@ def run_launch(args: argparse.Namespace) -> int:
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    finally:
+        tmp.cleanup()
     return result.returncode
+
+
+def _one_config(args: argparse.Namespace, directory: Path) -> Path:
+    """The config files and ``--vehicle``'s, validated, as one params file (:func:`~..params.one_params_file`)."""
+    from ..params import load_scenario, one_params_file, vehicle_path
+
+    files = [Path(c) for c in (args.config or [_default_config()])]
+    if getattr(args, "vehicle", None):
+        files.append(vehicle_path(args.vehicle))
+    load_scenario(files)  # every file and the layered result validated before any process starts
+    return one_params_file(files, directory)
 
 
 def main_launch(argv: list[str] | None = None) -> int:

@@ -50,6 +50,8 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, help="override the simulated seconds per run")
     parser.add_argument("--schemes", nargs="+", choices=list(SCHEMES), default=None, help="override the schemes")
     parser.add_argument("--batch-size", type=int, default=None, help="override the most runs stepped together")
+    parser.add_argument("--vehicle", default=None, metavar="NAME",
+                        help="layer config/vehicles/NAME.yaml over the sweep's scenario (docs/vehicles.md)")
     _executor_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("results/sweep"),
                         help="directory for runs.csv, runs.json, summary (default results/sweep)")
@@ -69,6 +71,12 @@ def _spec_of(args):
     spec = load_sweep(args.config or default_sweep_path())
     changes = {k: v for k, v in (("runs", args.runs), ("seed", args.seed), ("duration", args.duration),
                                  ("schemes", args.schemes), ("batch_size", args.batch_size)) if v is not None}
+    if getattr(args, "vehicle", None):
+        from ..params import load_scenario, vehicle_path
+
+        vehicle = vehicle_path(args.vehicle)
+        changes.update(scenario=load_scenario([spec.scenario_path, vehicle]),
+                       scenario_path=f"{spec.scenario_path} + {vehicle}")
     return spec.replace(**changes) if changes else spec
 
 

@@ -14,18 +14,21 @@ so a value is validated by exactly one piece of code wherever it comes from.
   (:func:`parameter_specs`) and the node-local parameters (:data:`NODE_LOCAL`);
 * :mod:`.validation`: :func:`check_value` (one leaf) and :func:`build` (a
   schema from dotted names);
-* :mod:`.rosfile`: ROS 2 params files (sections, wildcards, the shipped
-  :func:`default_config_path`).
+* :mod:`.rosfile`: ROS 2 params files (sections, wildcards, layering, the
+  shipped :func:`default_config_path`);
+* :mod:`.vehicles`: the shipped vehicle files and the rules that derive a
+  vehicle's scenario (``restart_period: auto``, the disturbance scale).
 
-This package re-exports the public names of the four (each module's ``__all__``).
+This package re-exports the public names of the five (each module's ``__all__``).
 """
 
 from __future__ import annotations
 
-from . import rosfile, schema, spec, validation
+from . import rosfile, schema, spec, validation, vehicles
 from .rosfile import *  # noqa: F403  (the re-exports: each module's __all__ is the list)
 from .schema import *  # noqa: F403
 from .spec import *  # noqa: F403
 from .validation import *  # noqa: F403
+from .vehicles import *  # noqa: F403
 
-__all__ = [*schema.__all__, *spec.__all__, *validation.__all__, *rosfile.__all__]
+__all__ = [*schema.__all__, *spec.__all__, *validation.__all__, *rosfile.__all__, *vehicles.__all__]

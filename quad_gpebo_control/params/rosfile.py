@@ -10,7 +10,15 @@ A standard ROS 2 params file; sections are node names with wildcards::
     /**/controller: ...
 
 Keys in a node's own section must be parameters of that node; keys in a
-shared section must be parameters of at least one node. Anything else is
+shared section must be parameters of at least one node.
+
+Several files are layered as rcl layers several ``--params-file`` arguments
+(:func:`merge_sections`): sections of the same name are merged, a later file's
+value winning; a section keeps the place of its first appearance, and for a
+node the matching sections apply in that order (a node's own section beats
+``/**`` whatever the file order). The shipped vehicle files
+(``config/vehicles/``) put every key in the section paper.yaml has it in, so
+"a later file wins" holds for them. Anything else is
 refused with a :class:`~quad_gpebo_control.errors.ConfigError` naming it.
 A node's parameters are its schema's and its node-local ones
 (:data:`~.spec.NODE_LOCAL`), so a params file written by launch_ros for
@@ -31,7 +39,8 @@ from .schema import NODE_NAMES, NODE_SCHEMAS, Scenario
 from .spec import NODE_LOCAL, all_parameter_names, node_parameter_names
 from .validation import build, check_value, unknown_parameter
 
-__all__ = ["flatten", "read_params_file", "node_parameters", "split_local", "load_scenario", "default_config_path"]
+__all__ = ["flatten", "read_params_file", "merge_sections", "read_params_files", "write_params_file", "one_params_file",
+           "node_parameters", "split_local", "load_scenario", "default_config_path"]
 
 _MAX_DEPTH = 64
 
@@ -103,6 +112,62 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
+def merge_sections(layers) -> dict[str, dict[str, Any]]:
+    """Sections of several params files, layered as rcl layers ``--params-file`` arguments.
+
+    ``layers`` is a sequence of :func:`read_params_file` results, first to last. A section
+    name seen again is merged into its first appearance (a later value wins, new keys are
+    appended); a new name is appended. :func:`node_parameters` then applies the matching
+    sections in that order, as rclpy does with rcl's parsed overrides.
+    """
+    merged: dict[str, dict[str, Any]] = {}
+    for sections in layers:
+        for name, flat in sections.items():
+            merged.setdefault(name, {}).update(flat)
+    return merged
+
+
+def read_params_files(paths) -> dict[str, dict[str, Any]]:
+    """:func:`merge_sections` of the files ``paths`` (a path or a sequence of paths, first to last)."""
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    if not paths:
+        raise ConfigError("params_file", "no params file given")
+    return merge_sections(read_params_file(p) for p in paths)
+
+
+def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, value in flat.items():
+        d = out
+        parts = name.split(".")
+        for part in parts[:-1]:
+            d = d.setdefault(part, {})
+        d[parts[-1]] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def write_params_file(sections: dict[str, dict[str, Any]], path: str | Path) -> Path:
+    """Write ``{section: {dotted name: value}}`` as one ROS 2 params file (sections in order); returns the path.
+
+    One file holding :func:`merge_sections` of several gives every node what the several files
+    give it, for the launchers that pass one config.
+    """
+    doc = {name: {"ros__parameters": _nest(flat)} for name, flat in sections.items()}
+    path = Path(path)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None), encoding="utf-8")
+    return path
+
+
+def one_params_file(paths, directory: str | Path) -> Path:
+    """One params file giving every node what ``paths`` (layered) give it: the file itself if there is one,
+    else :func:`write_params_file` of their :func:`merge_sections` as ``directory/layered.yaml``."""
+    paths = [Path(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
+    if len(paths) == 1:
+        return paths[0]
+    return write_params_file(read_params_files(paths), Path(directory) / "layered.yaml")
+
+
 def node_parameters(sections: dict[str, dict[str, Any]], node: str, namespace: str = "/quad",
                     *, strict: bool = True) -> dict[str, Any]:
     """The values a node ``namespace/node`` gets from a params file, in file order.
@@ -135,15 +200,18 @@ def split_local(node: str, values: dict[str, Any]) -> tuple[dict[str, Any], dict
     return schema_values, local
 
 
-def load_scenario(path: str | Path, namespace: str = "/quad") -> Scenario:
-    """Load and validate the plant, observer and controller parameters of one file.
+def load_scenario(path, namespace: str = "/quad") -> Scenario:
+    """Load and validate the plant, observer and controller parameters of a params file, or of several layered.
 
-    Node-local parameters in the file are validated too, then left out (they are not part of a scenario).
+    ``path``: one file, or a sequence of files (first to last, :func:`merge_sections`).
+    Node-local parameters in the files are validated too, then left out (they are not part of a scenario).
+    ``Scenario.source`` is the file, or the files joined by ``' + '``.
     """
-    sections = read_params_file(path)
+    paths = [path] if isinstance(path, (str, Path)) else list(path)
+    sections = read_params_files(paths)
     parts = {node: build(NODE_SCHEMAS[node], split_local(node, node_parameters(sections, node, namespace))[0])
              for node in NODE_NAMES}
-    return Scenario(**parts, source=str(path))
+    return Scenario(**parts, source=" + ".join(str(p) for p in paths))
 
 
 def default_config_path() -> Path:

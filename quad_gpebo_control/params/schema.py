@@ -26,8 +26,8 @@ from ..profiles import parse_piece
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
     "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES", "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
-    "section", "ModelParams", "ActuatorParams", "ProfileParams", "DisturbanceParams", "WatchdogParams",
-    "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
+    "section", "ModelParams", "ActuatorParams", "RotorParams", "ROTOR_COUNT", "ProfileParams", "DisturbanceParams",
+    "WatchdogParams", "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
     "CommandFilterParams", "ControllerParams", "NODE_SCHEMAS", "Scenario",
 ]
 
@@ -52,16 +52,17 @@ TIME_SOURCES = ("header", "receive")  # == bag.recorder_node.TIME_SOURCES (teste
 
 def param(default: Any, doc: str, *, unit: str = "", low: float | None = None, high: float | None = None,
           low_open: bool = False, high_open: bool = False, choices: tuple[str, ...] | None = None,
-          read_only: bool = False, ros_name: str | None = None) -> Any:
+          read_only: bool = False, ros_name: str | None = None, words: tuple[str, ...] = ()) -> Any:
     """A leaf parameter: default, description, unit and allowed range.
 
     ``low``/``high`` bound every element (inclusive unless ``*_open``);
     ``choices`` lists the allowed strings; ``read_only`` parameters cannot be
     changed while a node runs; ``ros_name`` overrides the field name (for
-    names that are Python keywords, such as ``lambda``).
+    names that are Python keywords, such as ``lambda``); ``words`` are strings a
+    number parameter also takes (``'auto'``: resolved by the schema).
     """
     meta = dict(doc=doc, unit=unit, low=low, high=high, low_open=low_open, high_open=high_open,
-                choices=choices, read_only=read_only, ros_name=ros_name)
+                choices=choices, read_only=read_only, ros_name=ros_name, words=words)
     return field(default=default, metadata=meta)
 
 
@@ -97,11 +98,45 @@ class ModelParams:
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    """How rotor speeds are realised."""
+    """How rotor speeds are realised: the vehicle's rotor limits (fail safe: 'limited' unless declared)."""
 
-    mode: str = param("signed", "'signed': reversible rotors, thrust = C_T w|w| (reproduces the paper); "
-                      "'limited': w in [0, rotor_speed_max]", choices=ACTUATOR_MODES, read_only=True)
+    mode: str = param("limited", "'limited' (default, real rotors): w in [rotor_speed_min, rotor_speed_max]; "
+                      "'signed': reversible rotors, thrust = C_T w|w|, only where declared (the paper's scenario "
+                      "declares it to reproduce the paper)", choices=ACTUATOR_MODES, read_only=True)
+    rotor_speed_min: float = param(0.0, "smallest rotor speed in 'limited' mode (the controller node never "
+                                   "publishes less; the allocation clips w^2 at 0)", unit="rad/s", low=0.0,
+                                   read_only=True)
     rotor_speed_max: float = _positive("largest rotor speed in 'limited' mode", 1000.0, "rad/s", read_only=True)
+
+    def __post_init__(self) -> None:
+        if self.rotor_speed_min >= self.rotor_speed_max:
+            raise ConfigError("rotor_speed_min", f"got {self.rotor_speed_min!r} rad/s with rotor_speed_max "
+                              f"{self.rotor_speed_max!r} rad/s; allowed: rotor_speed_min < rotor_speed_max")
+
+
+ROTOR_COUNT = 4
+
+
+@dataclass(frozen=True)
+class RotorParams:
+    """The rotor numbering on the ``rotor_speeds`` topic (the layout itself is the paper's X, docs/vehicles.md).
+
+    The core numbers the rotors as the paper's mixer does: 1 back-right, 2
+    front-left, 3 back-left, 4 front-right (1, 2 spin clockwise seen from
+    above, 3, 4 counter-clockwise; U4 > 0 turns the vehicle counter-clockwise).
+    ``order[j]`` is the core rotor carried as the topic's ``rotor_{j+1}``
+    (``velocity[j]``), so a plant that numbers its rotors otherwise (PX4,
+    Gazebo, RotorPy) is bridged by this parameter, not by reordering code.
+    """
+
+    order: tuple[int, ...] = param((1, 2, 3, 4), "core rotor (the paper's numbering) carried as rotor_1..rotor_4 "
+                                   "on rotor_speeds: a permutation of 1, 2, 3, 4 (PX4 / Gazebo x500: [4, 3, 2, 1], "
+                                   "RotorPy: [2, 4, 1, 3])", low=1, high=ROTOR_COUNT, read_only=True)
+
+    def __post_init__(self) -> None:
+        if sorted(self.order) != list(range(1, ROTOR_COUNT + 1)):
+            raise ConfigError("order", f"got {show(list(self.order))}; allowed: a permutation of 1, 2, 3, 4 "
+                              "(each core rotor once)")
 
 
 @dataclass(frozen=True)
@@ -161,6 +196,7 @@ class PlantParams:
     """Parameters of the plant simulator node."""
 
     model: ModelParams = section(ModelParams)
+    rotors: RotorParams = section(RotorParams)
     actuator: ActuatorParams = section(ActuatorParams)
     control_rate: float = _control_rate()
     integration_substeps: int = param(1, "RK4 steps per control period", low=1, read_only=True)
@@ -195,15 +231,18 @@ class GpeboParams:
     b2: tuple[float, ...] = _positive("b_i2, pole of DREM filter H_2", (2000.0,) * 6, "1/s", read_only=True)
     substeps: int = param(1, "substeps per sample for the DREM products (filters are exact)", low=1,
                           read_only=True)
-    restart_period: float = param(0.0, "T_r, time between restarts of the dynamic extension: two staggered "
-                                  "instances with a smooth hand-over keep adaptation alive in long flights "
-                                  "(observers/restarting.py); 0 = off (the paper)", unit="s", low=0.0,
-                                  read_only=True)
+    restart_period: float | str = param(0.0, "T_r, time between restarts of the dynamic extension: two staggered "
+                                        "instances with a smooth hand-over keep adaptation alive in long flights "
+                                        "(observers/restarting.py); 0 = off (the paper); 'auto': from the "
+                                        "vehicle's drag, T_r = 1.05 / max|A_i| (params/vehicles.py)", unit="s",
+                                        low=0.0, read_only=True, words=("auto",))
     handover: float = param(1.0, "length of the smooth blend from the old to the restarted instance "
                             "(used when restart_period > 0; 0 = switch at once)", unit="s", low=0.0,
                             read_only=True)
 
     def __post_init__(self) -> None:
+        if isinstance(self.restart_period, str):
+            return  # 'auto': resolved (and checked against handover) by ObserverParams, which knows the model
         if self.restart_period > 0.0 and self.handover >= self.restart_period:
             raise ConfigError("handover", f"got {self.handover!r} s with restart_period {self.restart_period!r} s; "
                               "allowed: handover < restart_period")
@@ -221,11 +260,24 @@ class ObserverParams:
     """Parameters of the observer node."""
 
     model: ModelParams = section(ModelParams)
+    rotors: RotorParams = section(RotorParams)
     control_rate: float = _control_rate()
     kind: str = param("gpebo", "'gpebo' (ARGPEBO), 'eso' (linear ESO) or 'none' (finite-difference velocity, "
                       "no disturbance estimate)", choices=OBSERVER_KINDS, read_only=True)
     gpebo: GpeboParams = section(GpeboParams)
     eso: EsoParams = section(EsoParams)
+
+    def __post_init__(self) -> None:
+        if self.gpebo.restart_period != "auto":
+            return
+        from .vehicles import auto_restart_period
+
+        period = auto_restart_period(self.model)
+        if 0.0 < period <= self.gpebo.handover:
+            raise ConfigError("gpebo.restart_period", f"'auto' gives {period:.3g} s for this vehicle, not above "
+                              f"gpebo.handover {self.gpebo.handover!r} s; allowed: a number > handover, or a "
+                              "shorter handover")
+        object.__setattr__(self, "gpebo", dataclasses.replace(self.gpebo, restart_period=period))
 
 
 @dataclass(frozen=True)
@@ -298,6 +350,7 @@ class ControllerParams:
     """Parameters of the controller node."""
 
     model: ModelParams = section(ModelParams)
+    rotors: RotorParams = section(RotorParams)
     actuator: ActuatorParams = section(ActuatorParams)
     control_rate: float = _control_rate()
     trajectory: TrajectoryParams = section(TrajectoryParams)

@@ -41,6 +41,7 @@ class ParamSpec:
     choices: tuple[str, ...] | None
     read_only: bool
     length: int | None  # fixed array length, None if free
+    words: tuple[str, ...] = ()  # strings a number parameter also takes ('auto')
 
     def allowed(self) -> str:
         """The allowed values, in words, for error messages."""
@@ -59,7 +60,8 @@ class ParamSpec:
             lb = "(" if self.low_open or self.low is None else "["
             rb = ")" if self.high_open or self.high is None else "]"
             parts.append(f"in {lb}{lo}, {hi}{rb}")
-        return ", ".join(parts)
+        text = ", ".join(parts)
+        return text + "".join(f", or {w!r}" for w in self.words)
 
 
 def _leaf_kind(default: Any) -> str:
@@ -116,7 +118,8 @@ def _spec(f: dataclasses.Field, name: str, default: Any) -> ParamSpec:
     return ParamSpec(name=name, default=default, kind=kind, doc=m.get("doc", ""), unit=m.get("unit", ""),
                      low=m.get("low"), high=m.get("high"), low_open=m.get("low_open", False),
                      high_open=m.get("high_open", False), choices=m.get("choices"),
-                     read_only=m.get("read_only", False), length=len(default) if fixed else None)
+                     read_only=m.get("read_only", False), length=len(default) if fixed else None,
+                     words=m.get("words", ()))
 
 
 def local_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,

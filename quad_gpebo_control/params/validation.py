@@ -72,6 +72,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
             raise fail(f"got {v!r}")
         return v
 
+    if spec.words and isinstance(value, str) and value in spec.words:
+        return value
     if spec.kind in ("floats", "ints", "strs"):
         if isinstance(value, (str, bytes, dict)) or not isinstance(value, (list, tuple)) and not (
                 hasattr(value, "__len__") and hasattr(value, "__iter__")):

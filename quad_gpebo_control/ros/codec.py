@@ -52,7 +52,9 @@ Conventions (REP-103, REP-105; the maths is :mod:`quad_gpebo_control.frames`)
 * Rotor speeds (``sensor_msgs/JointState``, frame id not checked): names
   ``rotor_1..rotor_4`` (topics.ROTOR_NAMES), ``velocity`` = 4 signed speeds
   in rad/s; ``position`` and ``effort`` empty (ignored on read). On read the
-  names may come in any order: values are reordered by name.
+  names may come in any order: values are reordered by name. ``rotor_j`` is
+  the core's rotor ``rotors.order[j-1]`` (:func:`rotor_speeds_codec`; the
+  default order is the paper's numbering, see docs/vehicles.md).
 * Reference (``trajectory_msgs/MultiDOFJointTrajectory``, frame ``world``):
   ``joint_names = ['base_link']``, one point whose ``transforms[0]`` has
   translation ``(x_d, y_d, z_d)`` and rotation ``quat(phi_d, theta_d,
@@ -78,7 +80,8 @@ from .cdr import SLOT, Doubles, DoubleSeq, Seq, String, Strings, Struct, Time
 from .topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 
 __all__ = ["TopicCodec", "CODECS", "BY_TYPE", "POSE", "ODOMETRY", "DISTURBANCE", "ROTOR_SPEEDS", "REFERENCE",
-           "CLOCK", "Free", "Passed", "period_ns", "stamp_from_step", "step", "stamp_reader"]
+           "CLOCK", "Free", "Passed", "period_ns", "stamp_from_step", "step", "stamp_reader", "RotorOrder",
+           "rotor_speeds_codec"]
 
 _isfinite = math.isfinite
 _QUAT_TOLERANCE = 1e-3  # |q| must be 1 within this (then it is normalised)
@@ -411,6 +414,36 @@ ROTOR_SPEEDS = TopicCodec(
     lambda omega: ([float(w) for w in omega[:4]],),
     _rotor_values)
 """``(k, omega)`` in ROTOR_NAMES order; encode ``(k, period, omega)``."""
+
+
+
+class RotorOrder:
+    """:data:`ROTOR_SPEEDS` with the topic's rotor numbering of ``rotors.order`` (a permutation of 1..4).
+
+    The topic's ``rotor_j`` (``velocity[j-1]``) carries the core's rotor ``order[j-1]``: ``encode``
+    takes the core's four speeds, ``decode`` returns them, so the nodes see the core's numbering.
+    """
+
+    def __init__(self, order: Sequence[int]):
+        self.order = [int(o) - 1 for o in order]
+        if sorted(self.order) != [0, 1, 2, 3]:
+            raise ValueError(f"rotor order {list(order)} is not a permutation of 1, 2, 3, 4")
+
+    def encode(self, k: int, period: int, omega) -> bytes:
+        return ROTOR_SPEEDS.encode(k, period, [omega[i] for i in self.order])
+
+    def decode(self, data, period: int = 1):
+        k, topic = ROTOR_SPEEDS.decode(data, period)
+        core = [0.0] * 4
+        for j, i in enumerate(self.order):
+            core[i] = topic[j]
+        return k, core
+
+
+def rotor_speeds_codec(order: Sequence[int] = (1, 2, 3, 4)):
+    """The rotor_speeds codec for ``rotors.order``: :data:`ROTOR_SPEEDS` itself for the paper's numbering."""
+    return ROTOR_SPEEDS if list(order) == [1, 2, 3, 4] else RotorOrder(order)
+
 
 _TWIST = (Doubles("twist", 6),)
 REFERENCE = TopicCodec(

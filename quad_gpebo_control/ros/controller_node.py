@@ -8,6 +8,11 @@ stamp), as the offline loop does; publishes ``rotor_speeds`` and ``reference`` s
 ``timing: realtime`` it also reads ``pose``, the stale-estimate time base. Gains, trajectory shape and
 ``estimate_timeout`` change at run time; the command filter does not (restart the node). Pairing, stale
 check and hover fallbacks: :class:`.sync.EstimatePairing`.
+
+Fail safe (``actuator.mode: limited``, the default): no published speed is outside ``[rotor_speed_min,
+rotor_speed_max]`` (a speed outside is clamped and counted, ``clamped``); a step whose demand (the
+allocation's ``w_i^2`` of the law's U) is beyond the limits on some rotor is counted (``saturated_steps``,
+per rotor in the report's ``saturated_per_rotor``) and warned (throttled); either makes the diagnostics WARN.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from quad_gpebo_control.control.allocation import squared_speeds
 from quad_gpebo_control.control.trajectories import make_trajectory
 from quad_gpebo_control.errors import ConfigError, MessageError
 from quad_gpebo_control.frames import unwrap
@@ -43,14 +49,20 @@ class ControllerNode(LoopNode):
     """The controller node (see the module docstring)."""
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ControllerParams, "commands"
-    COUNTS = ("commands", "duplicates", "fallback_steps", "stale_steps", "stale_estimates", "rejected")
-    WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps")
+    COUNTS = ("commands", "duplicates", "fallback_steps", "stale_steps", "stale_estimates", "rejected",
+              "saturated_steps", "clamped")
+    WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps", "saturated_steps", "clamped")
 
     def setup(self, p: ControllerParams) -> None:
+        self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         body = RigidBody.from_params(p.model)
         self.controller = Cnftsm(p, body)
         self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.hover = [float(body.hover_speed())] * 4
+        self.body = body
+        a = p.actuator
+        self.limits = (a.rotor_speed_min, a.rotor_speed_max) if a.mode == "limited" else None
+        self.saturated_per_rotor = [0, 0, 0, 0]
         self.realtime = self.extra("timing") == "realtime"
         self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts, io=self,
                                     log=self.get_logger(), hover=self.hover, realtime=self.realtime)
@@ -127,8 +139,28 @@ class ControllerNode(LoopNode):
         if self.ref_data:
             self.ref_pub.publish(self.ref_data)
 
+    def within_limits(self, k: int, omega, out):
+        """The speeds to publish: clamped into the rotor limits; saturation and clamping counted and warned."""
+        lo, hi = self.limits
+        if out is not None:
+            beyond = [not lo * lo <= w2 <= hi * hi for w2 in squared_speeds(out.u, self.body)]
+            if any(beyond):
+                self.counts["saturated_steps"] += 1
+                for i, b in enumerate(beyond):
+                    self.saturated_per_rotor[i] += b
+                self.warn(f"step {k}: demand beyond the rotor limits [{lo:g}, {hi:g}] rad/s on rotor(s) "
+                          f"{', '.join(str(i + 1) for i, b in enumerate(beyond) if b)} (saturated steps so far: "
+                          f"{self.counts['saturated_steps']})")
+        safe = [min(max(float(w), lo), hi) for w in omega]
+        if any(a != float(b) for a, b in zip(safe, omega)):
+            self.counts["clamped"] += 1
+            self.warn(f"step {k}: rotor speeds {[float(w) for w in omega]} outside [{lo:g}, {hi:g}] rad/s: clamped")
+        return safe
+
     def send(self, k: int, omega, out) -> None:
-        self.cmd_data = codec.ROTOR_SPEEDS.encode(k, self.pns, omega)
+        if self.limits is not None:
+            omega = self.within_limits(k, omega, out)
+        self.cmd_data = self.rotor_codec.encode(k, self.pns, omega)
         self.cmd_pub.publish(self.cmd_data)  # first: the loop's critical path
         if out is not None:
             self.ref_data = codec.REFERENCE.encode(k, self.pns, out.reference, out.reference_rate)
@@ -143,7 +175,8 @@ class ControllerNode(LoopNode):
         return "stale estimates: hovering" if self.sync.stale else f"last step {self.sync.last_k}"
 
     def report_fields(self) -> dict:
-        return dict(timing=self.extra("timing"), last_step=self.sync.last_k)
+        return dict(timing=self.extra("timing"), last_step=self.sync.last_k,
+                    saturated_per_rotor=list(self.saturated_per_rotor))
 
 
 def main(args=None) -> int:

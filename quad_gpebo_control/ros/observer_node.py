@@ -66,6 +66,7 @@ class ObserverNode(LoopNode):
     WARN_COUNTS = ("rejected", "held_commands")
 
     def setup(self, p: ObserverParams) -> None:
+        self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
         self.pns = period_ns(p.control_rate)
@@ -102,7 +103,7 @@ class ObserverNode(LoopNode):
         self.prev_psi = y[5]
 
     def _on_command(self, msg) -> None:
-        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
+        decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.pairing.on_command(*decoded)
 

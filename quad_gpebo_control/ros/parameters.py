@@ -18,6 +18,11 @@ validator serves both paths: :func:`~quad_gpebo_control.params.check_value`.
   :func:`~quad_gpebo_control.params.node_parameters` (``strict=True``), so
   unknown keys are refused instead of silently ignored; ``-p`` overrides of
   names the node does not have are refused too.
+* ``-p NAME:=VALUE`` (``--param``) wins over every params file: rcl applies
+  ``-p`` as a ``/**`` entry, so a node section of a params file
+  (``/**/observer: kind: gpebo``) would beat ``-p kind:=eso``; the values of
+  ``-p`` in the ROS arguments are therefore applied again, last
+  (:func:`command_line_params`), before declaring.
 * Any failure raises :class:`~quad_gpebo_control.errors.ConfigError`;
   :func:`~.lifecycle.run_node` prints it as one line ``error: parameter 'NAME': problem;
   allowed: ...`` and returns exit code 2.
@@ -41,11 +46,11 @@ from quad_gpebo_control.params import (
     check_value,
     node_parameters,
     parameter_specs,
-    read_params_file,
+    read_params_files,
     split_local,
 )
 
-__all__ = ["SchemaParameters", "params_files_in"]
+__all__ = ["SchemaParameters", "params_files_in", "command_line_params"]
 
 _FLOAT_MAX = sys.float_info.max
 _INT_MAX = 2**63 - 1
@@ -61,6 +66,29 @@ def params_files_in(args: Sequence[str] | None) -> list[str]:
         elif in_ros and token == "--params-file" and i + 1 < len(argv):
             files.append(argv[i + 1])
     return files
+
+
+def command_line_params(args: Sequence[str] | None) -> dict[str, Any]:
+    """The ``-p NAME:=VALUE`` / ``--param`` values of the ROS arguments in ``args``, parsed as YAML as rcl does.
+
+    Later ones win; a value that is not valid YAML is kept as the text.
+    """
+    import yaml
+
+    argv = list(sys.argv if args is None else args)
+    out, in_ros = {}, False
+    for i, token in enumerate(argv):
+        if token == "--ros-args":
+            in_ros = True
+        elif token == "--":
+            in_ros = False
+        elif in_ros and token in ("-p", "--param") and i + 1 < len(argv) and ":=" in argv[i + 1]:
+            name, text = argv[i + 1].split(":=", 1)
+            try:
+                out[name] = yaml.safe_load(text)
+            except yaml.YAMLError:
+                out[name] = text
+    return out
 
 
 def _descriptor(spec: ParamSpec):
@@ -124,6 +152,7 @@ class SchemaParameters:
 
         overrides = _check_files_and_overrides(node, node_name, args, set(self.specs) | set(self.extra_specs),
                                                None if schema is None else lambda values: build(schema, values))
+        _command_line_wins(node, overrides, args, self.specs.keys() | self.extra_specs.keys())
 
         values: dict[str, Any] = {}
         extra_values: dict[str, Any] = {}
@@ -181,6 +210,21 @@ class SchemaParameters:
         return SetParametersResult(successful=True)
 
 
+def _command_line_wins(node, overrides: dict, args, names) -> None:
+    """Put the ``-p`` values of ``args`` back over the params files' (see the module docstring)."""
+    from rclpy.parameter import Parameter
+
+    for name, value in command_line_params(args).items():
+        if name not in names:
+            continue
+        try:
+            overrides[name] = Parameter(name, value=value)
+        except TypeError as err:
+            raise ConfigError(name, f"-p value {value!r} has no ROS parameter type ({err})") from None
+    if overrides is not getattr(node, "_parameter_overrides", None):
+        node._parameter_overrides = overrides
+
+
 def _check_files_and_overrides(node, node_name: str, args, own: set, build_schema=None) -> dict:
     """Strict check of the params files in ``args`` and of the node's overrides; returns the overrides.
 
@@ -191,8 +235,9 @@ def _check_files_and_overrides(node, node_name: str, args, own: set, build_schem
     """
     namespace = node.get_namespace()
     from_files: dict[str, Any] = {}
-    for path in params_files_in(args):  # later files win, as in rcl
-        from_files.update(node_parameters(read_params_file(path), node_name, namespace, strict=True))
+    files = params_files_in(args)
+    if files:  # layered as rcl layers them (merge_sections): a later file wins within a section
+        from_files = node_parameters(read_params_files(files), node_name, namespace, strict=True)
     schema_values, _ = split_local(node_name, from_files)
     if build_schema is not None:
         build_schema(schema_values)

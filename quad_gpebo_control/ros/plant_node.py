@@ -47,6 +47,7 @@ class PlantNode(LoopNode):
     WARN_COUNTS = ("rejected", "missed_deadlines", "watchdog_ticks")
 
     def setup(self, p: PlantParams) -> None:
+        self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.lockstep = self.extra("timing") == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
@@ -102,7 +103,7 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
-        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
+        decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.loop.on_command(*decoded)
 
