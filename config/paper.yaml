@@ -24,7 +24,8 @@
     control_rate: 1000.0        # [Hz]
     actuator:
       # The paper's torques need negative squared speeds (see control/allocation.py):
-      # 'signed' (reversible rotors) reproduces it; 'limited' is what real rotors do.
+      # 'signed' (reversible rotors) reproduces it; 'limited' is what real rotors do, and
+      # the default where a file does not declare 'signed' (fail safe).
       mode: signed
       rotor_speed_max: 1000.0   # [rad/s], used in 'limited' mode (thrust/weight 2.25)
 
@@ -35,8 +36,8 @@
     # OPEN: the paper gives no initial state. At rest at the origin (on the ground),
     # 1 m from x_d(0) = 1 and 2 m below z_d(0) = 2.
     initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    # timing (lockstep | realtime) is node-local, default lockstep: not set here, so that
-    # `-p timing:=realtime` works (rcl lets a node section of a params file beat -p).
+    # timing (lockstep | realtime) is node-local, default lockstep: not set here (a node's
+    # `-p timing:=realtime` wins over any params file anyway: ros/parameters.py applies -p last).
     # Offline runner only (the nodes are always 'sampled'): 'continuous' is the
     # paper-style reference (controller, command filter, observer at every RK4 stage).
     loop: sampled

@@ -21,11 +21,12 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from .errors import ConfigError
 from .metrics import AXES, divergence_time, tracking_metrics
 from .params import SCHEMES, Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
+__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "check_offline", "simulate_loop", "run_schemes",
            "metrics_of", "actuator_metrics", "format_actuator",
            "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
@@ -58,9 +59,23 @@ def with_loop(scenario: Scenario, loop: str | None) -> Scenario:
     return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, loop=loop))
 
 
+def check_offline(scenario: Scenario) -> None:
+    """Refuse what the offline kernels do not model yet (one ConfigError line naming the parameter).
+
+    ``actuator.rotor_speed_min > 0`` in ``limited`` mode: the controller node keeps its published
+    speeds at or above it, but the kernels' allocation clips ``w^2`` at 0 (the saturation-aware
+    allocation that honours the minimum is not written yet), so offline and nodes would differ.
+    """
+    for a in (scenario.plant.actuator, scenario.controller.actuator):
+        if a.mode == "limited" and a.rotor_speed_min > 0.0:
+            raise ConfigError("actuator.rotor_speed_min", f"got {a.rotor_speed_min!r} rad/s; allowed offline: 0 "
+                              "(the offline allocation clips at 0; the controller node honours a minimum)")
+
+
 def simulate_loop(scenario: Scenario, duration: float | None = None,
                   progress: Callable[[int], None] | None = None) -> RunLog:
-    """One run of the scenario's loop (``plant.loop``)."""
+    """One run of the scenario's loop (``plant.loop``); :func:`check_offline` first."""
+    check_offline(scenario)
     if scenario.plant.loop == "continuous":
         from .continuous import simulate_continuous
 

@@ -2,10 +2,11 @@
 
 Overrides (``scheme``, ``timing``, ``duration``, ``extra_params``) go into a
 params file passed *after* the config, with sections named by the nodes' full
-names (``/quad/plant``...): a ROS ``-p name:=value`` would lose against a
-node-specific section of the config (rcl applies ``-p`` as a ``/**`` entry, and
-later node entries win). Node-local parameters are passed with ``-p``
-(:func:`param_arg`).
+names (``/quad/plant``...), which win over the config's sections as rcl layers
+files. (rcl alone would let a node section of the config beat ``-p``: it applies
+``-p`` as a ``/**`` entry; our nodes re-apply ``-p`` last, see
+:mod:`quad_gpebo_control.ros.parameters`.) Node-local parameters are passed with
+``-p`` (:func:`param_arg`).
 """
 
 from __future__ import annotations

@@ -68,6 +68,8 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
 def _spec_of(args):
     from .spec import load_sweep
 
+    from ..experiment import check_offline
+
     spec = load_sweep(args.config or default_sweep_path())
     changes = {k: v for k, v in (("runs", args.runs), ("seed", args.seed), ("duration", args.duration),
                                  ("schemes", args.schemes), ("batch_size", args.batch_size)) if v is not None}
@@ -77,7 +79,9 @@ def _spec_of(args):
         vehicle = vehicle_path(args.vehicle)
         changes.update(scenario=load_scenario([spec.scenario_path, vehicle]),
                        scenario_path=f"{spec.scenario_path} + {vehicle}")
-    return spec.replace(**changes) if changes else spec
+    spec = spec.replace(**changes) if changes else spec
+    check_offline(spec.scenario)
+    return spec
 
 
 def _bar(total: int, disabled: bool, desc: str):

@@ -225,3 +225,13 @@ def test_experiment_vehicle_paper_is_the_paper_table(tmp_path):
     for scheme in ("nftsm", "eso", "gpebo"):
         assert out[0]["schemes"][scheme]["ISE"] == out[1]["schemes"][scheme]["ISE"]
         assert out[0]["schemes"][scheme]["IAE"] == out[1]["schemes"][scheme]["IAE"]
+
+
+def test_a_rotor_speed_minimum_is_refused_offline(tmp_path, capsys):
+    """The offline allocation clips at 0: a minimum > 0 would make offline and nodes differ, so it is refused."""
+    floor = tmp_path / "floor.yaml"
+    floor.write_text("/**:\n  ros__parameters: {actuator: {rotor_speed_min: 100.0}}\n")
+    assert main(["experiment", "--no-figures", "--no-progress", "--config", str(PAPER), str(vehicle_path("x500")),
+                 str(floor)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: parameter 'actuator.rotor_speed_min': got 100.0"), err

@@ -99,6 +99,9 @@ def runs(checker, tmp_path_factory):
         bags = tmp / f"bags-{scheme}"
         jobs[f"sim-{scheme}"] = ("sim.launch.py", [*expect, f"scheme:={scheme}", f"duration:={SIM_DURATION}",
                                                    f"bag_dir:={bags}"], bags)
+    bags = tmp / "bags-vehicle"  # a shipped vehicle layered over the params file; scheme:= beats its node section
+    jobs["sim-vehicle"] = ("sim.launch.py", [*expect, "scheme:=eso", "vehicle:=x500", f"duration:={SIM_DURATION}",
+                                             f"bag_dir:={bags}"], bags)
     bags = tmp / "bags-xml"
     jobs["sim-xml"] = ("sim.launch.xml", [*expect, "scheme:=eso", f"duration:={SIM_DURATION}",
                                           f"bag_dir:={bags}"], bags)
@@ -154,6 +157,23 @@ def test_sim_launch_py_flies_a_scheme_and_ends_cleanly(runs, scheme):
     assert result["shutdown_reason"] == "the plant finished"
     assert f"ready: kind {scheme}, lockstep" in result["_log"]  # dict parameters reached the observer
     _assert_bag(bags, scheme)
+
+
+@pytest.mark.integration
+def test_sim_launch_py_flies_a_shipped_vehicle(runs):
+    """``vehicle:=x500``: config/vehicles/x500.yaml reaches all three nodes (the plant flies the X500: its
+    rotors settle near the X500's hover speed, 769 rad/s, within [0, 1000]); ``scheme:=eso`` (a launch
+    argument, passed as the node's own section after the files) beats paper.yaml's ``/**/observer`` kind."""
+    result, bags = runs["sim-vehicle"]
+    _assert_clean_run(result, SIM_NODES)
+    assert "ready: kind eso, lockstep" in result["_log"]
+    _assert_bag(bags, "eso")
+    from quad_gpebo_control.bag.evaluate import load_run
+
+    (bag,) = list(bags.iterdir())
+    omega = load_run(bag).omega[:, 0]
+    assert omega.min() >= 0.0 and omega.max() <= 1000.0
+    assert abs(omega[-500:].mean() - 769.1) < 40.0, omega[-500:].mean()
 
 
 @pytest.mark.integration

@@ -101,3 +101,22 @@ def test_a_vehicle_through_the_nodes_equals_offline_and_counts_its_saturated_ste
     nodes, ref = _metrics_from_trace(trace), metrics_of(offline)
     for metric in ("ISE", "IAE"):
         assert nodes[metric] == ref[metric]
+
+
+@pytest.mark.integration
+def test_a_limited_controller_never_publishes_below_rotor_speed_min(ros_env, tmp_path):
+    """X500 with rotor_speed_min 600 rad/s (its ARGPEBO commands go down to ~526 in the first 2 s): every speed
+    the plant received is in [600, 1000] and the controller counted the clamped steps."""
+    floor = tmp_path / "floor.yaml"
+    floor.write_text("/**:\n  ros__parameters: {actuator: {rotor_speed_min: 600.0}}\n")
+    files = [PAPER, vehicle_path("x500"), floor]
+    trace = tmp_path / "trace.npz"
+    result = launch(one_params_file(files, tmp_path), "gpebo", domain_id=ros_env.domain_id, duration=2.0,
+                    trace_path=trace, quiet=True)
+    assert result.returncode == 0, result.summary
+    import numpy as np
+
+    omega = np.load(trace)["omega"]
+    assert len(omega) >= 1999 and omega.min() >= 600.0 and omega.max() <= 1000.0
+    counts = result.reports["controller"]["counts"]
+    assert counts["clamped"] > 0 and counts["saturated_steps"] >= counts["clamped"]
