@@ -53,7 +53,7 @@ def vehicle_path(name: str) -> Path:
     names = vehicle_names()
     if name not in names:
         raise ConfigError("vehicle", f"unknown vehicle {clean(name)!r}; allowed: {', '.join(names)} "
-                          f"(files in {vehicles_dir()}), or give your own file with --config")
+                          f"(files in {vehicles_dir()}), or layer your own vehicle file after the scenario")
     return vehicles_dir() / f"{name}.yaml"
 
 

@@ -165,15 +165,13 @@ def test_a_layered_file_is_validated_as_one(tmp_path):
 
 # ----------------------------------------------------------------------------- bad input, nothing started
 
-def _vehicle_with(tmp_path, dotted: str, value) -> Path:
-    doc = yaml.safe_load(vehicle_path("hummingbird").read_text())
-    node = doc["/**"]["ros__parameters"]
-    *parents, leaf = dotted.split(".")
-    for key in parents:
-        node = node.setdefault(key, {})
-    node[leaf] = value
+def _vehicle_with(tmp_path, key: str, value) -> Path:
+    """hummingbird.yaml with the line of ``key`` (its last dotted part) set to ``value``."""
+    text, n = re.subn(rf"^(\s+{key.rsplit('.', 1)[-1]}:) [^#\n]*", rf"\g<1> {value} ",
+                      vehicle_path("hummingbird").read_text(), count=1, flags=re.M)
+    assert n == 1
     path = tmp_path / "vehicle.yaml"
-    path.write_text(yaml.safe_dump(doc))
+    path.write_text(text)
     return path
 
 
