@@ -51,7 +51,8 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--schemes", nargs="+", choices=list(SCHEMES), default=None, help="override the schemes")
     parser.add_argument("--batch-size", type=int, default=None, help="override the most runs stepped together")
     parser.add_argument("--vehicle", default=None, metavar="NAME",
-                        help="layer config/vehicles/NAME.yaml over the sweep's scenario (docs/vehicles.md)")
+                        help="layer config/vehicles/NAME.yaml over the sweep's scenario, with the vehicle's rotors "
+                             "in place of the file's actuator list (docs/vehicles.md)")
     _executor_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("results/sweep"),
                         help="directory for runs.csv, runs.json, summary (default results/sweep)")
@@ -77,8 +78,9 @@ def _spec_of(args):
         from ..params import load_scenario, vehicle_path
 
         vehicle = vehicle_path(args.vehicle)
+        # the vehicle's rotors (its actuator.mode), not the sweep file's actuator list (the paper's signed)
         changes.update(scenario=load_scenario([spec.scenario_path, vehicle]),
-                       scenario_path=f"{spec.scenario_path} + {vehicle}")
+                       scenario_path=f"{spec.scenario_path} + {vehicle}", actuator=())
     spec = spec.replace(**changes) if changes else spec
     check_offline(spec.scenario)
     return spec

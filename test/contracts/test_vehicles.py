@@ -233,3 +233,19 @@ def test_a_rotor_speed_minimum_is_refused_offline(tmp_path, capsys):
                  str(floor)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: parameter 'actuator.rotor_speed_min': got 100.0"), err
+
+
+def test_sweep_vehicle_perturbs_the_vehicle_with_its_own_rotors():
+    """``quad-gpebo sweep --vehicle`` layers the vehicle over the sweep's scenario; sweep.yaml's actuator list
+    (the paper's ``signed``) gives way to the vehicle's limited rotors."""
+    import argparse
+
+    from quad_gpebo_control.montecarlo.commands import _spec_of, add_sweep_arguments
+
+    parser = argparse.ArgumentParser()
+    add_sweep_arguments(parser)
+    plain = _spec_of(parser.parse_args([]))
+    spec = _spec_of(parser.parse_args(["--vehicle", "hummingbird"]))
+    assert plain.actuators == ("signed",) and spec.actuators == ("limited",)
+    assert spec.scenario.plant.model.mass == 0.5 and spec.scenario_path.endswith("hummingbird.yaml")
+    assert spec.runs == plain.runs and spec.uncertainty == plain.uncertainty
