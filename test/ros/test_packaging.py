@@ -77,7 +77,9 @@ def test_colcon_installs_the_ros_layout(colcon_build):
     config = prefix / "share" / PKG / "config"
     assert config.is_dir()
     expected = {p.name for p in (REPO_ROOT / "config").glob("*") if p.suffix in (".yaml", ".xml", ".rviz")}
-    assert {p.name for p in config.iterdir()} == expected
+    assert {p.name for p in config.iterdir()} == expected | {"vehicles"}
+    vehicles = {p.name for p in (REPO_ROOT / "config" / "vehicles").glob("*.yaml")}
+    assert vehicles and {p.name for p in (config / "vehicles").iterdir()} == vehicles
     assert "quad.rviz" in expected
     # ros2 launch PKG NAME looks in share/PKG (data_files)
     launch = {p.name for p in (prefix / "share" / PKG / "launch").iterdir()}
