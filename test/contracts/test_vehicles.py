@@ -249,3 +249,11 @@ def test_sweep_vehicle_perturbs_the_vehicle_with_its_own_rotors():
     assert plain.actuators == ("signed",) and spec.actuators == ("limited",)
     assert spec.scenario.plant.model.mass == 0.5 and spec.scenario_path.endswith("hummingbird.yaml")
     assert spec.runs == plain.runs and spec.uncertainty == plain.uncertainty
+
+
+def test_quad_gpebo_vehicle_prints_what_the_rules_derive(capsys):
+    assert main(["vehicle", "--vehicle", "x500"]) == 0
+    out = capsys.readouterr().out
+    assert "hover 769.17 rad/s" in out and "topic order [4, 3, 2, 1]" in out
+    assert "disturbance gains by the rule: force 0.55, 0.55, 0.55, torque 1, 1, 0.6812" in out
+    assert "restart_period auto: 8.736 s; the files give 8.736 s" in out
