@@ -4,7 +4,8 @@
 
     ros2 launch quad_gpebo_control sim.launch.xml scheme:=eso duration:=10.0
 
-  scheme: gpebo | eso | none (the observer's kind); timing: lockstep | realtime; the plant's exit
+  scheme: gpebo | eso | none (the observer's kind); timing: lockstep | realtime; vehicle: a shipped
+  vehicle (config/vehicles/NAME.yaml, layered over params_file; docs/vehicles.md); the plant's exit
   (its duration flown) shuts the launch down (on_exit="shutdown"). Unlike the Python file, duration and
   control_rate always override the params file here (the XML front end has no "unset" value): their
   defaults are the paper's, 50 s and 1000 Hz. Every <param> reaches the node as a params file keyed by
@@ -15,6 +16,9 @@
   <arg name="timing" default="lockstep" description="lockstep or realtime"/>
   <arg name="namespace" default="quad"/>
   <arg name="params_file" default="$(find-pkg-share quad_gpebo_control)/config/paper.yaml"/>
+  <arg name="vehicle" default="" description="a shipped vehicle, config/vehicles/NAME.yaml, layered over params_file"/>
+  <!-- the vehicle's file, after params_file (a later file wins); no vehicle: params_file again, a no-op layer -->
+  <let name="vehicle_file" value="$(eval '\'$(var params_file)\' if \'$(var vehicle)\' == \'\' else \'$(find-pkg-share quad_gpebo_control)/config/vehicles/$(var vehicle).yaml\'')"/>
   <arg name="record" default="true" description="record a bag"/>
   <arg name="bag_dir" default="bags"/>
   <arg name="duration" default="50.0" description="run length [s]"/>
@@ -40,6 +44,7 @@
   </node>
   <node pkg="quad_gpebo_control" exec="observer_node" name="observer" namespace="$(var namespace)" output="screen">
     <param from="$(var params_file)"/>
+    <param from="$(var vehicle_file)"/>
     <param name="kind" value="$(var scheme)"/>
     <param name="wait_for_subscribers" value="$(var estimate_readers)"/>
     <param name="timing" value="$(var timing)"/>
@@ -49,6 +54,7 @@
   <node pkg="quad_gpebo_control" exec="controller_node" name="controller" namespace="$(var namespace)"
         output="screen">
     <param from="$(var params_file)"/>
+    <param from="$(var vehicle_file)"/>
     <param name="timing" value="$(var timing)"/>
     <param name="control_rate" value="$(var control_rate)"/>
     <param name="use_sim_time" value="$(var use_sim_time)"/>
@@ -58,6 +64,7 @@
   <node pkg="quad_gpebo_control" exec="plant_node" name="plant" namespace="$(var namespace)" output="screen"
         on_exit="shutdown">
     <param from="$(var params_file)"/>
+    <param from="$(var vehicle_file)"/>
     <param name="timing" value="$(var timing)"/>
     <param name="duration" value="$(var duration)"/>
     <param name="control_rate" value="$(var control_rate)"/>

@@ -3,10 +3,10 @@
 The checker colcon-builds the package from this source tree (with this .venv's colcon), resolves the
 launch file in share/quad_gpebo_control/launch as ``ros2 launch`` does, runs it under
 ``launch.LaunchService`` and reports one JSON line (processes, exit codes, nodes and topics in the
-graph). Each run gets its own leased ROS domain (``--domain-id``); the four runs go concurrently (three
-at a time) to keep the suite short: sim.launch.py flies gpebo and none, sim.launch.xml eso, so each
-scheme flies once. Skipped, with the reason, where the checker is absent (a user's
-checkout) or its venv cannot be set up.
+graph). Each run gets its own leased ROS domain (``--domain-id``); the five runs go concurrently (three
+at a time) to keep the suite short: sim.launch.py flies gpebo and none on the paper's vehicle and eso on
+``vehicle:=x500``, sim.launch.xml eso on ``vehicle:=crazyflie``. Skipped, with the reason, where the
+checker is absent (a user's checkout) or its venv cannot be set up.
 
 Also here (no checker needed): parameters given the way launch_ros passes ``parameters=[{...}]`` -- a
 params file with one section named after the node -- are accepted, and a bad value or an unknown key
@@ -103,7 +103,7 @@ def runs(checker, tmp_path_factory):
     jobs["sim-vehicle"] = ("sim.launch.py", [*expect, "scheme:=eso", "vehicle:=x500", f"duration:={SIM_DURATION}",
                                              f"bag_dir:={bags}"], bags)
     bags = tmp / "bags-xml"
-    jobs["sim-xml"] = ("sim.launch.xml", [*expect, "scheme:=eso", f"duration:={SIM_DURATION}",
+    jobs["sim-xml"] = ("sim.launch.xml", [*expect, "scheme:=eso", "vehicle:=crazyflie", f"duration:={SIM_DURATION}",
                                           f"bag_dir:={bags}"], bags)
     remapped = [a for t in LOOP_TOPICS for a in ("--expect-topic", f"/sim/{t}")]
     jobs["estimator_controller"] = (str(REPO / "test" / "launch_files" / "own_plant.launch.py"), remapped, None)
@@ -168,12 +168,17 @@ def test_sim_launch_py_flies_a_shipped_vehicle(runs):
     _assert_clean_run(result, SIM_NODES)
     assert "ready: kind eso, lockstep" in result["_log"]
     _assert_bag(bags, "eso")
+    _assert_rotors_near(bags, 1000.0, 769.1)
+
+
+def _assert_rotors_near(bags: Path, w_max: float, hover: float) -> None:
+    """The bag's rotor speeds are in [0, w_max] and their last 0.5 s within 5 % of ``hover`` [rad/s]."""
     from quad_gpebo_control.bag.evaluate import load_run
 
     (bag,) = list(bags.iterdir())
     omega = load_run(bag).omega[:, 0]
-    assert omega.min() >= 0.0 and omega.max() <= 1000.0
-    assert abs(omega[-500:].mean() - 769.1) < 40.0, omega[-500:].mean()
+    assert omega.min() >= 0.0 and omega.max() <= w_max
+    assert abs(omega[-500:].mean() - hover) < 0.05 * hover, omega[-500:].mean()
 
 
 @pytest.mark.integration
@@ -183,6 +188,8 @@ def test_sim_launch_xml_flies_and_ends_cleanly(runs):
     assert result["launch_file_in_share"].endswith("share/quad_gpebo_control/launch/sim.launch.xml")
     assert "ready: kind eso, lockstep" in result["_log"]
     _assert_bag(bags, "eso")
+    # vehicle:=crazyflie reached the nodes: the rotors settle near the Crazyflie's hover speed, 1788.6 rad/s
+    _assert_rotors_near(bags, 2500.0, 1788.6)
 
 
 @pytest.mark.integration
