@@ -51,6 +51,12 @@ OUT_OF_RANGE = [
     (CONTROLLER, "position.p", [9, 15, 15], "position.p", "1 < p/q < m/n < 2"),  # p/q = 9/13 < 1
     (CONTROLLER, "attitude.p", [7, 5, 5], "attitude.p", "1 < p/q < m/n < 2"),  # p/q = 7/3 > m/n
     (CONTROLLER, "attitude.m", [11, 9, 9], "attitude.m", "1 < p/q < m/n < 2"),  # m/n = 11/5 > 2
+    # the chain's ends, which are refused too (m/n = 2 cannot happen with odd m, n)
+    (CONTROLLER, "position", {"m": [7] * 3, "n": [5] * 3, "p": [21, 15, 15], "q": [15, 13, 13]},
+     "position.p", "1 < p/q < m/n < 2"),  # p/q = 21/15 = m/n = 7/5
+    (CONTROLLER, "attitude", {"m": [9] * 3, "n": [5] * 3, "p": [5, 9, 5], "q": [3, 5, 3]},
+     "attitude.p", "1 < p/q < m/n < 2"),  # channel 1: p/q = 9/5 = m/n
+    (CONTROLLER, "attitude.m", [9, 9, 5], "attitude.m", "1 < p/q < m/n < 2"),  # m/n = 5/5 = 1
     (CONTROLLER, "position.k1", [1.0, 0.0, 1.0], "position.k1", "in (0, inf)"),
     (CONTROLLER, "attitude.alpha", [13.0, -1.0, 13.0], "attitude.alpha", "in (0, inf)"),
     (CONTROLLER, "boundary_layer", 0.0, "boundary_layer", "in (0, inf)"),  # d

@@ -18,6 +18,7 @@ be given a layer here.
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -124,11 +125,41 @@ def test_imports_only_point_down_and_no_ros_below_the_ros_layer():
     assert not bad, "upward imports:\n" + "\n".join(bad)
 
 
+def quad_sim_reaching_up(g: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Modules of the package ``quad_sim`` (whatever layer :data:`LAYERS` gives them) and what they import
+    above the ``quad_sim`` layer."""
+    top = RANK["quad_sim"]
+    out = {}
+    for module, targets in sorted(g.items()):
+        if module.split(".")[0] == "quad_sim":
+            up = sorted(t for t in targets if t.split(".")[0] in PACKAGES and RANK[layer_of(t)] > top)
+            if up:
+                out[module] = up
+    return out
+
+
 def test_quad_sim_sits_below_the_offline_runner_and_ros():
-    """quad_sim/ is the simulated vehicle: only the core (and the compiled kernels) below it."""
-    above = [m for m in GRAPH if m.split(".")[0] == "quad_sim" and layer_of(m) != "quad_sim" and m not in PENDING]
-    assert above == []
-    assert set(PENDING) <= set(GRAPH) | set(PENDING)
+    """quad_sim/ is the simulated vehicle: it imports only itself, the core and the compiled kernels.
+
+    Read from the package, not from its entry in LAYERS, so that moving a module of quad_sim/ to a higher
+    layer does not hide its import; an exception must be in PENDING, and an entry there must still be needed.
+    """
+    reaching = quad_sim_reaching_up(GRAPH)
+    assert set(reaching) <= set(PENDING), f"quad_sim imports above its layer: {reaching}"
+    assert set(PENDING) <= set(reaching), f"stale PENDING entries: {sorted(set(PENDING) - set(reaching))}"
+
+
+def test_the_quad_sim_check_catches_a_module_moved_up(monkeypatch):
+    """A module of quad_sim/ moved to the offline layer and importing from it passes the layer check
+    and is reported by this one."""
+    moved = tuple((name, prefixes + ("quad_sim.plant_loop",) if name == "offline" else prefixes)
+                  for name, prefixes in LAYERS)
+    monkeypatch.setattr(sys.modules[__name__], "LAYERS", moved)
+    g = {m: set(t) for m, t in GRAPH.items()}
+    g["quad_sim.plant_loop"].add("quad_gpebo_control.simulation")
+    assert layer_of("quad_sim.plant_loop") == "offline"
+    assert upward_imports(g) == []
+    assert quad_sim_reaching_up(g) == {"quad_sim.plant_loop": ["quad_gpebo_control.simulation"]}
 
 
 def test_the_core_imports_no_numba_and_no_rclpy():

@@ -133,15 +133,29 @@ def test_the_fallback_is_per_run_in_a_batch():
 
 # ---------------------------------------------------------------- allocation
 
-@pytest.mark.parametrize("u", [[0.0, 300.0, 0.0, 0.0], [19.6, 0.0, -200.0, 50.0], [-5.0, 0.0, 0.0, 0.0],
-                               [19.6, 1.0, 1.0, 1.0]])
-def test_limited_mode_clips_negative_squares_to_zero(u):
+# (U, what each rotor gets in 'limited' mode with rotor_speed_max = 1000 rad/s, read off the inverse mixer's
+# signs: "0" for a negative demanded square, "max" for a square beyond 1000^2, "=" for the speed whose
+# square is the one demanded)
+LIMITED = [
+    ([0.0, 300.0, 0.0, 0.0], ("0", "max", "max", "0")),  # roll torque alone: -U2 rows negative
+    ([19.6, 0.0, -200.0, 50.0], ("max", "max", "0", "0")),
+    ([-5.0, 0.0, 0.0, 0.0], ("0", "0", "0", "0")),  # negative thrust: every square negative
+    ([19.6, 1.0, 1.0, 1.0], ("max", "max", "0", "0")),  # 1 N m of yaw is 1.4e6 (rad/s)^2 per rotor
+    ([19.6, 0.0, 0.0, 0.35], ("=", "=", "0", "0")),  # hover +- 4.9e5 (rad/s)^2 of yaw
+    ([19.6, 0.002, -0.001, 0.0005], ("=",) * 4),  # near hover (666 rad/s): every rotor in range
+]
+
+
+@pytest.mark.parametrize("u, expected", LIMITED)
+def test_limited_mode_clips_each_rotor_to_its_range(u, expected):
     w2 = squared_speeds(u, BODY)
     w = allocate(u, BODY, "limited", 1000.0)
-    for square, speed in zip(w2, w):
-        assert math.isfinite(speed) and 0.0 <= speed <= 1000.0
-        assert speed == (0.0 if square < 0 else pytest.approx(math.sqrt(min(square, 1e6))))
-    assert any(v < 0 for v in squared_speeds([0.0, 300.0, 0.0, 0.0], BODY))  # the case is exercised
+    assert tuple("0" if speed == 0.0 else "max" if speed == 1000.0 else "=" for speed in w) == expected
+    for square, speed, kind in zip(w2, w, expected, strict=True):
+        if kind == "=":
+            assert 0.0 < speed < 1000.0 and speed * speed == pytest.approx(square, rel=1e-12)
+    if all(kind == "=" for kind in expected):
+        assert mixer(w, BODY) == pytest.approx(u, rel=1e-9, abs=1e-12)  # a demand within range is realised
     wb = allocate([np.array([v, v]) for v in u], BODY, "limited", 1000.0)
     assert [b[0] for b in wb] == pytest.approx(w)
 
@@ -167,6 +181,10 @@ H = 1e-3
 
 @settings(max_examples=200, deadline=None)
 @given(det=st.floats(allow_nan=True, allow_infinity=True), gamma=st.floats(1e-3, 1e3))
+@example(det=0.0, gamma=0.44)
+@example(det=-1e-200, gamma=0.44)
+@example(det=math.inf, gamma=0.44)
+@example(det=math.nan, gamma=0.44)
 def test_adaptation_step_is_always_a_finite_contraction(det, gamma):
     g, gain = adaptation_step(gamma, det, H)
     assert 0.0 <= g <= 1.0 and math.isfinite(gain)
@@ -181,9 +199,11 @@ def test_adaptation_step_is_continuous_across_the_small_delta_switch():
     assert below[1] == pytest.approx(above[1], rel=3e-3)
 
 
-def test_adaptation_step_takes_the_limit_when_gamma_delta_squared_overflows():
-    g, gain = adaptation_step(0.44, 1e200, H)
-    assert g == 1.0 and gain == pytest.approx(1e-200)  # eta_hat = Y / Delta, as for any large Delta
+@pytest.mark.parametrize("det", [1e8, -1e8, 1e200])
+def test_adaptation_step_is_eta_hat_equals_y_over_delta_for_a_large_delta(det):
+    """gamma Delta^2 h ~ 4e12 (1e8) or overflowing (1e200): g = 1, so eta_hat = Y / Delta at once."""
+    g, gain = adaptation_step(0.44, det, H)
+    assert g == 1.0 and gain == 1.0 / det
 
 
 # ---------------------------------------------------------------- GPEBO overflow

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.observers import OBSERVER_KINDS, Eso, FiniteDifference, Gpebo
-from quad_gpebo_control.observers.gpebo import adaptation_step
 from quad_gpebo_control.params import EsoParams, GpeboParams
 
 A, ETA, H = -0.0175, 3.0, 1e-3
@@ -65,16 +64,6 @@ def test_nu_crosses_one_minus_rho_when_the_excitation_integral_predicts():
         if crossed is None and obs.nu[0] < 1 - p.rho:
             crossed = k
     assert predicted is not None and crossed == predicted
-
-
-def test_adaptation_step_guards():
-    g, gain = adaptation_step(0.44, 1e8, H)  # gamma Delta^2 h ~ 4e12: eta_hat = Y / Delta at once
-    assert g == 1.0 and gain == pytest.approx(1e-8)
-    g, gain = adaptation_step(0.44, 1e-200, H)  # Delta -> 0: the limit gamma Delta h, no division
-    assert g == 0.0 and gain == pytest.approx(0.44e-203)
-    assert adaptation_step(0.44, 0.0, H) == (0.0, 0.0)
-    assert adaptation_step(0.44, 1e200, H) == (1.0, 1e-200)  # gamma Delta^2 h overflows: the limit g = 1
-    assert adaptation_step(0.44, math.inf, H) == (0.0, 0.0)  # Delta itself not finite: no adaptation
 
 
 def test_eso_error_converges_for_a_constant_disturbance():

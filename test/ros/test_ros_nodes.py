@@ -22,7 +22,7 @@ from quad_gpebo_control import simulation
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.frames import unwrap
-from quad_gpebo_control.ros import codec
+from quad_gpebo_control.ros import codec, topics
 from quad_gpebo_control.launch import launch, run_via_nodes
 
 REPO = Path(__file__).resolve().parents[2]
@@ -298,7 +298,21 @@ def test_subscriptions_follow_the_contract(ros_env, module, node, timing, expect
                 break
             time.sleep(0.1)
     assert subscribed == expected
-    assert not any("ground_truth" in name for name in subscribed)
+    assert subscribed <= contract_subscriptions(node)  # the topic contract lists every one of them
+
+
+def contract_subscriptions(node: str) -> set[str]:
+    """The topics ``ros/topics.py`` says ``node`` subscribes to, resolved in ``/quad``."""
+    return {t.name if t.name.startswith("/") else f"/quad/{t.name}" for t in topics.ALL_TOPICS
+            if node in t.subscribers}
+
+
+def test_only_the_plant_knows_the_ground_truth():
+    """Ground truth is for evaluation: the contract gives its topics no subscriber among the nodes."""
+    truth = {t.name for t in topics.ALL_TOPICS if t.name.startswith("ground_truth/")}
+    assert truth == {"ground_truth/odometry", "ground_truth/disturbance"}
+    for node in ("observer", "controller"):
+        assert not {f"/quad/{name}" for name in truth} & contract_subscriptions(node)
 
 
 @pytest.mark.parametrize("timing", ["lockstep", "realtime"])

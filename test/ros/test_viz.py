@@ -104,7 +104,8 @@ def test_plant_views_markers_and_path():
     assert all(m.header.frame_id == "world" for m in array.markers)
     assert (arms.pose.position.x, arms.pose.position.y, arms.pose.position.z) == (1.0, 2.0, 3.0)
     rot = rotation_matrix(0.1, -0.2, 0.5)
-    for disc, (x, y), w in zip(discs, viz.rotor_positions(p.model.arm_length), omega):
+    assert len(discs) == 4
+    for disc, (x, y), w in zip(discs, viz.rotor_positions(p.model.arm_length), omega, strict=True):
         want = [state[r] + rot[r][0] * x + rot[r][1] * y for r in range(3)]
         assert [disc.pose.position.x, disc.pose.position.y, disc.pose.position.z] == pytest.approx(want)
         colour = viz.rotor_color(w, views.vehicle.speed_scale)
