@@ -5,8 +5,9 @@
 At step k, ``Cnftsm.update(t_k, y, estimate)`` (``t_k = k / control_rate``) on the pose carried in
 ``estimate/odometry`` and the estimates (``estimate/odometry`` + ``estimate/disturbance``, paired by
 stamp), as the offline loop does; publishes ``rotor_speeds`` and ``reference`` stamped k. With
-``timing: realtime`` it also reads ``pose``, the stale-estimate time base. Gains, trajectory shape and
-``estimate_timeout`` change at run time; the command filter does not (restart the node). Pairing, stale
+``timing: realtime`` it also reads ``pose``, the stale-estimate time base. Every parameter the schema
+does not mark read-only changes at run time (gains, guards, command filter ``natural_frequency`` and
+``damping``, trajectory shape, ``estimate_timeout``): :meth:`ControllerNode.apply_params`. Pairing, stale
 check and hover fallbacks: :class:`.sync.EstimatePairing`.
 """
 
@@ -20,7 +21,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from quad_gpebo_control.control.trajectories import make_trajectory
-from quad_gpebo_control.errors import ConfigError, MessageError
+from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # the compiled CNFTSM, one step per message
 from quad_gpebo_control.model import RigidBody
@@ -36,7 +37,6 @@ from .sync import EstimatePairing
 from .viz import controller_view
 
 NODE_NAME = "controller"
-_GAIN_SECTIONS = ("position.", "attitude.", "boundary_layer", "thrust_floor")
 
 
 class ControllerNode(LoopNode):
@@ -73,12 +73,15 @@ class ControllerNode(LoopNode):
                                f"{p.control_rate:g} Hz")
 
     def apply_params(self, new: ControllerParams, changed: set) -> None:
-        bad = sorted(n for n in changed if n.startswith("command_filter."))
-        if bad:
-            raise ConfigError(bad[0], "cannot change while running (restart the node)")
-        if any(n.startswith(_GAIN_SECTIONS) for n in changed):
-            self.controller.set_gains(new)
-        if any(n.startswith("trajectory.") for n in changed):
+        """Apply an accepted change of writable parameters (the read-only ones rclpy refuses).
+
+        Gains, guards and the command filter's map are recomputed from ``new`` by the same function as at
+        start-up (:meth:`~quad_gpebo_control.kernels.stages.CompiledController.set_gains`); the filter
+        keeps its state. A new trajectory shape is built as at start-up; ``estimate_timeout`` is read at
+        every step.
+        """
+        self.controller.set_gains(new)
+        if new.trajectory != self.params.trajectory:
             self.controller.trajectory = make_trajectory(new.trajectory)
 
     # ------------------------------------------------------------ messages -> core

@@ -95,7 +95,10 @@ class LoopNode(Node):
         """Create publishers, subscriptions and the core objects (``params``: :attr:`params`)."""
 
     def apply_params(self, new: Any, changed: set) -> None:
-        """An accepted run-time change of the schema parameters ``changed``; raise ConfigError to refuse it."""
+        """Apply an accepted run-time change of the schema parameters ``changed`` (``new``: all of them).
+
+        Every parameter the schema does not mark read-only must take effect here, as a start-up with ``new``
+        would set it; raise ConfigError only for a value the node cannot take (never for a name)."""
 
     def extra(self, name: str) -> Any:
         """A node-local parameter's value."""

@@ -88,8 +88,10 @@ class ObserverNode(LoopNode):
         self.get_logger().info(f"ready: kind {p.kind}, {self.extra('timing')}, {p.control_rate:g} Hz")
 
     def apply_params(self, new: ObserverParams, changed: set) -> None:
-        if any(name.startswith(new.kind + ".") for name in changed):
-            self.stage.observer.set_gains(*gains_of(new))
+        """Apply an accepted change of writable parameters (the read-only ones rclpy refuses): the running
+        observer's tunable gains (:func:`~quad_gpebo_control.observers.gains_of`); another kind's gains are
+        kept for the record only."""
+        self.stage.observer.set_gains(*gains_of(new))
 
     # ------------------------------------------------------------ messages -> core
     def _on_pose(self, msg) -> None:

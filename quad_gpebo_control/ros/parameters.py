@@ -24,7 +24,10 @@ validator serves both paths: :func:`~quad_gpebo_control.params.check_value`.
 * At run time (``ros2 param set``, the ``set_parameters`` services) the
   callback builds a new dataclass with the changes, validates it and hands it
   to the node's ``apply`` hook; a rejected change keeps the old values and
-  ``SetParametersResult.reason`` says why.
+  ``SetParametersResult.reason`` says why. What may change is the schema's
+  ``read_only`` alone: it is the descriptor's, and rclpy refuses a read-only
+  parameter before the callback; the hook applies every other one
+  (``test/ros/test_run_time_parameters.py``).
 """
 
 from __future__ import annotations

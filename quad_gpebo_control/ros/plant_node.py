@@ -72,7 +72,9 @@ class PlantNode(LoopNode):
                               self.counts, self, self.get_logger(), trace)
 
     def apply_params(self, new: PlantParams, changed: set) -> None:
-        if any(name.startswith("disturbance.") for name in changed):
+        """Apply an accepted change of writable parameters (the read-only ones rclpy refuses): a new
+        disturbance profile is built as at start-up; the watchdog's parameters are read at every tick."""
+        if new.disturbance != self.params.disturbance:
             self.loop.plant.disturbance = external_disturbance(new.disturbance)
 
     # ------------------------------------------------------------ core -> messages (PlantIO)
