@@ -51,7 +51,7 @@
         gain: [1.0, 1.0, 1.0]
     watchdog:
       timeout: 0.1              # [s] real-time mode: no fresh command for this long ...
-      action: hover             # ... -> hover thrust, zero torque (see README)
+      action: hover             # ... -> hover thrust, zero torque (docs/timing-and-bags.md)
 
 /**/observer:
   ros__parameters:
@@ -121,15 +121,16 @@
       damping: 1.0
       # OPEN (paper silent). 'attitude': the filter's integrators start at rest where
       # the vehicle is (measured roll/pitch, zero rate), as in the paper's block
-      # diagram (vehicle at rest, level; README "Results: the paper's experiment, and
-      # fidelity" gives both starts' numbers).
+      # diagram (vehicle at rest, level; docs/fidelity.md gives both starts'
+      # numbers).
       # It feeds the filter's first acceleration w_n^2 (phi_c - phi)
       # forward: ~1,360 / 2,020 N m in the first ms (the vehicle starts 1 m / 2 m off
       # the path). The code default, for real vehicles, is 'command' (start at the
       # first command: ~40 N m, and a loop that does not amplify rounding).
       start: attitude
       # 'zoh': the exact samples of the filter driven by the held command (causal,
-      # consistent value/rate/acceleration at t_k). 'implicit' was the scheme before
-      # issue 9 (costs Y ISE x5.8 at 1 kHz): `quad-gpebo experiment --discretisation`.
+      # consistent value/rate/acceleration at t_k). 'implicit' (the command at t_k held
+      # over the period before it) costs Y ISE x5.8 at 1 kHz: `quad-gpebo experiment
+      # --discretisation`.
       scheme: zoh
-    estimate_timeout: 0.05      # [s] stale estimates -> fallback (see README)
+    estimate_timeout: 0.05      # [s] stale estimates -> fallback (docs/timing-and-bags.md)

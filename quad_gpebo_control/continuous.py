@@ -94,7 +94,7 @@ _S4 = math.sqrt(2.0) / 4.0
 _TINY_DELTA = 1e-150
 
 
-# ------------------------------------------------------------------ small pieces of the law (as controller.py)
+# ------------------------------------------------------------------ small pieces of the law (as control/cnftsm.py)
 
 @njit(cache=True)
 def _odd(v, r):

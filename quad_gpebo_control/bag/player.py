@@ -72,16 +72,33 @@ def play(
 ) -> PlayStats:
     """Publish a bag's messages with their recorded timing.
 
-    Args:
-        bag: an open :class:`Bag` or a bag directory.
-        publish: ``publish(topic, cdr_bytes, t_ns)``.
-        rate: speed factor (2.0 = twice as fast); must be > 0.
-        start_offset: seconds of bag time to skip from the start.
-        topics: only these topics (default all; ``/clock`` excluded if ``clock``).
-        loop: start over at the end until ``should_stop()``.
-        clock: ``clock(t_ns)`` publishes the bag time as ``/clock``.
-        clock_period: bag-time seconds between clock ticks while waiting.
-        should_stop: polled at least every 50 ms of waiting and between messages.
+    Parameters
+    ----------
+    bag : Bag, Path or str
+        An open :class:`Bag` or a bag directory.
+    publish : callable
+        ``publish(topic, cdr_bytes, t_ns)``.
+    rate : float
+        Speed factor (2.0 = twice as fast); must be > 0.
+    start_offset : float
+        Seconds of bag time to skip from the start.
+    topics : iterable of str, optional
+        Only these topics (default all; ``/clock`` excluded if ``clock``).
+    loop : bool
+        Start over at the end until ``should_stop()``.
+    clock : callable, optional
+        ``clock(t_ns)`` publishes the bag time as ``/clock``.
+    clock_period : float
+        Bag-time seconds between clock ticks while waiting.
+    should_stop : callable
+        Polled at least every 50 ms of waiting and between messages.
+    monotonic, sleep : callable
+        The clock and the sleep (replaceable in tests).
+
+    Returns
+    -------
+    PlayStats
+        Messages published per topic, loops, worst lateness, wall time.
     """
     if not rate > 0:
         raise BagError(f"rate must be > 0, got {rate!r}")

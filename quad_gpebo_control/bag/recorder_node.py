@@ -7,7 +7,7 @@ Subscribes (``raw=True``: the CDR bytes go to the bag untouched; reliable, volat
 ``depth``, ``/clock`` included: a reliable subscription does not match best-effort publishers, and
 the project's are reliable) to ``topics`` (default: all of ``topics.ALL_TOPICS``, resolved in the
 node's namespace); publishes ``recorder/ack`` with ``ack``. Parameters: :class:`RecorderParams`
-(README, Parameters; the bag goes to ``<output_dir>/<scheme>-<UTC time>/`` or ``bag_path``). The
+(docs/parameters.md; the bag goes to ``<output_dir>/<scheme>-<UTC time>/`` or ``bag_path``). The
 ``events`` executor kept all of 10k msg/s on 2 cores, ``single`` dropped messages above ~3-4k msg/s.
 
 Each topic's connection is added on its first message, with the offered QoS of the publishers

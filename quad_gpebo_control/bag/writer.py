@@ -99,17 +99,24 @@ class BagWriter:
             bag.add_topic("/quad/pose", "geometry_msgs/msg/PoseStamped", [qos])
             bag.write("/quad/pose", t_ns, cdr_bytes)
 
-    Args:
-        path: bag directory to create; it must not exist (parents are created).
-        storage: ``"mcap"`` or ``"sqlite3"``.
-        flush_interval: seconds between forced flushes (data on disk); ``None``
-            disables time-based flushing.
-        fsync: also ``os.fsync`` (MCAP) / ``synchronous=FULL`` (sqlite3) on flush.
-        handle_signals: inside ``with``, turn SIGINT/SIGTERM into
-            ``KeyboardInterrupt``/``SystemExit`` at a write boundary.
-        typestore: rosbags typestore for definitions and type hashes
-            (default: ROS 2 Jazzy).
-        compress: zstd-compress the storage (MCAP chunks; sqlite3 per message).
+    Parameters
+    ----------
+    path : Path or str
+        Bag directory to create; it must not exist (parents are created).
+    storage : {"mcap", "sqlite3"}
+        Storage plug-in.
+    flush_interval : float or None
+        Seconds between forced flushes (data on disk); ``None`` disables
+        time-based flushing.
+    fsync : bool
+        Also ``os.fsync`` (MCAP) / ``synchronous=FULL`` (sqlite3) on flush.
+    handle_signals : bool
+        Inside ``with``, turn SIGINT/SIGTERM into
+        ``KeyboardInterrupt``/``SystemExit`` at a write boundary.
+    typestore : rosbags typestore, optional
+        Definitions and type hashes (default: ROS 2 Jazzy).
+    compress : bool
+        zstd-compress the storage (MCAP chunks; sqlite3 per message).
     """
 
     def __init__(

@@ -34,7 +34,7 @@ All three schemes are exact steps of the ODE for some input over
   command, i.e. value, rate and acceleration are those of one continuous
   filter at ``t_k`` (the acceleration at ``t_k^+``, once ``c_k`` applies);
 * ``foh``: ``c`` linear from ``c_{k-1}`` to ``c_k`` (first-order hold);
-* ``implicit`` (before issue 9): ``c_k`` held over ``[t_{k-1}, t_k]``
+* ``implicit``: ``c_k`` held over ``[t_{k-1}, t_k]``
   (``Gamma0 = 0``), i.e. the command applied one period before it was computed.
 
 ``quad-gpebo experiment --discretisation`` measures what each costs.

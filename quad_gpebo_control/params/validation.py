@@ -93,7 +93,7 @@ def unknown_parameter(name: str, known: Iterator[str] | set[str], where: str) ->
         return ConfigError(name, f"is a group of parameters, not a value ({where}); give its members, "
                            f"e.g. '{next(k for k in known if k.startswith(name + '.'))}'")
     close = difflib.get_close_matches(name, known, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else " (see the README's parameter table)"
+    hint = f"; did you mean '{close[0]}'?" if close else " (see docs/parameters.md)"
     return ConfigError(name, f"unknown parameter {where}{hint}")
 
 

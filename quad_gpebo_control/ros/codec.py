@@ -286,15 +286,21 @@ def _collect(plan: list, got: dict, groups: list, args: list) -> None:
 class TopicCodec:
     """One topic's message: type, frames, layout, and ``encode`` / ``decode`` built from them.
 
-    Args:
-        topics: the contract topics that carry this message (:mod:`.topics`).
-        layout: the wire layout, :mod:`.cdr` fields in ``.msg`` order.
-        ours: the message we publish: a dict tree over the layout with
-            :data:`~.cdr.SLOT` where the numbers go, constants that a message
-            we read must also hold (frames, names, sizes), and :class:`Free` /
-            :class:`Passed` for fields others may set otherwise.
-        groups: ``groups(*values) -> tuple`` of the numbers of the slots (after the stamp).
-        values: ``values(*groups[, *args]) -> tuple`` of the core values, validated.
+    Parameters
+    ----------
+    topics : tuple of Topic
+        The contract topics that carry this message (:mod:`.topics`).
+    layout : tuple
+        The wire layout, :mod:`.cdr` fields in ``.msg`` order.
+    ours : dict
+        The message we publish: a dict tree over the layout with
+        :data:`~.cdr.SLOT` where the numbers go, constants that a message
+        we read must also hold (frames, names, sizes), and :class:`Free` /
+        :class:`Passed` for fields others may set otherwise.
+    groups : callable
+        ``groups(*values) -> tuple`` of the numbers of the slots (after the stamp).
+    values : callable
+        ``values(*groups[, *args]) -> tuple`` of the core values, validated.
     """
 
     def __init__(self, topics: tuple, layout: tuple, ours: dict, groups: Callable, values: Callable):

@@ -14,7 +14,7 @@ def publisher_matched(node, publisher) -> bool:
     Delivery of a reliable sample is decided on the writer's side: a writer sends to, and keeps
     until acknowledged, only the readers it has matched. Seeing a subscription in the graph (or a
     reader seeing our writer) does not mean our writer has matched it yet; under load the gap
-    was seen to last seconds (issue 12: a listener lost the first 59 estimates).
+    was seen to last seconds (a listener lost the first 59 estimates).
     """
     return publisher.get_subscription_count() >= node.count_subscribers(publisher.topic_name)
 

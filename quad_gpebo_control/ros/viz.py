@@ -30,8 +30,8 @@ moment ``y_i T_i``, ``U3`` ~ ``s1 - s2 + s3 - s4`` is ``-x_i T_i``): body
 Colour: red for positive speed, blue for negative, the stronger the faster
 (full at ``|w| >= speed_scale``), grey at 0.
 
-There is no ``/tf``: ``tf2_msgs`` is not available as a wheel here (see the
-README); every view is therefore given directly in ``world``.
+There is no ``/tf``: ``tf2_msgs`` is not available as a wheel here (see
+docs/nodes.md); every view is therefore given directly in ``world``.
 """
 
 from __future__ import annotations
