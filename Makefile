@@ -7,9 +7,10 @@ PYTHON ?= python3
 VENV   ?= .venv
 VPY    := $(VENV)/bin/python
 STAMP  := $(VENV)/.quad_gpebo_installed.stamp
+RSTAMP := $(VENV)/.quad_gpebo_rotorpy.stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-timing experiment bench lint clean distclean
+.PHONY: setup rotorpy test test-timing experiment bench lint clean distclean
 
 setup: $(STAMP)
 
@@ -22,7 +23,14 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(VPY)
 	$(VPY) -m quad_gpebo_control.kernels --warm
 	touch $@
 
-test: $(STAMP)
+# the optional RotorPy plant backend (plant.backend: rotorpy); `make test` installs it so its tests run
+rotorpy: $(RSTAMP)
+
+$(RSTAMP): requirements-rotorpy.txt $(STAMP)
+	$(VPY) -m pip install --disable-pip-version-check -r requirements-rotorpy.txt
+	touch $@
+
+test: $(STAMP) $(RSTAMP)
 	$(VPY) -m pytest -q $(PYTEST_ARGS)
 
 test-timing: $(STAMP)

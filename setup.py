@@ -25,6 +25,7 @@ setup(
     ],
     zip_safe=False,
     python_requires=">=3.10",
+    extras_require={"rotorpy": ["rotorpy==3.0.0"]},  # the optional RotorPy plant backend (requirements-rotorpy.txt)
     maintainer="quad_gpebo_control maintainers",
     maintainer_email="maintainer@example.com",
     description="Quadcopter GPEBO observer and NFTSM controller as rclpy nodes.",

@@ -57,7 +57,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -87,6 +87,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
                         help="also swap one discretised part at a time (continuous -> sampled loop), ARGPEBO")
+    parser.add_argument("--plant", choices=PLANT_BACKENDS, default=None,
+                        help="override plant.backend: 'numba' (the paper's model) or 'rotorpy' (RotorPy's "
+                             "Multirotor, an optional extra); a backend other than numba also flies the same "
+                             "vehicle on numba and prints both side by side")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -123,7 +127,8 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
         print(f"{scheme}: running plant, observer, controller{', recorder' if not args.no_record else ''} ...",
               flush=True)
         record = None if args.no_record else {"bag_path": str(bag)}
-        run = run_via_nodes(config, [scheme], duration=duration, record=record)
+        extra = {"plant": {"backend": args.plant}} if args.plant else None
+        run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
         results[scheme] = run["schemes"][scheme]
         report = run["runs"][scheme] or {}
         print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
@@ -144,11 +149,16 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_discretisation, \
-        format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, run_schemes, with_loop, \
-        write_json
+    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_backends, \
+        format_discretisation, format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, \
+        run_schemes, with_backend, with_loop, write_json
 
-    scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
+    scenario = with_backend(with_loop(with_actuator(_load(args), args.actuator), args.loop), args.plant)
+    if scenario.plant.backend == "rotorpy":
+        from quad_sim.rotorpy_plant import quad_params, require_rotorpy
+
+        require_rotorpy()
+        quad_params(scenario.plant)  # a vehicle RotorPy cannot represent: one line, nothing run
     if args.filter_start or args.filter_scheme:
         import dataclasses
 
@@ -174,6 +184,12 @@ def run_experiment(args) -> int:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
         results = {s: metrics_of(log) for s, log in logs.items()}
         payload = {"schemes": results}
+        if scenario.plant.backend != "numba":  # the same vehicle on our own plant, for the side-by-side table
+            own = with_backend(scenario, "numba")
+            with tqdm(total=steps, unit="step", disable=args.no_progress, desc="numba plant") as bar:
+                own_logs = run_schemes(own, args.schemes, duration, progress=bar.update)
+            payload["numba"] = {s: metrics_of(log) for s, log in own_logs.items()}
+    payload.update(plant=scenario.plant.backend)
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
                    command_filter={"start": scenario.controller.command_filter.start,
@@ -181,6 +197,10 @@ def run_experiment(args) -> int:
     print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
           f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
+    if "numba" in payload:
+        print(f"the same vehicle on plant {scenario.plant.backend!r} and on our own ('numba'):")
+        print(format_backends({scenario.plant.backend: results, "numba": payload["numba"]}))
+        print()
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
             held = ordering_holds(results, metric)

@@ -9,7 +9,9 @@ Scheme ids (the paper's names):
 
 Loops (``loop`` in the plant section, ``--loop``): ``sampled`` is the nodes'
 loop (:func:`~.simulation.simulate`), ``continuous`` the paper-style
-continuous-time reference (:func:`~.continuous.simulate_continuous`).
+continuous-time reference (:func:`~.continuous.simulate_continuous`). A plant
+``backend`` other than ``numba`` (``--plant rotorpy``) runs the sampled loop
+step by step (:func:`~.stepped.simulate_stepped`, the nodes' arithmetic).
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .metrics import AXES, divergence_time, tracking_metrics
-from .params import SCHEMES, Scenario
+from .errors import ConfigError
+from .params import PLANT_BACKENDS, SCHEMES, Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
+__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "simulate_loop", "run_schemes",
+           "format_backends",
            "metrics_of", "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
@@ -57,9 +61,25 @@ def with_loop(scenario: Scenario, loop: str | None) -> Scenario:
     return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, loop=loop))
 
 
+def with_backend(scenario: Scenario, backend: str | None) -> Scenario:
+    """The scenario with ``plant.backend`` replaced (``None``: unchanged)."""
+    if backend is None:
+        return scenario
+    if backend not in PLANT_BACKENDS:
+        raise ConfigError("backend", f"got {backend!r}; allowed: one of {', '.join(PLANT_BACKENDS)}")
+    return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, backend=backend))
+
+
 def simulate_loop(scenario: Scenario, duration: float | None = None,
                   progress: Callable[[int], None] | None = None) -> RunLog:
-    """One run of the scenario's loop (``plant.loop``)."""
+    """One run of the scenario's loop (``plant.loop``) on its plant (``plant.backend``)."""
+    if scenario.plant.backend != "numba":
+        if scenario.plant.loop != "sampled":
+            raise ConfigError("loop", f"got {scenario.plant.loop!r} with plant.backend {scenario.plant.backend!r}; "
+                              "allowed: 'sampled' (the continuous reference integrates the paper's model)")
+        from .stepped import simulate_stepped
+
+        return simulate_stepped(scenario, duration, progress=progress)
     if scenario.plant.loop == "continuous":
         from .continuous import simulate_continuous
 
@@ -101,6 +121,20 @@ def format_table(results: dict[str, dict], paper: dict = PAPER_TABLE) -> str:
         if results[s].get("diverged_at") is not None:
             lines.append(f"{LABELS[s]} diverged at t = {results[s]['diverged_at']:.3f} s "
                          "(tilt > 80 deg or position error > 10 m)")
+    return "\n".join(lines)
+
+
+def format_backends(by_backend: dict[str, dict[str, dict]]) -> str:
+    """Position RMSE after 5 s per scheme and axis, one column per plant backend (the same vehicle)."""
+    backends = list(by_backend)
+    schemes = [s for s in SCHEMES if all(s in r for r in by_backend.values())]
+    lines = [f"{'RMSE after 5 s [m]':<20s}" + "".join(f"{b:>12s}" for b in backends)]
+    for s in schemes:
+        for axis in AXES:
+            lines.append(f"{LABELS[s] + ' ' + axis:<20s}"
+                         + "".join(f"{by_backend[b][s]['RMSE'][axis]:12.4g}" for b in backends))
+        lines += [f"{LABELS[s]} on {b} diverged at t = {by_backend[b][s]['diverged_at']:.3f} s"
+                  for b in backends if by_backend[b][s].get("diverged_at") is not None]
     return "\n".join(lines)
 
 

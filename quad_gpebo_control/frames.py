@@ -33,7 +33,13 @@ Angular velocity: body rates ``(p, q, r)`` from Euler-angle rates::
 and back ``phi' = p + s_theta (s_phi q + c_phi r) / c_theta``,
 ``theta' = c_phi q - s_phi r``, ``psi' = (s_phi q + c_phi r) / c_theta``
 (singular at theta = +-90 deg, which the vehicle never reaches; no guard: the
-callers check the result is finite).
+callers check the result is finite). Differentiating these once more gives the
+Euler-angle accelerations from the body angular acceleration
+(:func:`euler_accelerations`), with ``a = s_phi q + c_phi r``::
+
+    phi''   = p' + t_theta (s_phi q' + c_phi r') + t_theta phi' (c_phi q - s_phi r) + theta' a / c_theta^2
+    theta'' = c_phi q' - s_phi r' - phi' a
+    psi''   = (s_phi q' + c_phi r' + phi' (c_phi q - s_phi r)) / c_theta + theta' a s_theta / c_theta^2
 
 The scalar functions take and return Python floats (``math`` functions, one
 evaluation order, so every caller gets the same bits); :func:`thrust_direction`
@@ -52,7 +58,7 @@ from .numerics import Value, cos, sin
 
 __all__ = ["euler_to_quaternion", "quaternion_to_euler", "unwrap", "attitude_trig", "rotation_matrix",
            "thrust_direction", "world_to_body", "body_to_world", "euler_rates_to_body", "body_rates_to_euler",
-           "body_twist", "world_velocity"]
+           "body_twist", "world_velocity", "euler_accelerations"]
 
 _sin, _cos, _atan2, _sqrt = math.sin, math.cos, math.atan2, math.sqrt
 _TWO_PI = 2.0 * math.pi
@@ -172,3 +178,22 @@ def world_velocity(angles: Sequence[float], twist: Sequence[float]) -> tuple[flo
     trig = attitude_trig(angles[0], angles[1], angles[2])
     sf, cf, st, ct = trig[:4]
     return (*body_to_world(trig, twist), *_rates_to_euler(sf, cf, st, ct, twist[3], twist[4], twist[5]))
+
+
+def euler_accelerations(angles: Sequence[float], pqr: Sequence[float],
+                        pqr_dot: Sequence[float]) -> tuple[float, float, float]:
+    """Euler-angle accelerations ``(phi'', theta'', psi'')`` from the body rates and their derivative.
+
+    The time derivative of :func:`body_rates_to_euler` (formula in the module
+    docstring); singular at theta = +-90 deg like it.
+    """
+    phi, theta = angles[0], angles[1]
+    sf, cf, st, ct = _sin(phi), _cos(phi), _sin(theta), _cos(theta)
+    p, q, r = pqr[0], pqr[1], pqr[2]
+    dphi, dtheta, dpsi = _rates_to_euler(sf, cf, st, ct, p, q, r)
+    a = sf * q + cf * r
+    b = cf * q - sf * r
+    a_dot = sf * pqr_dot[1] + cf * pqr_dot[2]
+    return (pqr_dot[0] + st / ct * (a_dot + dphi * b) + dtheta * a / (ct * ct),
+            cf * pqr_dot[1] - sf * pqr_dot[2] - dphi * a,
+            (a_dot + dphi * b) / ct + dtheta * a * st / (ct * ct))

@@ -60,9 +60,19 @@ class RunLog:
 
 
 def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | None = None,
-                disturbance=None, initial_state=None) -> Plant:
-    """The scenario's plant: one run (``batch=None``, floats) or B runs ((B,) arrays)."""
+                disturbance=None, initial_state=None):
+    """The scenario's plant: one run (``batch=None``, floats) or B runs ((B,) arrays).
+
+    ``plant.backend: rotorpy`` gives a :class:`quad_sim.rotorpy_plant.RotorpyPlant` (one run, the
+    scenario's own vehicle: ``body`` and ``initial_state`` overrides are refused).
+    """
     p = scenario.plant
+    if p.backend == "rotorpy":
+        if batch is not None or body is not None or initial_state is not None:
+            raise ValueError("plant.backend 'rotorpy' steps one run of the scenario's own vehicle")
+        from quad_sim.rotorpy_plant import RotorpyPlant
+
+        return RotorpyPlant(p, disturbance or external_disturbance(p.disturbance))
     limits = (0.0, p.actuator.rotor_speed_max) if p.actuator.mode == "limited" else None
     return Plant(body or RigidBody.from_params(p.model), disturbance or external_disturbance(p.disturbance),
                  1.0 / p.control_rate, p.integration_substeps,

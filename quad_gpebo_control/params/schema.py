@@ -25,9 +25,10 @@ from ..profiles import parse_piece
 
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
-    "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES", "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
+    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES",
+    "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
     "section", "ModelParams", "ActuatorParams", "ProfileParams", "DisturbanceParams", "WatchdogParams",
-    "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
+    "RotorpyParams", "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
     "CommandFilterParams", "ControllerParams", "NODE_SCHEMAS", "Scenario",
 ]
 
@@ -41,6 +42,9 @@ ACTUATOR_MODES = ("signed", "limited")
 WATCHDOG_ACTIONS = ("hold", "hover", "cut")
 TIMINGS = ("lockstep", "realtime")
 LOOPS = ("sampled", "continuous")
+PLANT_BACKENDS = ("numba", "rotorpy")
+WIND_KINDS = ("none", "constant", "sinusoid")
+ROTORPY_INTEGRATORS = ("rk45", "rk4")
 TRAJECTORY_KINDS = ("helix", "hover", "step", "figure_eight")
 FILTER_STARTS = ("command", "attitude")
 FILTER_SCHEMES = ("zoh", "foh", "implicit")
@@ -157,6 +161,42 @@ class WatchdogParams:
 
 
 @dataclass(frozen=True)
+class RotorpyParams:
+    """RotorPy's own vehicle coefficients and wind (``plant.backend: rotorpy``; quad_sim/rotorpy_plant.py).
+
+    Named as in RotorPy's ``quad_params``; mass, inertia, arm length, C_T
+    (``k_eta``), C_m (``k_m``) and the rotor speed range come from ``model``
+    and ``actuator``. Defaults: no aerodynamics beyond the rotors' thrust.
+    """
+
+    c_d: tuple[float, float, float] = param((0.0, 0.0, 0.0), "c_Dx, c_Dy, c_Dz: parasitic (quadratic) drag "
+                                            "per body axis", unit="N/(m/s)^2", low=0.0, read_only=True)
+    k_d: float = param(0.0, "rotor drag (H-force) coefficient", unit="kg/rad", low=0.0, read_only=True)
+    k_z: float = param(0.0, "induced inflow coefficient", unit="kg/rad", low=0.0, read_only=True)
+    k_h: float = param(0.0, "translational lift coefficient", unit="kg/m", low=0.0, read_only=True)
+    k_flap: float = param(0.0, "flapping moment coefficient", unit="kg m/rad", low=0.0, read_only=True)
+    motor_time_constant: float = _positive("tau_m, first-order motor response time (RotorPy's motor model)",
+                                           0.005, "s", read_only=True)
+    aero: bool = param(True, "RotorPy's aerodynamic wrenches (parasitic drag, rotor drag, lift) on",
+                       read_only=True)
+    integrator: str = param("rk45", "'rk45': RotorPy's own step (scipy solve_ivp, adaptive); 'rk4': one "
+                            "classical RK4 step of RotorPy's derivative per control period (faster)",
+                            choices=ROTORPY_INTEGRATORS, read_only=True)
+    external_disturbance: bool = param(True, "apply the disturbance profiles (plant.disturbance) as well, as "
+                                       "accelerations: F_d on the linear, tau_d on the body angular "
+                                       "acceleration", read_only=True)
+    wind: str = param("none", "RotorPy wind profile: 'none', 'constant' (wind_velocity) or 'sinusoid' "
+                      "(wind_velocity + wind_amplitude sin(2 pi wind_frequency t))", choices=WIND_KINDS,
+                      read_only=True)
+    wind_velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), "mean wind, world frame", unit="m/s",
+                                                      read_only=True)
+    wind_amplitude: tuple[float, float, float] = param((0.0, 0.0, 0.0), "sinusoid wind amplitude per axis",
+                                                       unit="m/s", read_only=True)
+    wind_frequency: tuple[float, float, float] = param((0.0, 0.0, 0.0), "sinusoid wind frequency per axis",
+                                                       unit="Hz", low=0.0, read_only=True)
+
+
+@dataclass(frozen=True)
 class PlantParams:
     """Parameters of the plant simulator node."""
 
@@ -169,6 +209,10 @@ class PlantParams:
                                              "rates [m/s, rad/s]", read_only=True)
     disturbance: DisturbanceParams = section(DisturbanceParams)
     watchdog: WatchdogParams = section(WatchdogParams)
+    backend: str = param("numba", "the simulated vehicle: 'numba' (the paper's model, compiled; quad_sim/plant.py) "
+                         "or 'rotorpy' (RotorPy's Multirotor, an optional extra: pip install -e .[rotorpy]; "
+                         "quad_sim/rotorpy_plant.py)", choices=PLANT_BACKENDS, read_only=True)
+    rotorpy: RotorpyParams = section(RotorpyParams)
     loop: str = param("sampled", "offline runner only: 'sampled' (the nodes' loop: observer and controller once "
                       "per period, rotor speeds held) or 'continuous' (the paper-style reference: controller, "
                       "command filter and observer evaluated at every RK4 stage, quad_gpebo_control/continuous.py)",

@@ -93,3 +93,17 @@ def test_the_compiled_loop_repeats_the_convention_bit_for_bit():
         assert tuple(out) == frames.world_velocity(angles, velocity.tolist())
         previous = RNG.uniform(-20.0, 20.0)
         assert core.unwrap(angles[2], previous) == frames.unwrap(angles[2], previous)
+
+
+@pytest.mark.parametrize("angles", _angles(10, max_pitch=math.radians(60.0)))
+def test_euler_accelerations_are_the_derivative_of_the_euler_rates(angles):
+    """Along the attitude moving at its own Euler rates, with body rates pqr0 + pqr_dot t: central differences."""
+    pqr0, pqr_dot, h = (0.4, -0.7, 0.9), (1.5, -2.0, 0.7), 1e-6
+    rates = frames.body_rates_to_euler(angles, pqr0)
+
+    def euler_rates(t):
+        return np.array(frames.body_rates_to_euler([a + r * t for a, r in zip(angles, rates)],
+                                                   [w + wd * t for w, wd in zip(pqr0, pqr_dot)]))
+
+    numeric = (euler_rates(h) - euler_rates(-h)) / (2 * h)
+    np.testing.assert_allclose(frames.euler_accelerations(angles, pqr0, pqr_dot), numeric, rtol=1e-6, atol=1e-6)
