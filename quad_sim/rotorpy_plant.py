@@ -176,6 +176,7 @@ class RotorpyPlant:
                     "wind": np.zeros(3), "rotor_speeds": np.full(4, hover)}
         self.k = 0
         self.t = 0.0
+        self._sdot, self._sdot_k = None, -1  # RotorPy's derivative at step _sdot_k (lumped_disturbance)
         self._psi = x0[5]
         self.state = x0
         self._rp["wind"] = np.asarray(self.wind.update(0.0, self._rp["x"]), dtype=float)
@@ -228,7 +229,11 @@ class RotorpyPlant:
         mr, h = self.vehicle, self.period
         cmd = np.clip(cmd, mr.rotor_speed_min, mr.rotor_speed_max)
         s = mr._pack_state(self._rp)
-        k1 = mr._s_dot_fn(0.0, s, cmd)
+        if self._sdot_k == self.k:  # the derivative lumped_disturbance() took at this state: the same k1, but
+            k1 = self._sdot.copy()  # for the motors' response to this command (RotorPy's rotor_accel line)
+            k1[16:] = (1 / mr.tau_m) * (cmd - s[16:])
+        else:
+            k1 = mr._s_dot_fn(0.0, s, cmd)
         k2 = mr._s_dot_fn(0.5 * h, s + 0.5 * h * k1, cmd)
         k3 = mr._s_dot_fn(0.5 * h, s + 0.5 * h * k2, cmd)
         k4 = mr._s_dot_fn(h, s + h * k3, cmd)
@@ -249,6 +254,7 @@ class RotorpyPlant:
         mr, rp, x = self.vehicle, self._rp, self.state
         mr.t0 = self.t
         s_dot = mr._s_dot_fn(0.0, mr._pack_state(rp), rp["rotor_speeds"])
+        self._sdot, self._sdot_k = s_dot, self.k  # the next RK4 step's k1 (but for the motors' term)
         accel = [*s_dot[3:6].tolist(), *euler_accelerations(x[3:6], rp["w"].tolist(), s_dot[10:13].tolist())]
         b = self.body.channel_inputs(mixer(self.rotor_speeds, self.body), x[3:6])
         a = self.body.drag

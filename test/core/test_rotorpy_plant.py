@@ -147,3 +147,18 @@ def test_cnftsm_argpebo_flies_the_hummingbird_on_rotorpy():
     assert tilt < 10.0
     assert np.abs(log.position_error[late, 0]).max() < 0.1
     assert 0.0 <= log.omega.min() and log.omega.max() <= 1500.0
+
+
+def test_the_ground_truth_changes_nothing_of_the_flight():
+    """lumped_disturbance() shares its derivative with the next RK4 step: the states stay bit for bit."""
+    _rotorpy()
+    from quad_sim.rotorpy_plant import RotorpyPlant
+
+    sc = hummingbird(integrator="rk4")
+    a, b = (RotorpyPlant(sc.plant, lambda t: [0.2, -0.1, 0.3, 0.05, 0.0, -0.02]) for _ in range(2))
+    command = [470.0, 480.0, 460.0, 475.0]
+    for _ in range(50):
+        a.lumped_disturbance()
+        a.step(command)
+        b.step(command)
+    assert a.state == b.state
