@@ -14,7 +14,9 @@ back). For the paper's own plant this loop gives :func:`~.simulation.simulate`'s
 numbers bit for bit (tested), so a run here is what the nodes would fly.
 
 At ``t_k = k h``: the pose ``y_k`` is read, the observer steps with the rotor
-speeds held over ``[t_{k-1}, t_k]``, the controller computes ``w_k``, the log
+speeds held over ``[t_{k-1}, t_k]`` (``observer.rotor_speeds: measured``: the
+plant's ``rotor_speeds``, what its motors report at ``t_k``), the controller
+computes ``w_k``, the log
 records the state, the true lumped disturbance and the outputs at ``t_k``, and
 the plant holds ``w_k`` over ``[t_k, t_{k+1}]``.
 """
@@ -77,6 +79,7 @@ def simulate_stepped(scenario: Scenario, duration: float | None = None, plant=No
     stage = ObserverStage(make_observer(scenario.observer, obs_body.drag), obs_body)
     controller = CompiledController(scenario.controller, RigidBody.from_params(scenario.controller.model))
     rec = np.zeros((steps, 1, sum(width for _, width in REC_FIELDS)))
+    measured = scenario.observer.rotor_speeds == "measured"  # the rotors' own speeds at t_k (motor dynamics)
     omega_prev, obs_yaw, ctl_yaw = None, None, None
     for k in range(steps):
         y = pose_as_read(plant.pose(), obs_yaw)
@@ -88,7 +91,7 @@ def simulate_stepped(scenario: Scenario, duration: float | None = None, plant=No
         rec[k, 0] = [*plant.state, *plant.lumped_disturbance(), *est.velocity, *est.disturbance, *out.reference,
                      *out.reference_rate, *out.u, *out.omega, *out.surface]
         plant.step(out.omega)  # raises DivergedError when the state leaves the float range
-        omega_prev = out.omega
+        omega_prev = plant.rotor_speeds if measured else out.omega
         if progress is not None and (k + 1) % 1000 == 0:
             progress(1000)
     series, col = {}, 0

@@ -60,6 +60,7 @@ class Plant:
             self.state = [np.array(np.broadcast_to(np.asarray(v, dtype=float), (batch,))) for v in init]
         self._ws = np.zeros((10, 12))
         self._prof = np.zeros((1, 1, 2 * self.substeps + 1, 2))  # this step's disturbance profiles
+        self.rotor_speeds: list[Value] = [0.0] * 4  # what the rotors turn at (instant rotors: the held command)
         self.k = 0  # periods stepped; time is k * period (no accumulated rounding)
         self.t = 0.0
 
@@ -100,6 +101,7 @@ class Plant:
         run's state leaves the float range (a batch's arrays carry NaN instead,
         and the Monte Carlo runner masks that run).
         """
+        self.rotor_speeds = self.apply_limits(omega)
         if self._kernel is not None:
             return self._step_compiled(omega)
         u = mixer(self.apply_limits(omega), self.body)

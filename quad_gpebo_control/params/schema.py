@@ -25,7 +25,7 @@ from ..profiles import parse_piece
 
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
-    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES",
+    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "ROTOR_SPEED_SOURCES", "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES",
     "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
     "section", "ModelParams", "ActuatorParams", "ProfileParams", "DisturbanceParams", "WatchdogParams",
     "RotorpyParams", "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
@@ -45,6 +45,7 @@ LOOPS = ("sampled", "continuous")
 PLANT_BACKENDS = ("numba", "rotorpy")
 WIND_KINDS = ("none", "constant", "sinusoid")
 ROTORPY_INTEGRATORS = ("rk45", "rk4")
+ROTOR_SPEED_SOURCES = ("command", "measured")
 TRAJECTORY_KINDS = ("helix", "hover", "step", "figure_eight")
 FILTER_STARTS = ("command", "attitude")
 FILTER_SCHEMES = ("zoh", "foh", "implicit")
@@ -270,6 +271,11 @@ class ObserverParams:
                       "no disturbance estimate)", choices=OBSERVER_KINDS, read_only=True)
     gpebo: GpeboParams = section(GpeboParams)
     eso: EsoParams = section(EsoParams)
+    rotor_speeds: str = param("command", "the rotor speeds the observer's model is fed: 'command' (what the "
+                              "controller sent, held over the period: the paper, instant rotors) or 'measured' "
+                              "(what the rotors report at the pose's time: a plant with motor dynamics, e.g. "
+                              "plant.backend 'rotorpy'); 'measured' is for the offline runner for now",
+                              choices=ROTOR_SPEED_SOURCES, read_only=True)
 
 
 @dataclass(frozen=True)

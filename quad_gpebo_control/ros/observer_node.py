@@ -40,6 +40,7 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
@@ -66,6 +67,9 @@ class ObserverNode(LoopNode):
     WARN_COUNTS = ("rejected", "held_commands")
 
     def setup(self, p: ObserverParams) -> None:
+        if p.rotor_speeds != "command":
+            raise ConfigError("rotor_speeds", f"got {p.rotor_speeds!r}: the observer node pairs each pose with "
+                              "the command held before it; allowed here: 'command' ('measured' is offline only)")
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
         self.pns = period_ns(p.control_rate)

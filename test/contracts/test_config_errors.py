@@ -185,7 +185,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("case", ["negative-mass", "rho", "unknown-key", "invalid-yaml", "missing-file",
-                                  "odd-powers"])
+                                  "odd-powers", "rotorpy-signed"])
 def test_experiment_prints_one_error_line_and_exits_2(tmp_path, case):
     if case == "negative-mass":
         path, name = write_with(tmp_path, SHARED, "model.mass", -1.0), "model.mass"
@@ -195,6 +195,11 @@ def test_experiment_prints_one_error_line_and_exits_2(tmp_path, case):
         path, name = write_with(tmp_path, OBSERVER, "gpebo.gama", [0.4] * 6), "gpebo.gama"
     elif case == "odd-powers":
         path, name = write_with(tmp_path, CONTROLLER, "attitude.m", [3, 9, 9]), "attitude.m"
+    elif case == "rotorpy-signed":  # RotorPy's rotors cannot reverse (or RotorPy is not installed)
+        import importlib.util
+
+        path = write_with(tmp_path, PLANT, "backend", "rotorpy")
+        name = "actuator.mode" if importlib.util.find_spec("rotorpy") else "plant.backend"
     elif case == "invalid-yaml":
         path, name = tmp_path / "bad.yaml", "params_file"
         path.write_text("/**: {ros__parameters: {control_rate: [}\n")

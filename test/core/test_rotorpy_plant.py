@@ -162,3 +162,11 @@ def test_the_ground_truth_changes_nothing_of_the_flight():
         a.step(command)
         b.step(command)
     assert a.state == b.state
+
+
+def test_the_observer_can_be_fed_the_rotors_measured_speeds():
+    """``observer.rotor_speeds: measured``: the plant's own rotor speeds; for instant rotors they are the command."""
+    sc = scenario_for(PAPER, "gpebo")
+    measured = dataclasses.replace(sc, observer=dataclasses.replace(sc.observer, rotor_speeds="measured"))
+    a, b = simulate_stepped(sc, 0.5), simulate_stepped(measured, 0.5)
+    assert np.array_equal(a.omega, b.omega) and np.array_equal(a.velocity_hat, b.velocity_hat)
