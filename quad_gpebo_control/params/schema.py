@@ -25,7 +25,8 @@ from ..profiles import parse_piece
 
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
-    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "ROTOR_SPEED_SOURCES", "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES",
+    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "ROTOR_SPEED_SOURCES", "TRAJECTORY_KINDS", "FILTER_STARTS",
+    "FILTER_SCHEMES",
     "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
     "section", "ModelParams", "ActuatorParams", "ProfileParams", "DisturbanceParams", "WatchdogParams",
     "RotorpyParams", "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
