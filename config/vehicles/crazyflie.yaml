@@ -16,7 +16,8 @@
       arm_length: 0.043         # 'd' [m]
       # Rotor drag 'k_d' 10.2506e-7 kg/rad linearised at hover, 4 k_d w_h, w_h = sqrt(m g / (4 C_T))
       # = 1788.6 rad/s: 0.007333 N/(m/s), A = -0.244 1/s (x, y; one drag for all axes in our model).
-      # NOT USED: z: 4 'k_z' w_h = 0.005404 N/(m/s) ('k_z' 7.553e-7); parasitic drag 'c_D*' 0 there.
+      # Not in our model (RotorPy's own: plant.rotorpy below): z: 4 'k_z' w_h = 0.005404 N/(m/s) ('k_z'
+      # 7.553e-7); parasitic drag 'c_D*' 0 there.
       k_t: 0.007333             # [N/(m/s)]
       k_c: 0.0                  # no rotational damping in RotorPy ('k_flap' 0) [N m/(rad/s)]
       c_t: 2.3e-8               # 'k_eta' [N/(rad/s)^2]
@@ -28,11 +29,18 @@
     rotors:
       # RotorPy's numbering and spin directions, as hummingbird.yaml: r1..r4 = the paper's 2, 4, 1, 3.
       order: [2, 4, 1, 3]
-    # NOT USED: motor time constant 'tau_m' 0.072 s (the issue measured a 3-4 Hz attitude limit cycle in
-    # RotorPy with it: our instant rotors do not show it until the motor model).
+    # Motor time constant 'tau_m' 0.072 s: used by plant.backend rotorpy (below); our own plant's rotors are
+    # instant until the motor model.
 
 /**/plant:
   ros__parameters:
+    rotorpy:                    # RotorPy's own coefficients, for plant.backend: rotorpy (docs/rotorpy.md)
+      c_d: [0.0, 0.0, 0.0]      # 'c_Dx', 'c_Dy', 'c_Dz' [N/(m/s)^2]
+      k_d: 10.2506e-7           # 'k_d' rotor drag [kg/rad]
+      k_z: 7.553e-7             # 'k_z' induced inflow [kg/rad]
+      k_h: 0.0                  # 'k_h' [kg/m]
+      k_flap: 0.0               # 'k_flap' [kg m/rad]
+      motor_time_constant: 0.072  # 'tau_m' [s]
     disturbance:
       # The paper's schedule scaled to this vehicle's authority (params/vehicles.py disturbance_gains):
       # collective headroom at hover 9.36 m/s^2 -> force gain 0.49 * 9.36 / 6 = 0.7607; torque headroom
