@@ -1,4 +1,4 @@
-"""Issue 9: the continuous-time reference loop, the command filter's start and discretisation,
+"""Fidelity (docs/fidelity.md): the continuous-time reference loop, the command filter's start and discretisation,
 and the sampled loop's convergence to the continuous one."""
 
 import dataclasses

@@ -59,7 +59,7 @@ INJECTOR_FRAME = "fault_injector"  # header.frame_id of every injected rotor_spe
 RT_RATE = 500.0  # real-time runs: 2 ms periods leave headroom on 2 cores
 # Real-time runs start the command filter from the first command (the code default, meant for real vehicles),
 # not from the measured attitude as the paper's config does: that asks ~1,400 N m in the first millisecond
-# (README, issue 9), and on a loaded machine, where commands come late and are held, such a transient took
+# (docs/fidelity.md), and on a loaded machine, where commands come late and are held, such a transient took
 # the state out of the float range within a second (seen at load 8-17: diverged at t = 0.48, 1.24 and
 # 1.45 s), failing tests of rejection and watchdogs, which are not about the law. Lockstep keeps the paper's.
 RT_FILTER = {"command_filter.start": "command"}  # the controller's
