@@ -73,7 +73,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -103,6 +103,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
                         help="also swap one discretised part at a time (continuous -> sampled loop), ARGPEBO")
+    parser.add_argument("--plant", choices=PLANT_BACKENDS, default=None,
+                        help="override plant.backend: 'numba' (the paper's model) or 'rotorpy' (RotorPy's "
+                             "Multirotor, an optional extra); a backend other than numba also flies the same "
+                             "vehicle on numba and prints both side by side")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -143,7 +147,8 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
         print(f"{scheme}: running plant, observer, controller{', recorder' if not args.no_record else ''} ...",
               flush=True)
         record = None if args.no_record else {"bag_path": str(bag)}
-        run = run_via_nodes(config, [scheme], duration=duration, record=record)
+        extra = {"plant": {"backend": args.plant}} if args.plant else None
+        run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
         results[scheme] = run["schemes"][scheme]
         report = run["runs"][scheme] or {}
         print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
@@ -166,10 +171,15 @@ def run_experiment(args) -> int:
     from tqdm import tqdm
 
     from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
-        format_actuator, format_discretisation, format_ranges, format_sweep, format_table, metrics_of, \
-        ordering_holds, ranges, run_schemes, with_loop, write_json
+        format_actuator, format_backends, format_discretisation, format_ranges, format_sweep, format_table, \
+        metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
 
-    scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
+    scenario = with_backend(with_loop(with_actuator(_load(args), args.actuator), args.loop), args.plant)
+    if scenario.plant.backend == "rotorpy":
+        from quad_sim.rotorpy_plant import quad_params, require_rotorpy
+
+        require_rotorpy()
+        quad_params(scenario.plant)  # a vehicle RotorPy cannot represent: one line, nothing run
     if args.filter_start or args.filter_scheme:
         import dataclasses
 
@@ -195,6 +205,12 @@ def run_experiment(args) -> int:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
         results = {s: {**metrics_of(log), **actuator_metrics(log, scenario)} for s, log in logs.items()}
         payload = {"schemes": results}
+        if scenario.plant.backend != "numba":  # the same vehicle on our own plant, for the side-by-side table
+            own = with_backend(scenario, "numba")
+            with tqdm(total=steps, unit="step", disable=args.no_progress, desc="numba plant") as bar:
+                own_logs = run_schemes(own, args.schemes, duration, progress=bar.update)
+            payload["numba"] = {s: {**metrics_of(log), **actuator_metrics(log, own)} for s, log in own_logs.items()}
+    payload.update(plant=scenario.plant.backend)
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), vehicle=args.vehicle, duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
                    command_filter={"start": scenario.controller.command_filter.start,
@@ -204,6 +220,10 @@ def run_experiment(args) -> int:
     print(format_table(results))
     if any("rotor_speed_range" in m for m in results.values()):
         print(format_actuator(results))
+    if "numba" in payload:
+        print(f"the same vehicle on plant {scenario.plant.backend!r} and on our own ('numba'):")
+        print(format_backends({scenario.plant.backend: results, "numba": payload["numba"]}))
+        print()
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
             held = ordering_holds(results, metric)
@@ -405,6 +425,13 @@ def run_vehicle(args) -> int:
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--node", choices=("plant", "observer", "controller", "recorder", "player"), default=None,
                         help="only this node (default: all)")
+    parser.add_argument("--write", type=Path, default=None, metavar="FILE",
+                        help=f"replace the tables between {TABLE_START}... and {TABLE_END} in FILE "
+                             "(docs/parameters.md) instead of printing them")
+
+
+TABLE_START = "<!-- PARAMETER TABLE"
+TABLE_END = "<!-- END PARAMETER TABLE -->"
 
 
 def _cell(text: str) -> str:
@@ -413,7 +440,7 @@ def _cell(text: str) -> str:
 
 
 def parameter_table(node: str | None = None) -> str:
-    """The Markdown parameter tables of the README (generated from the schemas and ``NODE_LOCAL``)."""
+    """The Markdown parameter tables of docs/parameters.md (generated from the schemas and ``NODE_LOCAL``)."""
     from .params import NODE_LOCAL, NODE_SCHEMAS, parameter_specs
 
     out = []
@@ -433,8 +460,27 @@ def parameter_table(node: str | None = None) -> str:
     return "\n".join(out)
 
 
+def tables_in(text: str, name: str = "the page") -> tuple[int, int]:
+    """Start and end offsets of the generated block of ``text`` (between the two markers)."""
+    start = text.find(TABLE_START)
+    end = text.find(TABLE_END, start + 1) if start >= 0 else -1
+    if end < 0:
+        raise ConfigError("--write", f"{name} has no {TABLE_START} ... --> and {TABLE_END} markers")
+    return text.index("-->", start) + 3, end
+
+
 def run_params(args) -> int:
-    print(parameter_table(args.node))
+    table = parameter_table(args.node)
+    if args.write is None:
+        print(table)
+        return 0
+    try:
+        text = args.write.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError("--write", f"cannot read {args.write}: {err.strerror}") from None
+    start, end = tables_in(text, str(args.write))
+    args.write.write_text(f"{text[:start]}\n\n{table.strip()}\n{text[end:]}", encoding="utf-8")
+    print(f"params: tables written to {args.write}")
     return 0
 
 

@@ -21,8 +21,8 @@
       # Rotor drag ('k_d' 1.19e-4 kg/rad: H force -k_d w v per rotor, body x and y) linearised at hover,
       # 4 k_d w_h, w_h = sqrt(m g / (4 C_T)) = 469.2 rad/s: 0.2233 N/(m/s), A = -k_t/m = -0.447 1/s.
       # Our model has one linear drag for all three axes (world frame; equal to body x, y when level).
-      # NOT USED: z: 4 'k_z' w_h = 0.4354 N/(m/s) (induced inflow 'k_z' 2.32e-4); parasitic drag 'c_Dx',
-      # 'c_Dy' 0.5e-2, 'c_Dz' 1e-2 N/(m/s)^2 (quadratic in airspeed; no quadratic drag in our model).
+      # Not in our model (RotorPy's own: plant.rotorpy below): z: 4 'k_z' w_h = 0.4354 N/(m/s) (induced
+      # inflow 'k_z' 2.32e-4); parasitic drag 'c_Dx', 'c_Dy' 0.5e-2, 'c_Dz' 1e-2 N/(m/s)^2 (quadratic).
       k_t: 0.2233               # [N/(m/s)]
       k_c: 0.0                  # RotorPy has no rotational damping ('k_flap' 0) [N m/(rad/s)]
       c_t: 5.57e-6              # 'k_eta' [N/(rad/s)^2]
@@ -37,11 +37,18 @@
       # the paper's rotors 2, 4, 1, 3 with the paper's spin directions. So the topic's rotor_1..rotor_4
       # are RotorPy's r1..r4 and a bridge maps rotor_i to RotorPy's rotor i.
       order: [2, 4, 1, 3]
-    # NOT USED: motor time constant 'tau_m' 0.005 s (our rotors are instant until the motor model);
-    # motor noise 'motor_noise_std' 50 rad/s.
+    # Motor time constant 'tau_m' 0.005 s: used by plant.backend rotorpy (below); our own plant's rotors are
+    # instant until the motor model. RotorPy 3.0.0's 'motor_noise_std' is 0.
 
 /**/plant:
   ros__parameters:
+    rotorpy:                    # RotorPy's own coefficients, for plant.backend: rotorpy (docs/rotorpy.md)
+      c_d: [0.5e-2, 0.5e-2, 1.0e-2]  # 'c_Dx', 'c_Dy', 'c_Dz' parasitic drag [N/(m/s)^2]
+      k_d: 1.19e-4              # 'k_d' rotor drag [kg/rad]
+      k_z: 2.32e-4              # 'k_z' induced inflow [kg/rad]
+      k_h: 3.39e-3              # 'k_h' translational lift [kg/m]
+      k_flap: 0.0               # 'k_flap' flapping moment [kg m/rad]
+      motor_time_constant: 0.005  # 'tau_m' [s]
     disturbance:
       # The paper's schedule scaled to this vehicle's authority (params/vehicles.py disturbance_gains:
       # min(1, 0.49 headroom / peak)): headroom at hover 90.5 m/s^2 collective, 162 / 160 / 17.0 rad/s^2
