@@ -78,97 +78,64 @@ from quad_sim.disturbances import external_disturbance
 from quad_gpebo_control.model import RigidBody
 
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
-from .kernels.libm import bind_math
-from .control.cnftsm import SIGNAL_LIMIT, SlidingModeLoop
-from .simulation import RunLog
+from .control.allocation import rotor_speed, squared_speed_demands
+from .control.cnftsm import GAIN_FIELDS, SlidingModeLoop, channel_law, desired_attitude
 from .control.trajectories import make_trajectory
+from .frames import attitude_trig
+from .kernels import equations  # noqa: F401  (the core's equations, compiled: before the kernels below compile)
+from .kernels.libm import bind_math
+from .model import accelerations, channel_inputs, coupling_coefficients, drag_coefficients, rotor_mix
+from .numerics import clip
+from .observers import OBSERVER_CODES
+from .observers.gpebo import adaptation_step
+from .simulation import RunLog
 
 bind_math()  # glibc's pow, atan2, asin without their wrappers, the same values (kernels/libm.py)
 
-__all__ = ["simulate_continuous", "OBSERVER_CODES"]
+__all__ = ["simulate_continuous"]
 
-OBSERVER_CODES = {"none": 0, "eso": 1, "gpebo": 2}
-_NSTATE = {0: 1, 1: 3, 2: 17}  # observer ODE states per channel
-_SQRT2_2 = math.sqrt(2.0) / 2.0
-_S4 = math.sqrt(2.0) / 4.0
-_TINY_DELTA = 1e-150
+_GPEBO, _ESO = OBSERVER_CODES["gpebo"], OBSERVER_CODES["eso"]  # (the third, "none": the dirty derivative)
+_NSTATE = {OBSERVER_CODES["none"]: 1, _ESO: 3, _GPEBO: 17}  # observer ODE states per channel
 
 
-# ------------------------------------------------------------------ small pieces of the law (as controller.py)
-
-@njit(cache=True)
-def _odd(v, r):
-    """Real odd power ``sign(v) |v|^r``."""
-    if v == 0.0:
-        return 0.0
-    return math.copysign(abs(v) ** r, v)
-
-
-@njit(cache=True)
-def _clip(v, lo, hi):
-    return min(max(v, lo), hi)
-
+# ------------------------------------------------------------------ the core's equations, on packed arrays
 
 @njit(cache=True)
 def _law(g, i, e, edot, ref_acc, drag, x2_hat, eta_hat, d):
-    """Channel input b and surface S of :meth:`SlidingModeLoop.law`; ``g`` (10, 3) packed gains."""
-    lim = SIGNAL_LIMIT
-    e, edot = _clip(e, -lim, lim), _clip(edot, -lim, lim)
-    x2_hat, eta_hat = _clip(x2_hat, -lim, lim), _clip(eta_hat, -lim, lim)
-    alpha, beta, k1, k2 = g[0, i], g[1, i], g[2, i], g[3, i]
-    mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq = g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i]
-    s = e + _odd(e, e_mn) / alpha + _odd(edot, e_pq) / beta
-    shaping = qp_gain * _odd(edot, e_2pq) * (1.0 + mn_gain * abs(e) ** e_mn1)
-    sat = _clip(s / d, -1.0, 1.0)
-    return ref_acc - drag * x2_hat - eta_hat - shaping - k1 * s - k2 * sat, s
+    """Channel input b and surface S (:func:`~quad_gpebo_control.control.cnftsm.channel_law`); ``g`` (10, 3):
+    the gains, rows in :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
+    gains = (g[0, i], g[1, i], g[2, i], g[3, i], g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i])
+    return channel_law(e, edot, ref_acc, drag, x2_hat, eta_hat, gains, d)
 
 
 @njit(cache=True)
 def _drag(body):
     """``A_i`` per channel of a packed body ``[m, g, Ix, Iy, Iz, l, k_t, k_c, C_T, C_m]``."""
-    m, ix, iy, iz, arm, kt, kc = body[0], body[2], body[3], body[4], body[5], body[6], body[7]
-    return np.array([-kt / m, -kt / m, -kt / m, -kc * arm / ix, -kc * arm / iy, -kc / iz])
+    return np.array(drag_coefficients(body[0], body[2], body[3], body[4], body[5], body[6], body[7]))
 
 
 @njit(cache=True)
 def _mixer(w, body):
-    """Rotor speeds -> U1..U4 (thrust C_T w|w|), :func:`quad_gpebo_control.model.mixer`."""
-    s1, s2, s3, s4 = w[0] * abs(w[0]), w[1] * abs(w[1]), w[2] * abs(w[2]), w[3] * abs(w[3])
-    ct, cm = body[8], body[9]
-    lct = _SQRT2_2 * body[5] * ct
-    return np.array([ct * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
-                     cm * (s1 + s2 - s3 - s4)])
+    """Rotor speeds -> U1..U4 (:func:`quad_gpebo_control.model.rotor_mix`)."""
+    return np.array(rotor_mix(w[0], w[1], w[2], w[3], body[5], body[8], body[9]))
 
 
 @njit(cache=True)
 def _channel_inputs(u, phi, theta, psi, body):
-    """Known inputs b_i (6): :meth:`quad_gpebo_control.model.RigidBody.channel_inputs`."""
-    sphi, cphi, sth, cth, spsi, cpsi = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), \
-        math.sin(psi), math.cos(psi)
-    cs = cphi * sth
-    a = u[0] / body[0]
-    return np.array([a * (cs * cpsi + spsi * sphi), a * (cs * spsi - cpsi * sphi), a * cphi * cth - body[1],
-                     u[1] / body[2], u[2] / body[3], u[3] / body[4]])
+    """Known inputs b_i (6): :func:`quad_gpebo_control.model.channel_inputs`."""
+    return np.array(channel_inputs(u[0], u[1], u[2], u[3], attitude_trig(phi, theta, psi), body[0], body[1],
+                                   body[2], body[3], body[4]))
 
 
 @njit(cache=True)
 def _plant_derivative(x, u, ext, body, out):
-    """``dx/dt`` of the 12 plant states: :meth:`quad_gpebo_control.model.RigidBody.derivative`."""
-    a = _drag(body)
+    """``dx/dt`` of the 12 plant states: :func:`quad_gpebo_control.model.accelerations`."""
     ix, iy, iz = body[2], body[3], body[4]
-    sphi, cphi, sth, cth, spsi, cpsi = math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]), \
-        math.sin(x[5]), math.cos(x[5])
-    thrust = u[0] / body[0]
-    cs = cphi * sth
-    p, q, r = x[9], x[10], x[11]
+    acc = accelerations(x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], u[0] / body[0], u[1] / ix,
+                        u[2] / iy, u[3] / iz, _drag(body), coupling_coefficients(ix, iy, iz), body[1], ext)
     for k in range(6):
         out[k] = x[6 + k]
-    out[6] = a[0] * x[6] + thrust * (cs * cpsi + spsi * sphi) + ext[0]
-    out[7] = a[1] * x[7] + thrust * (cs * spsi - cpsi * sphi) + ext[1]
-    out[8] = a[2] * x[8] + thrust * cphi * cth - body[1] + ext[2]
-    out[9] = a[3] * p + u[1] / ix + (iy - iz) / ix * q * r + ext[3]
-    out[10] = a[4] * q + u[2] / iy + (iz - ix) / iy * p * r + ext[4]
-    out[11] = a[5] * r + u[3] / iz + (ix - iy) / iz * p * q + ext[5]
+        out[6 + k] = acc[k]
 
 
 # ------------------------------------------------------------------ observer outputs and derivatives
@@ -177,12 +144,12 @@ def _plant_derivative(x, u, ext, body, out):
 def _estimate(kind, x, off, eta_hat, gain, wf, vel, dist):
     """Observer outputs from the ODE state (offset ``off``) and the held ``eta_hat`` (6, 2)."""
     for i in range(6):
-        if kind == 2:
+        if kind == _GPEBO:
             o = off + 17 * i
             xi1, xi2 = gain[i] * eta_hat[i, 0], gain[i] * eta_hat[i, 1]
             vel[i] = x[o + 1] * xi1 + x[o + 2] * xi2 + x[o]  # chi xi_1 + Ichi xi_2 + eps
             dist[i] = xi2
-        elif kind == 1:
+        elif kind == _ESO:
             o = off + 3 * i
             vel[i], dist[i] = x[o + 1], x[o + 2]
         else:
@@ -196,7 +163,7 @@ def _observer_derivative(kind, x, off, b, drag, obs, out):
     for i in range(6):
         y = x[i]
         a = drag[i]
-        if kind == 2:
+        if kind == _GPEBO:
             o = off + 17 * i
             lam, a1, b1, a2, b2 = obs[0], obs[1 + i], obs[7 + i], obs[13 + i], obs[19 + i]
             eps, chi, ichi, k1, k2, om = x[o], x[o + 1], x[o + 2], x[o + 3], x[o + 4], x[o + 5]
@@ -221,7 +188,7 @@ def _observer_derivative(kind, x, off, b, drag, obs, out):
             out[o + 14] = -lam * d11 + kf11 * kf11 + kf21 * kf21
             out[o + 15] = -lam * d12 + kf11 * kf12 + kf21 * kf22
             out[o + 16] = -lam * d22 + kf12 * kf12 + kf22 * kf22
-        elif kind == 1:
+        elif kind == _ESO:
             o = off + 3 * i
             w = obs[i]
             e = y - x[o]
@@ -243,11 +210,7 @@ def _position_commands(t_idx, x, vel, dist, ref, cg, cbody, ctrl):
     for i in range(3):
         u[i], s[i] = _law(cg[0], i, x[i] - ref[t_idx, i], vel[i] - ref[t_idx, 3 + i], ref[t_idx, 6 + i],
                           drag[i], vel[i], dist[i], ctrl[0])
-    vz = max(u[2] + cbody[1], ctrl[1])
-    norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + vz * vz)
-    spsi, cpsi = math.sin(x[5]), math.cos(x[5])
-    phi_c = math.asin(_clip((u[0] * spsi - u[1] * cpsi) / norm, -1.0, 1.0))
-    theta_c = math.atan((u[0] * cpsi + u[1] * spsi) / vz)
+    norm, phi_c, theta_c = desired_attitude(u[0], u[1], u[2], x[5], cbody[1], ctrl[1])
     return norm, phi_c, theta_c, s
 
 
@@ -263,17 +226,10 @@ def _attitude_speeds(t_idx, x, vel, dist, ref, cg, cbody, ctrl, norm, att, rate,
                     dist[3 + i], ctrl[0])
         u[1 + i] = inertia[i] * b
         surf[3 + i] = s
-    lct = cbody[5] * cbody[8]
-    v = (u[0] / cbody[8], u[1] / lct, u[2] / lct, u[3] / cbody[9])
-    rows = ((0.25, -_S4, _S4, 0.25), (0.25, _S4, -_S4, 0.25), (0.25, _S4, _S4, -0.25), (0.25, -_S4, -_S4, -0.25))
+    w2 = squared_speed_demands(u[0], u[1], u[2], u[3], cbody[5], cbody[8], cbody[9])
     w = np.empty(4)
     for k in range(4):
-        r = rows[k]
-        w2 = r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3]
-        if ctrl[4] > 0.0:  # limited
-            w[k] = math.sqrt(_clip(w2, 0.0, ctrl[5] * ctrl[5]))
-        else:
-            w[k] = math.copysign(math.sqrt(abs(w2)), w2)
+        w[k] = rotor_speed(w2[k], ctrl[4] > 0.0, ctrl[5] * ctrl[5])
     return u, w
 
 
@@ -330,7 +286,7 @@ def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, p
     wlim = w.copy()
     if ctrl[4] > 0.0:
         for k in range(4):
-            wlim[k] = _clip(w[k], 0.0, ctrl[5])
+            wlim[k] = clip(w[k], 0.0, ctrl[5])
     _plant_derivative(x, _mixer(wlim, pbody), ext[t_idx], pbody, out)
     wn, zeta = ctrl[2], ctrl[3]
     if filt_ode:
@@ -432,20 +388,16 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
                     c_held, filt_ode, k4)
         for m in range(n):
             x[m] = x[m] + (h / 6.0) * (k1[m] + 2.0 * (k2[m] + k3[m]) + k4[m])
-        if kind == 2:  # the update law, by its exact step (module docstring)
+        if kind == _GPEBO:  # the update law, by its exact step (module docstring)
             for i in range(6):
                 o = off + 17 * i
                 r1, r2, d11, d12, d22 = x[o + 12], x[o + 13], x[o + 14], x[o + 15], x[o + 16]
                 det = d11 * d22 - d12 * d12
-                if not math.isfinite(det):
+                g, gd = adaptation_step(gamma[i], det, h)
+                if g == 0.0 and gd == 0.0:  # Delta = 0 or not finite: nothing adapts
                     continue
                 y1 = d22 * r1 - d12 * r2
                 y2 = -d12 * r1 + d11 * r2
-                a = gamma[i] * det * det * h
-                g = -math.expm1(-a)
-                gd = gamma[i] * det * h if abs(det) < _TINY_DELTA else g / det
-                if g == 0.0 and gd == 0.0:
-                    continue
                 nu[i] *= 1.0 - g
                 eta_hat[i, 0] = (1.0 - g) * eta_hat[i, 0] + gd * y1
                 eta_hat[i, 1] = (1.0 - g) * eta_hat[i, 1] + gd * y2
@@ -458,8 +410,8 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
 
 
 def _gains(loop: SlidingModeLoop) -> np.ndarray:
-    return np.array([loop.alpha, loop.beta, loop.k1, loop.k2, loop.mn_gain, loop.qp_gain, loop.e_mn, loop.e_mn1,
-                     loop.e_pq, loop.e_2pq], dtype=float)
+    """(10, 3): the loop's gains, rows in :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
+    return np.array([getattr(loop, name) for name in GAIN_FIELDS], dtype=float)
 
 
 def _body(p) -> np.ndarray:
@@ -489,11 +441,11 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
     ext = np.ascontiguousarray(dist.sample(times), dtype=float)
     kind = OBSERVER_CODES[o.kind]
     wf = 2.0 * rate
-    if kind == 2:
+    if kind == _GPEBO:
         g = o.gpebo
         obs = np.array([g.lam, *g.a1, *g.b1, *g.a2, *g.b2], dtype=float)
         gamma, rho = np.array(g.gamma, dtype=float), float(g.rho)
-    elif kind == 1:
+    elif kind == _ESO:
         obs = np.array(o.eso.bandwidth, dtype=float)
         gamma, rho = np.zeros(6), 0.5
     else:
@@ -504,10 +456,10 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
     y0 = x0[:6].copy()
     off = 16
     for i in range(6):
-        if kind == 2:
+        if kind == _GPEBO:
             x0[off + 17 * i + 1] = 1.0  # chi(0) = 1
             x0[off + 17 * i + 5] = g.lam * y0[i]  # omega(0) = lam x1(0)
-        elif kind == 1:
+        elif kind == _ESO:
             x0[off + 3 * i] = y0[i]
         else:
             x0[off + i] = y0[i]

@@ -50,9 +50,10 @@ from typing import Sequence
 
 from .numerics import Value, cos, sin
 
-__all__ = ["euler_to_quaternion", "quaternion_to_euler", "unwrap", "attitude_trig", "rotation_matrix",
-           "thrust_direction", "world_to_body", "body_to_world", "euler_rates_to_body", "body_rates_to_euler",
-           "body_twist", "world_velocity"]
+__all__ = ["euler_to_quaternion", "quaternion_to_euler", "normalised", "quaternion_round_trip", "nearest_turn",
+           "unwrap", "attitude_trig", "rotation_matrix",
+           "thrust_axis", "thrust_direction", "world_to_body", "body_to_world", "euler_rates_to_body",
+           "body_rates_to_euler", "body_twist", "world_velocity"]
 
 _sin, _cos, _atan2, _sqrt = math.sin, math.cos, math.atan2, math.sqrt
 _TWO_PI = 2.0 * math.pi
@@ -84,11 +85,31 @@ def quaternion_to_euler(x: float, y: float, z: float, w: float) -> tuple[float, 
     return _atan2(r32, r33), _atan2(-r31, _sqrt(r32 * r32 + r33 * r33)), _atan2(r21, r11)
 
 
+def normalised(x: float, y: float, z: float, w: float) -> tuple[float, float, float, float]:
+    """The quaternion divided by its norm where ``| |q|^2 - 1 | > 1e-12`` (as a node reads a pose), else as is."""
+    n2 = x * x + y * y + z * z + w * w
+    if abs(n2 - 1.0) > 1e-12:
+        n = _sqrt(n2)
+        return x / n, y / n, z / n, w / n
+    return x, y, z, w
+
+
+def quaternion_round_trip(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """Euler -> quaternion -> (:func:`normalised`) -> Euler: the attitude a node reads from a pose message."""
+    x, y, z, w = normalised(*euler_to_quaternion(phi, theta, psi))
+    return quaternion_to_euler(x, y, z, w)
+
+
+def nearest_turn(angle: float, previous: float) -> float:
+    """``angle + 2 pi n`` closest to ``previous``."""
+    return angle + _TWO_PI * round((previous - angle) / _TWO_PI)
+
+
 def unwrap(angle: float, previous: float | None) -> float:
-    """``angle + 2 pi n`` closest to ``previous`` (``angle`` itself if previous is None)."""
+    """:func:`nearest_turn` of ``angle`` to ``previous`` (``angle`` itself if previous is None)."""
     if previous is None:
         return angle
-    return angle + _TWO_PI * round((previous - angle) / _TWO_PI)
+    return nearest_turn(angle, previous)
 
 
 def attitude_trig(phi: float, theta: float, psi: float) -> Trig:
@@ -104,15 +125,20 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> tuple[tuple[float, 
             (-st, ct * sf, ct * cf))
 
 
-def thrust_direction(angles) -> tuple[Value, Value, Value]:
-    """Body z axis in the world (third column of R), floats or (B,) arrays.
+def thrust_axis(trig) -> tuple[Value, Value, Value]:
+    """Body z axis in the world (third column of R) from :func:`attitude_trig` values (floats or (B,) arrays).
 
     ``[c_phi s_theta c_psi + s_psi s_phi, c_phi s_theta s_psi - c_psi s_phi, c_phi c_theta]``
     """
-    phi, theta, psi = angles
-    sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
+    sphi, cphi, stheta, ctheta, spsi, cpsi = trig
     cs = cphi * stheta
     return cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
+
+
+def thrust_direction(angles) -> tuple[Value, Value, Value]:
+    """:func:`thrust_axis` at ``angles`` = (phi, theta, psi), floats or (B,) arrays."""
+    phi, theta, psi = angles
+    return thrust_axis((sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)))
 
 
 def world_to_body(trig: Trig, v: Sequence[float]) -> tuple[float, float, float]:

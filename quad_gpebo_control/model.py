@@ -32,10 +32,11 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from .frames import thrust_direction
+from .frames import thrust_axis
 from .numerics import Value, cos, sin
 
-__all__ = ["RigidBody", "mixer", "SQRT2_2"]
+__all__ = ["RigidBody", "mixer", "rotor_mix", "drag_coefficients", "coupling_coefficients", "channel_inputs",
+           "lumped_disturbance", "accelerations", "SQRT2_2"]
 
 SQRT2_2 = math.sqrt(2.0) / 2.0
 
@@ -68,24 +69,19 @@ class RigidBody:
     @cached_property
     def drag(self) -> tuple[Value, ...]:
         """``A_i`` of ``x2' = A_i x2 + b_i + eta_2i`` per channel (x, y, z, phi, theta, psi)."""
-        kt_m = -self.k_t / self.mass
-        return (kt_m, kt_m, kt_m, -self.k_c * self.arm_length / self.ix, -self.k_c * self.arm_length / self.iy,
-                -self.k_c / self.iz)
+        return drag_coefficients(self.mass, self.ix, self.iy, self.iz, self.arm_length, self.k_t, self.k_c)
 
     @cached_property
     def coupling(self) -> tuple[Value, Value, Value]:
         """``[(I_y - I_z)/I_x, (I_z - I_x)/I_y, (I_x - I_y)/I_z]``."""
-        return ((self.iy - self.iz) / self.ix, (self.iz - self.ix) / self.iy, (self.ix - self.iy) / self.iz)
+        return coupling_coefficients(self.ix, self.iy, self.iz)
 
     def channel_inputs(self, u, angles) -> list[Value]:
-        """Known input ``b_i`` of each channel from U (4) and angles (3).
-
-        ``b_x = U1/m (c_phi s_theta c_psi + s_psi s_phi)`` (= u_x), likewise
-        ``b_y``, ``b_z = U1/m c_phi c_theta - g``; ``b_phi = U2/I_x`` etc.
-        """
-        tx, ty, tz = thrust_direction(angles)
-        a = u[0] / self.mass
-        return [a * tx, a * ty, a * tz - self.gravity, u[1] / self.ix, u[2] / self.iy, u[3] / self.iz]
+        """Known input ``b_i`` of each channel from U (4) and angles (3) (:func:`channel_inputs`)."""
+        phi, theta, psi = angles
+        trig = (sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi))
+        return list(channel_inputs(u[0], u[1], u[2], u[3], trig, self.mass, self.gravity, self.ix, self.iy,
+                                   self.iz))
 
     def gyroscopic(self, rates) -> list[Value]:
         """The coupling accelerations ``(I_y - I_z) theta' psi' / I_x`` etc."""
@@ -94,46 +90,88 @@ class RigidBody:
         return [c[0] * q * r, c[1] * p * r, c[2] * p * q]
 
     def lumped_disturbance(self, state, external) -> list[Value]:
-        """The paper's eta_2: ``[F_d, tau_d + gyroscopic coupling]`` (6)."""
-        gyro = self.gyroscopic(state[9:12])
-        return [external[0], external[1], external[2], external[3] + gyro[0], external[4] + gyro[1],
-                external[5] + gyro[2]]
+        """The paper's eta_2 (:func:`lumped_disturbance`) at ``state`` (12)."""
+        return list(lumped_disturbance(external, state[9], state[10], state[11], self.coupling))
 
     def derivative(self, state, u, external) -> list[Value]:
-        """``dx/dt`` for inputs U (4) and external disturbance (6): ``x2' = A x2 + b + eta_2`` per channel.
-
-        The same as ``A x2 + channel_inputs(U, angles) + lumped_disturbance``,
-        written out in one function: it is the innermost loop of the simulator
-        (four calls per RK4 step), with
-        :func:`~quad_gpebo_control.frames.thrust_direction` written inline.
-        """
+        """``dx/dt`` for inputs U (4) and external disturbance (6) (:func:`accelerations`)."""
         _, _, _, phi, theta, psi, vx, vy, vz, p, q, r = state
-        sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
-        a = self.drag
-        c = self.coupling
-        thrust = u[0] / self.mass
-        cs = cphi * stheta
-        return [vx, vy, vz, p, q, r,
-                a[0] * vx + thrust * (cs * cpsi + spsi * sphi) + external[0],
-                a[1] * vy + thrust * (cs * spsi - cpsi * sphi) + external[1],
-                a[2] * vz + thrust * cphi * ctheta - self.gravity + external[2],
-                a[3] * p + u[1] / self.ix + c[0] * q * r + external[3],
-                a[4] * q + u[2] / self.iy + c[1] * p * r + external[4],
-                a[5] * r + u[3] / self.iz + c[2] * p * q + external[5]]
+        return [vx, vy, vz, p, q, r, *accelerations(phi, theta, psi, vx, vy, vz, p, q, r, u[0] / self.mass,
+                                                    u[1] / self.ix, u[2] / self.iy, u[3] / self.iz, self.drag,
+                                                    self.coupling, self.gravity, external)]
 
     def hover_speed(self) -> Value:
         """Rotor speed that holds the vehicle still: ``4 C_T w^2 = m g``."""
         return (self.mass * self.gravity / (4.0 * self.c_t)) ** 0.5
 
 
-def mixer(omega, body: RigidBody) -> list[Value]:
-    """Rotor speeds w (4) [rad/s] -> U = [U1, U2, U3, U4], the paper's mixing.
+def drag_coefficients(mass: Value, ix: Value, iy: Value, iz: Value, arm_length: Value, k_t: Value,
+                      k_c: Value) -> tuple[Value, ...]:
+    """``A_i`` of ``x2' = A_i x2 + b_i + eta_2i`` per channel (x, y, z, phi, theta, psi):
+    ``-k_t/m`` (3), ``-k_c l / I_x``, ``-k_c l / I_y``, ``-k_c / I_z``."""
+    kt_m = -k_t / mass
+    return (kt_m, kt_m, kt_m, -k_c * arm_length / ix, -k_c * arm_length / iy, -k_c / iz)
+
+
+def coupling_coefficients(ix: Value, iy: Value, iz: Value) -> tuple[Value, Value, Value]:
+    """The gyroscopic coupling ``[(I_y - I_z)/I_x, (I_z - I_x)/I_y, (I_x - I_y)/I_z]``."""
+    return (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
+
+
+def channel_inputs(u1: Value, u2: Value, u3: Value, u4: Value, trig, mass: Value, gravity: Value, ix: Value,
+                   iy: Value, iz: Value) -> tuple[Value, ...]:
+    """Known input ``b_i`` of each channel (6) from ``U1..U4`` and the attitude's
+    :func:`~quad_gpebo_control.frames.attitude_trig` values ``trig``.
+
+    ``b_x = U1/m (c_phi s_theta c_psi + s_psi s_phi)`` (= u_x), likewise ``b_y``,
+    ``b_z = U1/m c_phi c_theta - g`` (:func:`~quad_gpebo_control.frames.thrust_axis`); ``b_phi = U2/I_x`` etc.
+    """
+    tx, ty, tz = thrust_axis(trig)
+    a = u1 / mass
+    return (a * tx, a * ty, a * tz - gravity, u2 / ix, u3 / iy, u4 / iz)
+
+
+def lumped_disturbance(external, p: Value, q: Value, r: Value, coupling) -> tuple[Value, ...]:
+    """The paper's eta_2: ``[F_d, tau_d + gyroscopic coupling]`` (6); ``coupling`` = :attr:`RigidBody.coupling`."""
+    return (external[0], external[1], external[2], external[3] + coupling[0] * q * r,
+            external[4] + coupling[1] * p * r, external[5] + coupling[2] * p * q)
+
+
+def accelerations(phi: Value, theta: Value, psi: Value, vx: Value, vy: Value, vz: Value, p: Value, q: Value,
+                  r: Value, thrust: Value, a_phi: Value, a_theta: Value, a_psi: Value, drag, coupling,
+                  gravity: Value, external) -> tuple[Value, ...]:
+    """``x2' = A x2 + b + eta_2`` per channel (6): the module docstring's model.
+
+    ``thrust = U1/m``, ``a_phi = U2/I_x``, ``a_theta = U3/I_y``, ``a_psi = U4/I_z``; ``drag`` (6) and
+    ``coupling`` (3) as :attr:`RigidBody.drag` and :attr:`RigidBody.coupling`, ``external`` the 6 disturbance
+    accelerations. The same as ``A x2 + channel_inputs + lumped_disturbance``, written out in one function
+    (the simulator's innermost loop, four calls per RK4 step) with the thrust axis inline.
+    """
+    sphi, cphi, stheta, ctheta, spsi, cpsi = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
+    cs = cphi * stheta
+    return (drag[0] * vx + thrust * (cs * cpsi + spsi * sphi) + external[0],
+            drag[1] * vy + thrust * (cs * spsi - cpsi * sphi) + external[1],
+            drag[2] * vz + thrust * cphi * ctheta - gravity + external[2],
+            drag[3] * p + a_phi + coupling[0] * q * r + external[3],
+            drag[4] * q + a_theta + coupling[1] * p * r + external[4],
+            drag[5] * r + a_psi + coupling[2] * p * q + external[5])
+
+
+def rotor_mix(w1: Value, w2: Value, w3: Value, w4: Value, arm_length: Value, c_t: Value,
+              c_m: Value) -> tuple[Value, Value, Value, Value]:
+    """Rotor speeds w1..w4 [rad/s] -> (U1, U2, U3, U4), the paper's mixing.
 
     ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
     ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``
-    with ``s_i = w_i |w_i|`` (``= w_i^2`` for the non-negative speeds of real rotors).
+    with ``s_i = w_i |w_i|`` (``= w_i^2`` for the non-negative speeds of real rotors). Operators only: floats,
+    (B,) arrays, and compiled by the kernels.
     """
-    s1, s2, s3, s4 = (w * abs(w) for w in omega)
-    lct = SQRT2_2 * body.arm_length * body.c_t
-    return [body.c_t * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
-            body.c_m * (s1 + s2 - s3 - s4)]
+    s1, s2, s3, s4 = w1 * abs(w1), w2 * abs(w2), w3 * abs(w3), w4 * abs(w4)
+    lct = SQRT2_2 * arm_length * c_t
+    return (c_t * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
+            c_m * (s1 + s2 - s3 - s4))
+
+
+def mixer(omega, body: RigidBody) -> list[Value]:
+    """Rotor speeds w (4) [rad/s] -> U = [U1, U2, U3, U4] (:func:`rotor_mix`)."""
+    return list(rotor_mix(omega[0], omega[1], omega[2], omega[3], body.arm_length, body.c_t, body.c_m))

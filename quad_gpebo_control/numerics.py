@@ -50,7 +50,8 @@ from typing import Union
 import numpy as np
 
 __all__ = ["RealPower", "odd_power", "even_power", "sat", "foh_discretise", "scalar_foh_weights", "sin", "cos",
-           "sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite", "all_finite", "Value", "expm"]
+           "sqrt", "signed_sqrt", "arcsin", "arctan", "expm1", "maximum", "clip", "select", "is_finite",
+           "all_finite", "Value", "expm", "FLOAT_PATHS"]
 
 Value = Union[float, np.ndarray]
 """A quantity of the core: a float for one run, or an array (B,) for B runs stepping together.
@@ -101,23 +102,47 @@ def expm1(v: Value) -> Value:
     return _elementwise(math.expm1, v) if isinstance(v, np.ndarray) else math.expm1(v)
 
 
+def _signed_sqrt_float(v: float) -> float:
+    return math.copysign(math.sqrt(abs(v)), v)
+
+
+def signed_sqrt(v: Value) -> Value:
+    """``sign(v) sqrt(|v|)``: the speed of a reversible rotor giving thrust ``C_T w|w| = C_T v``."""
+    if isinstance(v, np.ndarray):
+        return np.sign(v) * np.sqrt(np.abs(v))
+    return _signed_sqrt_float(v)
+
+
+def _maximum_float(a: float, b: float) -> float:
+    return a if a >= b else b
+
+
 def maximum(a: Value, b: Value) -> Value:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return np.maximum(a, b)
-    return a if a >= b else b
+    return _maximum_float(a, b)
+
+
+def _clip_float(v: float, low: float, high: float) -> float:
+    """``low if v < low else high if v > high else v`` (NaN passes through)."""
+    return low if v < low else high if v > high else v
 
 
 def clip(v: Value, low: float, high: float) -> Value:
     if isinstance(v, np.ndarray):
         return np.clip(v, low, high)
-    return low if v < low else high if v > high else v
+    return _clip_float(v, low, high)
+
+
+def _select_float(condition: bool, if_true: float, if_false: float) -> float:
+    return if_true if condition else if_false
 
 
 def select(condition, if_true: Value, if_false: Value) -> Value:
     """``if_true`` where ``condition`` holds, else ``if_false`` (elementwise for arrays)."""
     if isinstance(condition, np.ndarray):
         return np.where(condition, if_true, if_false)
-    return if_true if condition else if_false
+    return _select_float(condition, if_true, if_false)
 
 
 def is_finite(v: Value):
@@ -137,16 +162,39 @@ def all_finite(values: list) -> bool:
         return all(bool(np.all(np.isfinite(v))) for v in values)
 
 
+def _odd_power_float(v: float, r: float) -> float:
+    return math.copysign(abs(v) ** r, v) if v else 0.0
+
+
 def odd_power(v: Value, r: float) -> Value:
-    """Real odd root power ``sign(v) |v|**r`` (``r = a/b`` with a, b odd)."""
+    """Real odd root power ``sign(v) |v|**r`` (``r = a/b`` with a, b odd); 0 at v = 0."""
     if isinstance(v, np.ndarray):
         return np.sign(v) * _elementwise(lambda x: abs(x) ** r, v)
-    return math.copysign(abs(v) ** r, v) if v else 0.0
+    return _odd_power_float(v, r)
+
+
+def _even_power_float(v: float, r: float) -> float:
+    return abs(v) ** r
 
 
 def even_power(v: Value, r: float) -> Value:
     """Real power ``|v|**r`` (``r = a/b`` with a even, b odd): never negative."""
-    return _elementwise(lambda x: abs(x) ** r, v) if isinstance(v, np.ndarray) else abs(v) ** r
+    return _elementwise(lambda x: abs(x) ** r, v) if isinstance(v, np.ndarray) else _even_power_float(v, r)
+
+
+FLOAT_PATHS = {sin: math.sin, cos: math.cos, sqrt: math.sqrt, signed_sqrt: _signed_sqrt_float, arcsin: math.asin,
+               arctan: math.atan, expm1: math.expm1, maximum: _maximum_float, clip: _clip_float, select: _select_float,
+               is_finite: math.isfinite, odd_power: _odd_power_float, even_power: _even_power_float}
+"""Each primitive above that branches on the type, and its float path (a ``math`` function or a plain float
+function).
+
+The equations of the core are written with operators and these primitives
+only, so one source serves both back ends: Python runs them on floats or
+(B,) arrays (the primitives dispatch), and numba compiles the very same
+functions for floats, every primitive compiled as its float path here
+(:mod:`quad_gpebo_control.kernels.equations` registers them). Every other
+function of this module (:func:`sat`) is written with these and operators.
+"""
 
 
 @dataclass(frozen=True)

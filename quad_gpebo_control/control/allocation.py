@@ -29,37 +29,45 @@ import numpy as np
 
 from ..model import RigidBody
 
-from ..numerics import Value, clip, sqrt
+from ..numerics import Value, clip, signed_sqrt, sqrt
 
-__all__ = ["ALLOCATION", "allocate", "squared_speeds"]
+__all__ = ["ALLOCATION", "allocate", "squared_speeds", "squared_speed_demands", "rotor_speed", "signed_sqrt"]
 
 _S = math.sqrt(2.0) / 4.0
 ALLOCATION = np.array([[0.25, -_S, _S, 0.25],
                        [0.25, _S, -_S, 0.25],
                        [0.25, _S, _S, -0.25],
                        [0.25, -_S, -_S, -0.25]])
-_ROWS = ALLOCATION.tolist()
+
+
+def squared_speed_demands(u1: Value, u2: Value, u3: Value, u4: Value, arm_length: Value, c_t: Value,
+                          c_m: Value) -> tuple[Value, Value, Value, Value]:
+    """``w_i^2`` demanded by ``U1..U4``: the paper's inverse mixer (:data:`ALLOCATION`, written out). May be
+    negative. Operators only: floats, (B,) arrays, and compiled by the kernels."""
+    lct = arm_length * c_t
+    v0, v1, v2, v3 = u1 / c_t, u2 / lct, u3 / lct, u4 / c_m
+    return (0.25 * v0 + -_S * v1 + _S * v2 + 0.25 * v3,
+            0.25 * v0 + _S * v1 + -_S * v2 + 0.25 * v3,
+            0.25 * v0 + _S * v1 + _S * v2 + -0.25 * v3,
+            0.25 * v0 + -_S * v1 + -_S * v2 + -0.25 * v3)
+
+
+def rotor_speed(w2: Value, limited: bool, w_max2: float) -> Value:
+    """One rotor's speed for its demanded square ``w2``: ``sqrt(clip(w2, 0, w_max^2))`` if ``limited``, else
+    :func:`~quad_gpebo_control.numerics.signed_sqrt` (see the module docstring)."""
+    if limited:
+        return sqrt(clip(w2, 0.0, w_max2))
+    return signed_sqrt(w2)
 
 
 def squared_speeds(u, body: RigidBody) -> list[Value]:
-    """``w_i^2`` demanded by U (4), the paper's inverse mixer. May be negative."""
-    lct = body.arm_length * body.c_t
-    v = (u[0] / body.c_t, u[1] / lct, u[2] / lct, u[3] / body.c_m)
-    return [r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] for r in _ROWS]
-
-
-def signed_sqrt(v: Value) -> Value:
-    """``sign(v) sqrt(|v|)``: the speed of a reversible rotor giving thrust ``C_T w|w| = C_T v``."""
-    if isinstance(v, np.ndarray):
-        return np.sign(v) * np.sqrt(np.abs(v))
-    return math.copysign(math.sqrt(abs(v)), v)
+    """``w_i^2`` demanded by U (4) (:func:`squared_speed_demands`)."""
+    return list(squared_speed_demands(u[0], u[1], u[2], u[3], body.arm_length, body.c_t, body.c_m))
 
 
 def allocate(u, body: RigidBody, mode: str = "signed", rotor_speed_max: float = math.inf) -> list[Value]:
     """Rotor speeds [rad/s] (4) for U (4); see the module docstring for ``mode``."""
-    w2 = squared_speeds(u, body)
-    if mode == "signed":
-        return [signed_sqrt(v) for v in w2]
-    if mode == "limited":
-        return [sqrt(clip(v, 0.0, rotor_speed_max ** 2)) for v in w2]
-    raise ValueError(f"unknown actuator mode {mode!r}")
+    if mode not in ("signed", "limited"):
+        raise ValueError(f"unknown actuator mode {mode!r}")
+    limited, w_max2 = mode == "limited", rotor_speed_max ** 2
+    return [rotor_speed(v, limited, w_max2) for v in squared_speeds(u, body)]

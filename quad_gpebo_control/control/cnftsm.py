@@ -78,14 +78,49 @@ from .allocation import allocate
 from .command_filter import CommandFilter
 from .trajectories import Reference, make_trajectory
 
-__all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "desired_attitude"]
+__all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "GAIN_FIELDS", "channel_law",
+           "desired_attitude"]
 
 SIGNAL_LIMIT = 1e6
 """Bound on the errors and estimates entering the law (SI units; see the module docstring)."""
 
+GAIN_FIELDS = ("alpha", "beta", "k1", "k2", "mn_gain", "qp_gain", "e_mn", "e_mn1", "e_pq", "e_2pq")
+"""The per-channel gains of :func:`channel_law`, in its order (attributes of :class:`SlidingModeLoop`)."""
 
-def _limit(v: Value) -> Value:
-    return clip(v, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+
+def channel_law(e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Value, eta_hat: Value, gains,
+                d: float) -> tuple[Value, Value]:
+    """Required channel input ``b`` and surface ``S`` of one channel (the module docstring's law).
+
+    ``S = e + e^{m/n}/alpha + e'^{p/q}/beta``,
+    ``b = x1_d'' - A x2_hat - eta_hat - beta q/p e'^{2-p/q}(1 + m/(alpha n) e^{m/n-1}) - k1 S - k2 sat(S, d)``,
+    with ``e``, ``e'``, ``x2_hat``, ``eta_hat`` and ``x1_d''`` (``ref_acc``) clipped to ``+-SIGNAL_LIMIT`` first
+    (``x1_d''``: the command filter's ``w_n^2 (c - v)`` is huge for a filter started at a huge attitude).
+
+    Parameters
+    ----------
+    e, edot : Value
+        Tracking error ``x1 - x1_d`` and ``x2_hat - x1_d'``.
+    ref_acc, drag, x2_hat, eta_hat : Value
+        ``x1_d''``, ``A``, the observer's velocity and disturbance estimates.
+    gains : tuple of 10 floats
+        The channel's gains in :data:`GAIN_FIELDS` order.
+    d : float
+        Boundary layer of ``sat``.
+
+    Notes
+    -----
+    Written with operators and :mod:`~quad_gpebo_control.numerics` primitives only: the readable classes call
+    it on floats or (B,) arrays, the compiled kernels and the continuous loop compile it.
+    """
+    alpha, beta, k1, k2, mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq = gains
+    e, edot = clip(e, -SIGNAL_LIMIT, SIGNAL_LIMIT), clip(edot, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    x2_hat, eta_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT), clip(eta_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    ref_acc = clip(ref_acc, -SIGNAL_LIMIT, SIGNAL_LIMIT)
+    s = e + odd_power(e, e_mn) / alpha + odd_power(edot, e_pq) / beta
+    shaping = qp_gain * odd_power(edot, e_2pq) * (1.0 + mn_gain * even_power(e, e_mn1))
+    b = ref_acc - drag * x2_hat - eta_hat - shaping - k1 * s - k2 * sat(s, d)
+    return b, s
 
 
 def _exponent(num: int, den: int, odd: bool) -> float:
@@ -129,24 +164,16 @@ class SlidingModeLoop:
         self.e_mn1 = [_exponent(m - n, n, False) for m, n in zip(g.m, g.n)]
         self.e_pq = [_exponent(p, q, True) for p, q in zip(g.p, g.q)]
         self.e_2pq = [_exponent(2 * q - p, q, True) for p, q in zip(g.p, g.q)]
+        self._gains = [self.gains(i) for i in range(3)]
 
-    def surface(self, i: int, e: Value, edot: Value) -> Value:
-        """``S = e + e^{m/n}/alpha + edot^{p/q}/beta`` (odd powers) of channel i."""
-        return e + odd_power(e, self.e_mn[i]) / self.alpha[i] + odd_power(edot, self.e_pq[i]) / self.beta[i]
+    def gains(self, i: int) -> tuple[float, ...]:
+        """Channel i's gains in :data:`GAIN_FIELDS` order."""
+        return tuple(getattr(self, name)[i] for name in GAIN_FIELDS)
 
     def law(self, i: int, e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Value,
             eta_hat: Value) -> tuple[Value, Value]:
-        """Required channel input ``b`` of channel i (see the module docstring) and its surface S.
-
-        ``e``, ``edot``, ``x2_hat``, ``eta_hat`` and ``ref_acc`` are clipped to ``+-SIGNAL_LIMIT`` first.
-        """
-        e, edot, x2_hat, eta_hat = _limit(e), _limit(edot), _limit(x2_hat), _limit(eta_hat)
-        ref_acc = _limit(ref_acc)  # the command filter's w_n^2 (c - v) is huge for a filter started at a huge attitude
-        s = self.surface(i, e, edot)
-        shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
-            1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))
-        b = ref_acc - drag * x2_hat - eta_hat - shaping - self.k1[i] * s - self.k2[i] * sat(s, self.d)
-        return b, s
+        """Required channel input ``b`` of channel i and its surface S (:func:`channel_law`)."""
+        return channel_law(e, edot, ref_acc, drag, x2_hat, eta_hat, self._gains[i], self.d)
 
 
 @dataclass(frozen=True)

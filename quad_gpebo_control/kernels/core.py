@@ -5,8 +5,11 @@ no ``fastmath``: every operation is the IEEE operation Python performs, in the
 same order, and ``math.sin`` etc. call the same scalar libm as Python's
 ``math`` module; ``error_model="numpy"``: a division by zero gives the IEEE
 inf/NaN instead of raising, so a run that overflows carries non-finite values,
-is detected and stopped, and cannot abort a batch). The equations, units and guards are those of the readable
-modules they mirror, which keep the derivations:
+is detected and stopped, and cannot abort a batch). The equations themselves are not written here: each is
+one function of the core module that derives it (mixer, rigid-body accelerations, channel inputs, the CNFTSM
+law, desired attitude, allocation, the adaptation step, smootherstep, the quaternion round trip, body twist,
+unwrap), compiled through :mod:`.equations`; the kernels lay them out over the state rows and loops of the
+modules they mirror:
 
 * plant: :mod:`quad_gpebo_control.model` (model, mixer), :mod:`quad_sim.plant`
   (RK4, input held), :mod:`quad_gpebo_control.profiles` (piece tables);
@@ -55,20 +58,28 @@ from numba import njit, prange
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from ..control.allocation import rotor_speed, squared_speed_demands
+from ..control.cnftsm import channel_law, desired_attitude
+from ..frames import _rates_to_body, _rates_to_euler, attitude_trig as trig_of, body_to_world, nearest_turn, \
+    quaternion_round_trip as round_trip, world_to_body
+from ..model import accelerations, channel_inputs as channel_inputs_of, coupling_coefficients, drag_coefficients, \
+    lumped_disturbance as lumped_of, rotor_mix
+from ..numerics import clip
+from ..observers import OBSERVER_CODES
+from ..observers.gpebo import adaptation_step
+from ..observers.restarting import smootherstep
+from . import equations  # noqa: F401  (the core's equations, compiled: before any kernel below compiles)
 from .libm import bind_math
 
 bind_math()  # glibc's pow, atan2, asin without their wrappers (the same values): before any kernel loads
-
-SQRT2_2 = math.sqrt(2.0) / 2.0
-_S4 = math.sqrt(2.0) / 4.0
-SIGNAL_LIMIT = 1e6
-TINY_DELTA = 1e-150
 
 # ---- body rows (one per model): the coefficients and what follows from them
 B_MASS, B_G, B_IX, B_IY, B_IZ, B_L, B_KT, B_KC, B_CT, B_CM = range(10)
 B_DRAG = 10  # 6: A_i per channel
 B_COUP = 16  # 3: (I_y - I_z)/I_x, (I_z - I_x)/I_y, (I_x - I_y)/I_z
 B_SIZE = 19
+
+GPEBO, ESO = OBSERVER_CODES["gpebo"], OBSERVER_CODES["eso"]  # (the third, "none": the finite difference)
 
 # ---- per-run state row
 ST_X = 0  # 12 plant state
@@ -122,7 +133,7 @@ W_ATT = 85  # 6: command filter values, rates, accelerations of phi_d, theta_d (
 W_SIZE = 91
 
 # ---- observer configuration vector
-O_KIND = 0  # 0 gpebo, 1 eso, 2 none (finite difference)
+O_KIND = 0  # observers.OBSERVER_CODES
 O_PERIOD = 1
 O_LAM = 2
 O_H = 3  # GPEBO substep h = period / substeps
@@ -248,36 +259,6 @@ def at(typingctx, v, index):
 
 
 @njit(cache=True, error_model="numpy")
-def clip(v, low, high):
-    """``low if v < low else high if v > high else v`` (NaN passes through)."""
-    if v < low:
-        return low
-    if v > high:
-        return high
-    return v
-
-
-@njit(cache=True, error_model="numpy")
-def odd_power(v, r):
-    """Real odd root power ``sign(v) |v|**r`` (``r = a/b``, a and b odd); 0 at v = 0."""
-    if v != 0.0:
-        return math.copysign(abs(v) ** r, v)
-    return 0.0
-
-
-@njit(cache=True, error_model="numpy")
-def even_power(v, r):
-    """Real power ``|v|**r`` (``r = a/b``, a even, b odd): never negative."""
-    return abs(v) ** r
-
-
-@njit(cache=True, error_model="numpy")
-def sat(s, d):
-    """``sat(S, d)``: ``sign(S)`` for ``|S| > d``, ``S/d`` inside."""
-    return clip(s / d, -1.0, 1.0)
-
-
-@njit(cache=True, error_model="numpy")
 def finite(v):
     return math.isfinite(v)
 
@@ -329,29 +310,16 @@ def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
     """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_gpebo_control.model.RigidBody`)."""
     out[B_MASS], out[B_G], out[B_IX], out[B_IY], out[B_IZ] = mass, gravity, ix, iy, iz
     out[B_L], out[B_KT], out[B_KC], out[B_CT], out[B_CM] = arm, k_t, k_c, c_t, c_m
-    kt_m = -k_t / mass
-    out[B_DRAG + 0] = kt_m
-    out[B_DRAG + 1] = kt_m
-    out[B_DRAG + 2] = kt_m
-    out[B_DRAG + 3] = -k_c * arm / ix
-    out[B_DRAG + 4] = -k_c * arm / iy
-    out[B_DRAG + 5] = -k_c / iz
-    out[B_COUP + 0] = (iy - iz) / ix
-    out[B_COUP + 1] = (iz - ix) / iy
-    out[B_COUP + 2] = (ix - iy) / iz
+    drag = drag_coefficients(mass, ix, iy, iz, arm, k_t, k_c)
+    for j in range(6):
+        out[B_DRAG + j] = drag[j]
+    out[B_COUP], out[B_COUP + 1], out[B_COUP + 2] = coupling_coefficients(ix, iy, iz)
 
 
 @njit(cache=True, error_model="numpy")
 def mixer(w1, w2, w3, w4, body):
-    """Rotor speeds w (4) -> (U1, U2, U3, U4): ``U1 = C_T sum s_i``, ``U2 = sqrt2/2 l C_T (-s1 + s2 + s3 - s4)``,
-    ``U3 = sqrt2/2 l C_T (s1 - s2 + s3 - s4)``, ``U4 = C_m (s1 + s2 - s3 - s4)``, ``s_i = w_i |w_i|``."""
-    s1 = w1 * abs(w1)
-    s2 = w2 * abs(w2)
-    s3 = w3 * abs(w3)
-    s4 = w4 * abs(w4)
-    lct = SQRT2_2 * body[B_L] * body[B_CT]
-    return (body[B_CT] * (s1 + s2 + s3 + s4), lct * (-s1 + s2 + s3 - s4), lct * (s1 - s2 + s3 - s4),
-            body[B_CM] * (s1 + s2 - s3 - s4))
+    """Rotor speeds -> (U1, U2, U3, U4) for a body row (:func:`quad_gpebo_control.model.rotor_mix`)."""
+    return rotor_mix(w1, w2, w3, w4, body[B_L], body[B_CT], body[B_CM])
 
 
 @njit(cache=True, error_model="numpy")
@@ -420,20 +388,24 @@ def derivative(body, xs, xr, a, ext, out, orow):
     """``dx/dt`` at the state ``xs[xr]`` into ``out[orow]`` (rows of 2-D arrays), the paper's model
     (:meth:`quad_gpebo_control.model.RigidBody.derivative`); ``a`` = (U1/m, U2/I_x, U3/I_y, U4/I_z) (the inputs
     are held over the step: :func:`plant_step` divides once), ``ext`` the 6 disturbance accelerations."""
-    phi, theta, psi = xs[xr, 3], xs[xr, 4], xs[xr, 5]
     vx, vy, vz, p, q, r = xs[xr, 6], xs[xr, 7], xs[xr, 8], xs[xr, 9], xs[xr, 10], xs[xr, 11]
-    sphi, cphi, stheta, ctheta = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    spsi, cpsi = math.sin(psi), math.cos(psi)
-    thrust = a[0]
-    cs = cphi * stheta
+    acc = accelerations(xs[xr, 3], xs[xr, 4], xs[xr, 5], vx, vy, vz, p, q, r, a[0], a[1], a[2], a[3], drag_of(body),
+                        coupling_of(body), body[B_G], ext)
     o = orow
     out[o, 0], out[o, 1], out[o, 2], out[o, 3], out[o, 4], out[o, 5] = vx, vy, vz, p, q, r
-    out[o, 6] = body[B_DRAG + 0] * vx + thrust * (cs * cpsi + spsi * sphi) + ext[0]
-    out[o, 7] = body[B_DRAG + 1] * vy + thrust * (cs * spsi - cpsi * sphi) + ext[1]
-    out[o, 8] = body[B_DRAG + 2] * vz + thrust * cphi * ctheta - body[B_G] + ext[2]
-    out[o, 9] = body[B_DRAG + 3] * p + a[1] + body[B_COUP + 0] * q * r + ext[3]
-    out[o, 10] = body[B_DRAG + 4] * q + a[2] + body[B_COUP + 1] * p * r + ext[4]
-    out[o, 11] = body[B_DRAG + 5] * r + a[3] + body[B_COUP + 2] * p * q + ext[5]
+    out[o, 6], out[o, 7], out[o, 8], out[o, 9], out[o, 10], out[o, 11] = acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def drag_of(body):
+    """``A_i`` (6-tuple) of a body row."""
+    return (body[B_DRAG], body[B_DRAG + 1], body[B_DRAG + 2], body[B_DRAG + 3], body[B_DRAG + 4], body[B_DRAG + 5])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def coupling_of(body):
+    """The gyroscopic coupling coefficients (3-tuple) of a body row."""
+    return body[B_COUP], body[B_COUP + 1], body[B_COUP + 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -480,98 +452,57 @@ def plant_step(body, x, omega, period, substeps, limited, wmax, prof, kk, fam_ga
 
 @njit(cache=True, error_model="numpy")
 def lumped_disturbance(body, x, ext, out):
-    """The paper's eta_2: ``[F_d, tau_d + gyroscopic coupling]`` (6)."""
-    p, q, r = x[9], x[10], x[11]
-    out[0], out[1], out[2] = ext[0], ext[1], ext[2]
-    out[3] = ext[3] + body[B_COUP + 0] * q * r
-    out[4] = ext[4] + body[B_COUP + 1] * p * r
-    out[5] = ext[5] + body[B_COUP + 2] * p * q
+    """The paper's eta_2 (:func:`quad_gpebo_control.model.lumped_disturbance`) into ``out`` (6)."""
+    out[0], out[1], out[2], out[3], out[4], out[5] = lumped_of(ext, x[9], x[10], x[11], coupling_of(body))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def attitude_trig(phi, theta, psi, tr, o):
-    """``tr[o:o+6] = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)``."""
-    tr[o], tr[o + 1], tr[o + 2], tr[o + 3] = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    tr[o + 4], tr[o + 5] = math.sin(psi), math.cos(psi)
+    """``tr[o:o+6]`` = :func:`quad_gpebo_control.frames.attitude_trig`."""
+    tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5] = trig_of(phi, theta, psi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def trig_at(tr, o):
+    """The 6-tuple ``tr[o:o+6]`` (:func:`attitude_trig`)."""
+    return tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def channel_inputs(body, u, tr, o):
-    """Known input ``b_i`` of each channel (6-tuple): ``U1/m`` times the body z axis (minus g on z), ``U2/I_x`` ...
+    """Known input ``b_i`` of each channel (6-tuple, :func:`quad_gpebo_control.model.channel_inputs`).
 
     ``u`` = (U1..U4); ``tr[o:o+6]``: :func:`attitude_trig` of the attitude.
     """
-    sphi, cphi, stheta, ctheta, spsi, cpsi = tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5]
-    cs = cphi * stheta
-    tx, ty, tz = cs * cpsi + spsi * sphi, cs * spsi - cpsi * sphi, cphi * ctheta
-    a = u[0] / body[B_MASS]
-    return (a * tx, a * ty, a * tz - body[B_G], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ])
+    return channel_inputs_of(u[0], u[1], u[2], u[3], trig_at(tr, o), body[B_MASS], body[B_G], body[B_IX],
+                             body[B_IY], body[B_IZ])
 
 
 # ---------------------------------------------------------------- measurement as the nodes see it
 
 @njit(cache=True, error_model="numpy")
 def quaternion_round_trip(phi, theta, psi, out):
-    """Euler -> quaternion -> Euler (:mod:`quad_gpebo_control.ros.codec`): the attitude a node reads."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    x = sr * cp * cy - cr * sp * sy
-    y = cr * sp * cy + sr * cp * sy
-    z = cr * cp * sy - sr * sp * cy
-    w = cr * cp * cy + sr * sp * sy
-    n2 = x * x + y * y + z * z + w * w
-    if abs(n2 - 1.0) > 1e-12:
-        n = math.sqrt(n2)
-        x, y, z, w = x / n, y / n, z / n, w / n
-    r32 = 2.0 * (w * x + y * z)
-    r33 = 1.0 - 2.0 * (x * x + y * y)
-    r31 = 2.0 * (x * z - w * y)
-    r21 = 2.0 * (w * z + x * y)
-    r11 = 1.0 - 2.0 * (y * y + z * z)
-    out[0] = math.atan2(r32, r33)
-    out[1] = math.atan2(-r31, math.sqrt(r32 * r32 + r33 * r33))
-    out[2] = math.atan2(r21, r11)
+    """:func:`quad_gpebo_control.frames.quaternion_round_trip` into ``out`` (3): the attitude a node reads."""
+    out[0], out[1], out[2] = round_trip(phi, theta, psi)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def body_twist(tr, o, velocity, out):
-    """``(R^T v, p, q, r)`` from the core's velocity (the observer node's odometry twist); ``tr[o:o+6]``: the
-    pose's :func:`attitude_trig`."""
-    sf, cf, st, ct, sp, cp = tr[o], tr[o + 1], tr[o + 2], tr[o + 3], tr[o + 4], tr[o + 5]
-    vx, vy, vz = velocity[0], velocity[1], velocity[2]
-    dphi, dtheta, dpsi = velocity[3], velocity[4], velocity[5]
-    a, b = cp * st, sp * st
-    out[0] = cp * ct * vx + sp * ct * vy - st * vz
-    out[1] = (a * sf - sp * cf) * vx + (b * sf + cp * cf) * vy + ct * sf * vz
-    out[2] = (a * cf + sp * sf) * vx + (b * cf - cp * sf) * vy + ct * cf * vz
-    out[3] = dphi - st * dpsi
-    out[4] = cf * dtheta + sf * ct * dpsi
-    out[5] = -sf * dtheta + cf * ct * dpsi
+    """``(R^T v, p, q, r)`` from the core's velocity (the observer node's odometry twist,
+    :func:`quad_gpebo_control.frames.body_twist`); ``tr[o:o+6]``: the pose's :func:`attitude_trig`."""
+    trig = trig_at(tr, o)
+    out[0], out[1], out[2] = world_to_body(trig, velocity)
+    out[3], out[4], out[5] = _rates_to_body(trig[0], trig[1], trig[2], trig[3], velocity[3], velocity[4],
+                                            velocity[5])
 
 
 @njit(cache=True, error_model="numpy")
 def core_velocity(pose, twist, out):
-    """World velocity + Euler rates from a body twist at ``pose`` (the controller node's reading)."""
-    u, v, w, p, q, r = twist[0], twist[1], twist[2], twist[3], twist[4], twist[5]
-    phi, theta, psi = pose[3], pose[4], pose[5]
-    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), \
-        math.cos(psi)
-    a, b = cp * st, sp * st
-    out[0] = cp * ct * u + (a * sf - sp * cf) * v + (a * cf + sp * sf) * w
-    out[1] = sp * ct * u + (b * sf + cp * cf) * v + (b * cf - cp * sf) * w
-    out[2] = -st * u + ct * sf * v + ct * cf * w
-    c = sf * q + cf * r
-    out[3] = p + st * c / ct
-    out[4] = cf * q - sf * r
-    out[5] = c / ct
-
-
-@njit(cache=True, error_model="numpy")
-def unwrap(angle, previous):
-    """``angle + 2 pi n`` closest to ``previous``."""
-    two_pi = 2.0 * math.pi
-    return angle + two_pi * round((previous - angle) / two_pi)
+    """World velocity + Euler rates from a body twist at ``pose`` (the controller node's reading,
+    :func:`quad_gpebo_control.frames.world_velocity`)."""
+    trig = trig_of(pose[3], pose[4], pose[5])
+    out[0], out[1], out[2] = body_to_world(trig, twist)
+    out[3], out[4], out[5] = _rates_to_euler(trig[0], trig[1], trig[2], trig[3], twist[3], twist[4], twist[5])
 
 
 @njit(cache=True, error_model="numpy")
@@ -705,20 +636,6 @@ def gpebo_reset(oc, st, base, y, est, eo):
         st[base + G_LAST + m] = est[eo + m]
 
 
-@njit(cache=True, error_model="numpy")
-def adaptation_step(gamma, det, h):
-    """``(g, g/Delta)`` of the exact update-law step, ``g = -expm1(-gamma Delta^2 h)``.
-
-    Guards: ``g/Delta -> gamma Delta h`` for ``|Delta| < 1e-150``; an overflowing
-    ``gamma Delta^2 h`` gives ``g = 1``; a non-finite ``Delta`` gives ``(0, 0)``.
-    """
-    if not math.isfinite(det):
-        return 0.0, 0.0
-    a = gamma * det * det * h
-    g = -math.expm1(-a)
-    return g, (gamma * det * h if abs(det) < TINY_DELTA else g / det)
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def regressor_step(m_reg, m_cols, j, reg_w, st, reg, ws):
     """One (sub)step of DREM regressor ``j`` at ``st[reg:]``: ``z <- e^{M h} z``, ``delta`` filtered,
@@ -800,16 +717,6 @@ def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo,
                 est[eo + m] = st[base + G_LAST + m]
     for m in range(12):
         st[base + G_LAST + m] = est[eo + m]
-
-
-@njit(cache=True, error_model="numpy")
-def smootherstep(s):
-    """``s^3 (10 - 15 s + 6 s^2)`` on [0, 1], 0 below and 1 above."""
-    if s <= 0.0:
-        return 0.0
-    if s >= 1.0:
-        return 1.0
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 @njit(cache=True, error_model="numpy")
@@ -918,12 +825,12 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est
     kind = oc[O_KIND]
     attitude_trig(y[3], y[4], y[5], ws, W_TR)
     if st[ST_STARTED] == 0.0:
-        if kind == 0.0:
+        if kind == GPEBO:
             if oc[O_RESTARTING] != 0.0:
                 restarting_reset(oc, st, y, est)
             else:
                 gpebo_reset(oc, st, ST_OBS + R_SLOTS, y, est, 0)
-        elif kind == 1.0:
+        elif kind == ESO:
             eso_reset(st, y, est)
         else:
             fd_reset(st, y, est)
@@ -932,12 +839,12 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est
         u = mixer(st[ST_OMEGA], st[ST_OMEGA + 1], st[ST_OMEGA + 2], st[ST_OMEGA + 3], obs_body)
         b0 = channel_inputs(obs_body, u, st, ST_TRIG)  # the previous pose's attitude
         b1 = channel_inputs(obs_body, u, ws, W_TR)
-        if kind == 0.0:
+        if kind == GPEBO:
             if oc[O_RESTARTING] != 0.0:
                 restarting_update(oc, m_chan, m_reg, m_cols, reg_w, st, y, b0, b1, est, ws)
             else:
                 gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, ST_OBS + R_SLOTS, y, b0, b1, est, 0, ws)
-        elif kind == 1.0:
+        elif kind == ESO:
             eso_update(m_eso, m_cols, st, y, b0, b1, est, ws)
         else:
             fd_update(oc, st, y, est)
@@ -950,21 +857,12 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est
 
 @njit(cache=True, error_model="numpy")
 def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
-    """Required channel input ``b`` and surface ``S`` of channel i (0..5), the corrected-sign law:
-
-    ``S = e + e^{m/n}/alpha + e'^{p/q}/beta``,
-    ``b = x1_d'' - A x2_hat - eta_hat - beta q/p e'^{2-p/q}(1 + m/(alpha n) e^{m/n-1}) - k1 S - k2 sat(S, d)``,
-    with ``e``, ``e'``, ``x2_hat``, ``eta_hat`` and ``x1_d''`` clipped to ``+-SIGNAL_LIMIT`` first.
-    """
-    ref_acc = clip(ref_acc, -SIGNAL_LIMIT, SIGNAL_LIMIT)  # huge for a command filter started at a huge attitude
-    e = clip(e, -SIGNAL_LIMIT, SIGNAL_LIMIT)
-    edot = clip(edot, -SIGNAL_LIMIT, SIGNAL_LIMIT)
-    x2_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
-    eta_hat = clip(eta_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
-    s = e + odd_power(e, cc[C_EMN + i]) / cc[C_ALPHA + i] + odd_power(edot, cc[C_EPQ + i]) / cc[C_BETA + i]
-    shaping = cc[C_QP + i] * odd_power(edot, cc[C_E2PQ + i]) * (1.0 + cc[C_MN + i] * even_power(e, cc[C_EMN1 + i]))
-    b = ref_acc - drag * x2_hat - eta_hat - shaping - cc[C_K1 + i] * s - cc[C_K2 + i] * sat(s, cc[C_D])
-    return b, s
+    """Required channel input ``b`` and surface ``S`` of channel i (0..5):
+    :func:`quad_gpebo_control.control.cnftsm.channel_law` with the gains ``cc[C_ALPHA + 6 j + i]``, j in
+    :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
+    gains = (cc[C_ALPHA + i], cc[C_BETA + i], cc[C_K1 + i], cc[C_K2 + i], cc[C_MN + i], cc[C_QP + i],
+             cc[C_EMN + i], cc[C_EMN1 + i], cc[C_EPQ + i], cc[C_E2PQ + i])
+    return channel_law(e, edot, ref_acc, drag, x2_hat, eta_hat, gains, cc[C_D])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -1005,17 +903,10 @@ def command_filter_step(cc, st, c_phi, c_theta, phi, theta, out, o):
 def allocate(cc, body, out):
     """Rotor speeds ``out[0, :4]`` for U ``out[1, :4]``: the paper's inverse mixer, then signed or limited
     square roots."""
-    lct = body[B_L] * body[B_CT]
-    v0, v1, v2, v3 = out[1, 0] / body[B_CT], out[1, 1] / lct, out[1, 2] / lct, out[1, 3] / body[B_CM]
-    w2 = (0.25 * v0 + -_S4 * v1 + _S4 * v2 + 0.25 * v3,
-          0.25 * v0 + _S4 * v1 + -_S4 * v2 + 0.25 * v3,
-          0.25 * v0 + _S4 * v1 + _S4 * v2 + -0.25 * v3,
-          0.25 * v0 + -_S4 * v1 + -_S4 * v2 + -0.25 * v3)
+    w2 = squared_speed_demands(out[1, 0], out[1, 1], out[1, 2], out[1, 3], body[B_L], body[B_CT], body[B_CM])
+    limited = cc[C_LIMITED] != 0.0
     for i in range(4):
-        if cc[C_LIMITED] != 0.0:
-            out[0, i] = math.sqrt(clip(w2[i], 0.0, cc[C_WMAX2]))
-        else:
-            out[0, i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
+        out[0, i] = rotor_speed(w2[i], limited, cc[C_WMAX2])
 
 
 @njit(cache=True, error_model="numpy")
@@ -1058,13 +949,8 @@ def control_law(cc, ctl_body, st, t, y, est, out, ws):
         ws[W_UPOS + i] = b
         out[4, i] = s
     # desired thrust and attitude (guards: thrust floor, clipped arcsin argument)
-    ux, uy, uz = ws[W_UPOS], ws[W_UPOS + 1], ws[W_UPOS + 2]
-    a_z = uz + ctl_body[B_G]
-    vz = a_z if a_z >= cc[C_FLOOR] else cc[C_FLOOR]
-    norm = math.sqrt(ux * ux + uy * uy + vz * vz)
-    spsi, cpsi = math.sin(y[5]), math.cos(y[5])
-    phi_c = math.asin(clip((ux * spsi - uy * cpsi) / norm, -1.0, 1.0))
-    theta_c = math.atan((ux * cpsi + uy * spsi) / vz)
+    norm, phi_c, theta_c = desired_attitude(ws[W_UPOS], ws[W_UPOS + 1], ws[W_UPOS + 2], y[5], ctl_body[B_G],
+                                            cc[C_FLOOR])
     att = W_ATT
     command_filter_step(cc, st, phi_c, theta_c, y[3], y[4], ws, att)
     out[1, 0] = ctl_body[B_MASS] * norm
@@ -1168,7 +1054,7 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m
         if nodes:  # the observer node reads the pose message: quaternion round trip, yaw unwrapped
             quaternion_round_trip(y[3], y[4], y[5], rt)
             y[3], y[4] = rt[0], rt[1]
-            y[5] = unwrap(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
+            y[5] = nearest_turn(rt[2], st[ST_PSI_PREV]) if st[ST_HAS_PSI] != 0.0 else rt[2]
             st[ST_PSI_PREV], st[ST_HAS_PSI] = y[5], 1.0
         # 2. observer, 3. controller (the reference at t_k from the batch's table)
         observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est, ws)
@@ -1183,7 +1069,7 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m
             core_velocity(yc, twist, est_c)
             for i in range(6, 12):
                 est_c[i] = est[i]
-            yc[5] = unwrap(rt[2], st[ST_CPSI_PREV]) if st[ST_HAS_CPSI] != 0.0 else rt[2]
+            yc[5] = nearest_turn(rt[2], st[ST_CPSI_PREV]) if st[ST_HAS_CPSI] != 0.0 else rt[2]
             control_law(cc, ctl_body, st, t, yc, est_c, out, ws)
             st[ST_CPSI_PREV], st[ST_HAS_CPSI] = yc[5], 1.0
         else:

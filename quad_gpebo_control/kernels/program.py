@@ -22,7 +22,7 @@ from quad_gpebo_control.profiles import Constant, Ramp, Sine, Step, parse_piece
 
 from ..control.command_filter import CommandFilter
 from ..control.cnftsm import SlidingModeLoop
-from ..observers import Eso, FiniteDifference, Gpebo, RestartingGpebo, make_observer
+from ..observers import OBSERVER_CODES, Eso, FiniteDifference, Gpebo, RestartingGpebo, make_observer
 from . import core
 
 __all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario"]
@@ -184,7 +184,7 @@ def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
     m_eso = np.zeros((6, 3, 7))
     oc[core.O_PERIOD] = period
     if isinstance(obs, (Gpebo, RestartingGpebo)):
-        oc[core.O_KIND] = 0.0
+        oc[core.O_KIND] = OBSERVER_CODES["gpebo"]
         g = obs.params
         if isinstance(obs, RestartingGpebo):
             oc[core.O_RESTARTING] = 1.0
@@ -204,11 +204,11 @@ def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
             m_chan[i] = gp.steps[i].matrix
             oc[core.O_REG_OF + i] = next(j for j, reg in enumerate(gp._unique) if reg is gp.regressors[i])
     elif isinstance(obs, Eso):
-        oc[core.O_KIND] = 1.0
+        oc[core.O_KIND] = OBSERVER_CODES["eso"]
         for i in range(6):
             m_eso[i] = obs.steps[i].matrix
     elif isinstance(obs, FiniteDifference):
-        oc[core.O_KIND] = 2.0
+        oc[core.O_KIND] = OBSERVER_CODES["none"]
     else:
         raise TypeError(f"no kernel for observer {obs!r}")
     m_chan, m_reg, m_eso, m_cols = row_tables(m_chan, m_reg, m_eso)

@@ -9,9 +9,12 @@ from .gpebo import Gpebo
 from .restarting import RestartingGpebo
 
 __all__ = ["Estimate", "Observer", "LinearStep", "Gpebo", "RestartingGpebo", "Eso", "FiniteDifference",
-           "make_observer", "OBSERVER_KINDS"]
+           "make_observer", "OBSERVER_KINDS", "OBSERVER_CODES"]
 
 OBSERVER_KINDS = {"gpebo": Gpebo, "eso": Eso, "none": FiniteDifference}
+OBSERVER_CODES = {kind: code for code, kind in enumerate(OBSERVER_KINDS)}
+"""The integer code of each observer kind in compiled code (the kernels, the continuous loop): 0 gpebo, 1 eso,
+2 none."""
 
 
 def make_observer(params, drag, period: float | None = None) -> Observer:

@@ -144,8 +144,13 @@ def test_the_kernels_math_calls_give_pythons_values_bit_for_bit():
     closed-loop comparisons above)."""
     import math
 
+    from numba import njit
+
+    from quad_gpebo_control import numerics
     from quad_gpebo_control.kernels import core, libm
 
+    odd_power = njit(error_model="numpy")(lambda v, r: numerics.odd_power(v, r))  # the kernels' compiled float path
+    even_power = njit(error_model="numpy")(lambda v, r: numerics.even_power(v, r))
     if sys.platform.startswith("linux"):
         assert set(libm.BOUND) == {"pow", "atan2", "asin"}
     rng = np.random.default_rng(7)
@@ -153,9 +158,9 @@ def test_the_kernels_math_calls_give_pythons_values_bit_for_bit():
                              [0.0, -0.0, 5e-324, -5e-324, 1e-310, 1e-160, 1e6, -1e6, math.nan, 1.0, -1.0]])
     for r in (7 / 5, 2 / 5, 15 / 13, 11 / 13, 9 / 5, 4 / 5, 5 / 3, 1 / 3):
         for v in values:
-            got, want = core.odd_power(v, r), (math.copysign(abs(v) ** r, v) if v else 0.0)
+            got, want = odd_power(v, r), (math.copysign(abs(v) ** r, v) if v else 0.0)
             assert got == want or (math.isnan(got) and math.isnan(want)), (v, r)
-            got, want = core.even_power(v, r), abs(v) ** r
+            got, want = even_power(v, r), abs(v) ** r
             assert got == want or (math.isnan(got) and math.isnan(want)), (v, r)
     rt = np.empty(3)
     for phi, theta, psi in zip(values[:300] % 3.0, values[300:600] % 1.5, values[600:900] % 6.0):
