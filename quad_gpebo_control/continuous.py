@@ -80,6 +80,7 @@ from quad_gpebo_control.model import RigidBody
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
 from .control.allocation import rotor_speed, squared_speed_demands
 from .control.cnftsm import GAIN_FIELDS, SlidingModeLoop, channel_law, desired_attitude
+from .control.command_filter import filter_acceleration, filter_step
 from .control.trajectories import make_trajectory
 from .frames import attitude_trig
 from .kernels import equations  # noqa: F401  (the core's equations, compiled: before the kernels below compile)
@@ -247,8 +248,8 @@ def _control(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,
     w2, zw = wn * wn, 2.0 * zeta * wn
     att = np.array([filt[0], filt[2], ref[t_idx, 9]])
     rate = np.array([filt[1], filt[3], ref[t_idx, 10]])
-    acc = np.array([w2 * (phi_c - filt[0]) - zw * filt[1], w2 * (theta_c - filt[2]) - zw * filt[3],
-                    ref[t_idx, 11]])
+    acc = np.array([filter_acceleration(filt[0], filt[1], phi_c, w2, zw),
+                    filter_acceleration(filt[2], filt[3], theta_c, w2, zw), ref[t_idx, 11]])
     for i in range(3):
         out_surf[i] = s[i]
     u, w = _attitude_speeds(t_idx, x, out_vel, out_dist, ref, cg, cbody, ctrl, norm, att, rate, acc, out_surf)
@@ -290,10 +291,11 @@ def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, p
     _plant_derivative(x, _mixer(wlim, pbody), ext[t_idx], pbody, out)
     wn, zeta = ctrl[2], ctrl[3]
     if filt_ode:
+        w2, zw = wn * wn, 2.0 * zeta * wn
         out[12] = x[13]
-        out[13] = wn * wn * (phi_c - x[12]) - 2.0 * zeta * wn * x[13]
+        out[13] = filter_acceleration(x[12], x[13], phi_c, w2, zw)
         out[14] = x[15]
-        out[15] = wn * wn * (theta_c - x[14]) - 2.0 * zeta * wn * x[15]
+        out[15] = filter_acceleration(x[14], x[15], theta_c, w2, zw)
     else:
         for k in range(12, 16):
             out[k] = 0.0
@@ -327,6 +329,7 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
     k4 = np.empty(n)
     xs = np.empty(n)
     c_held = np.array([np.nan, np.nan])
+    coefficients = (fmap[0, 0], fmap[0, 1], fmap[1, 0], fmap[1, 1], fmap[0, 2], fmap[1, 2], fmap[0, 3], fmap[1, 3])
     c_prev = np.zeros(2)
     for i in range(6):
         gain[i] = 1.0 / (1.0 - (1.0 - rho if nu[i] > 1.0 - rho else nu[i]))
@@ -348,10 +351,9 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
                 # the sampled loop's filter map, then the law again with the stepped filter
                 for m in range(2):
                     c = phi_c if m == 0 else theta_c
-                    v, rr = x[12 + 2 * m], x[13 + 2 * m]
                     if k > 0:
-                        x[12 + 2 * m] = fmap[0, 0] * v + fmap[0, 1] * rr + fmap[0, 2] * c_prev[m] + fmap[0, 3] * c
-                        x[13 + 2 * m] = fmap[1, 0] * v + fmap[1, 1] * rr + fmap[1, 2] * c_prev[m] + fmap[1, 3] * c
+                        x[12 + 2 * m], x[13 + 2 * m] = filter_step(x[12 + 2 * m], x[13 + 2 * m], c_prev[m], c,
+                                                                   coefficients)
                 c_prev[0], c_prev[1] = phi_c, theta_c
                 filt = x[12:16].copy()
                 phi_c, theta_c, _, _ = _control(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, wf, filt,

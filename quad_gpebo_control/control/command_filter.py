@@ -47,7 +47,22 @@ import numpy as np
 from ..numerics import foh_discretise
 from ..params.schema import FILTER_SCHEMES, FILTER_STARTS
 
-__all__ = ["CommandFilter", "filter_map"]
+__all__ = ["CommandFilter", "filter_map", "filter_step", "filter_acceleration"]
+
+
+def filter_step(v, r, c_prev, c, coefficients) -> tuple:
+    """One step ``s_k = Phi s_{k-1} + Gamma0 c_{k-1} + Gamma1 c_k`` of one command, ``s = (v, r)``.
+
+    ``coefficients`` = ``(p00, p01, p10, p11, a0, a1, b0, b1)``: ``Phi`` by rows, ``Gamma0``, ``Gamma1``.
+    Operators only: floats, (B,) arrays, and compiled by the kernels.
+    """
+    p00, p01, p10, p11, a0, a1, b0, b1 = coefficients
+    return p00 * v + p01 * r + a0 * c_prev + b0 * c, p10 * v + p11 * r + a1 * c_prev + b1 * c
+
+
+def filter_acceleration(v, r, c, w2, zw):
+    """The filter's acceleration ``w_n^2 (c - v) - 2 zeta w_n r`` (``w2 = w_n^2``, ``zw = 2 zeta w_n``)."""
+    return w2 * (c - v) - zw * r
 
 
 def filter_map(natural_frequency: float, damping: float, period: float,
@@ -90,6 +105,8 @@ class CommandFilter:
         self.start, self.scheme = start, scheme
         phi, g0, g1 = filter_map(natural_frequency, damping, period, scheme)
         self.phi, self.gamma0, self.gamma1 = phi.tolist(), g0.tolist(), g1.tolist()
+        (p00, p01), (p10, p11) = self.phi
+        self.coefficients = (p00, p01, p10, p11, *self.gamma0, *self.gamma1)  # filter_step's order
         self.state: list[list] | None = None  # per command: [value, rate]
         self.previous: list | None = None  # the commands of the previous call
 
@@ -107,14 +124,11 @@ class CommandFilter:
         if self.state is None:
             self.reset(commands, attitude)
         else:
-            (p00, p01), (p10, p11) = self.phi
-            a0, a1 = self.gamma0
-            b0, b1 = self.gamma1
-            self.state = [[p00 * v + p01 * r + a0 * cp + b0 * c, p10 * v + p11 * r + a1 * cp + b1 * c]
+            self.state = [list(filter_step(v, r, cp, c, self.coefficients))
                           for (v, r), cp, c in zip(self.state, self.previous, commands)]
             self.previous = list(commands)
         w2, zw = self.wn ** 2, 2.0 * self.zeta * self.wn
         values = [v for v, _ in self.state]
         rates = [r for _, r in self.state]
-        accels = [w2 * (c - v) - zw * r for (v, r), c in zip(self.state, commands)]
+        accels = [filter_acceleration(v, r, c, w2, zw) for (v, r), c in zip(self.state, commands)]
         return values, rates, accels

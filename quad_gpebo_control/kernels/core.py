@@ -60,13 +60,14 @@ from numba.extending import intrinsic
 
 from ..control.allocation import rotor_speed, squared_speed_demands
 from ..control.cnftsm import channel_law, desired_attitude
+from ..control.command_filter import filter_acceleration, filter_step
 from ..frames import _rates_to_body, _rates_to_euler, attitude_trig as trig_of, body_to_world, nearest_turn, \
     quaternion_round_trip as round_trip, world_to_body
 from ..model import accelerations, channel_inputs as channel_inputs_of, coupling_coefficients, drag_coefficients, \
     lumped_disturbance as lumped_of, rotor_mix
 from ..numerics import clip
 from ..observers import OBSERVER_CODES
-from ..observers.gpebo import adaptation_step
+from ..observers.gpebo import drem_step, lre_update
 from ..observers.restarting import smootherstep
 from . import equations  # noqa: F401  (the core's equations, compiled: before any kernel below compiles)
 from .libm import bind_math
@@ -643,16 +644,13 @@ def regressor_step(m_reg, m_cols, j, reg_w, st, reg, ws):
     for m in range(8):
         ws[W_Z + m] = st[reg + m]
     linear_step(m_reg, m_cols, LS_REG, j, ws, W_Z, st, reg)
-    kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
-    p0 = kf11 * kf11 + kf21 * kf21
-    p1 = kf11 * kf12 + kf21 * kf22
-    p2 = kf12 * kf12 + kf22 * kf22
-    phi, c0, c1 = reg_w[j, 0], reg_w[j, 1], reg_w[j, 2]
-    st[reg + 8] = phi * st[reg + 8] + c0 * st[reg + 11] + c1 * p0
-    st[reg + 9] = phi * st[reg + 9] + c0 * st[reg + 12] + c1 * p1
-    st[reg + 10] = phi * st[reg + 10] + c0 * st[reg + 13] + c1 * p2
-    st[reg + 11], st[reg + 12], st[reg + 13] = p0, p1, p2
-    st[reg + 14] = st[reg + 8] * st[reg + 10] - st[reg + 9] * st[reg + 9]
+    kappa_f = (st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7])
+    weights = (reg_w[j, 0], reg_w[j, 1], reg_w[j, 2])
+    delta, products, det = drem_step(kappa_f, (st[reg + 8], st[reg + 9], st[reg + 10]),
+                                     (st[reg + 11], st[reg + 12], st[reg + 13]), weights)
+    st[reg + 8], st[reg + 9], st[reg + 10] = delta
+    st[reg + 11], st[reg + 12], st[reg + 13] = products
+    st[reg + 14] = det
 
 
 @njit(cache=True, error_model="numpy", inline=inlined_into_the_loop)
@@ -666,7 +664,7 @@ def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo,
     h = oc[O_H]
     for m in range(12):
         ws[W_OLD_ETA + m] = st[base + G_ETA + m]
-    phi_r, c0, c1 = oc[O_RPHI], oc[O_RC0], oc[O_RC1]
+    weights = (oc[O_RPHI], oc[O_RC0], oc[O_RC1])
     for sub in range(n):
         w0, w1 = sub / n, (sub + 1) / n
         for j in range(int(oc[O_NREG])):
@@ -682,23 +680,14 @@ def gpebo_update(oc, m_chan, m_reg, m_cols, reg_w, st, base, y, b0, b1, est, eo,
             ws[W_V + 7] = y0 + (y1 - y0) * w1
             linear_step(m_chan, m_cols, LS_CHAN, i, ws, W_V, st, s)
             reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
-            kf11, kf12, kf21, kf22 = st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]
-            p0 = kf11 * st[s + 2] + kf21 * st[s + 3]  # kappa_f^T q_f
-            p1 = kf12 * st[s + 2] + kf22 * st[s + 3]
-            r, pr = base + G_R + 2 * i, base + G_PR + 2 * i
-            st[r] = phi_r * st[r] + c0 * st[pr] + c1 * p0
-            st[r + 1] = phi_r * st[r + 1] + c0 * st[pr + 1] + c1 * p1
-            st[pr], st[pr + 1] = p0, p1
-            # Y = adj(delta) r, then the exact update-law step
-            d11, d12, d22 = st[reg + 8], st[reg + 9], st[reg + 10]
-            y_1 = d22 * st[r] - d12 * st[r + 1]
-            y_2 = -d12 * st[r] + d11 * st[r + 1]
-            g, gain = adaptation_step(oc[O_GAMMA + i], st[reg + 14], h)
-            if g != 0.0 or gain != 0.0:  # else nothing adapts (Delta = 0 or not finite)
-                st[base + G_NU + i] *= 1.0 - g
-                keep = 1.0 - g
-                e = base + G_ETA + 2 * i
-                st[e], st[e + 1] = keep * st[e] + gain * y_1, keep * st[e + 1] + gain * y_2
+            r, pr, e, nu = base + G_R + 2 * i, base + G_PR + 2 * i, base + G_ETA + 2 * i, base + G_NU + i
+            r_new, pr_new, eta_new, st[nu] = lre_update(
+                (st[reg + 4], st[reg + 5], st[reg + 6], st[reg + 7]), (st[s + 2], st[s + 3]), (st[r], st[r + 1]),
+                (st[pr], st[pr + 1]), (st[reg + 8], st[reg + 9], st[reg + 10]), st[reg + 14], (st[e], st[e + 1]),
+                st[nu], oc[O_GAMMA + i], h, weights)
+            st[r], st[r + 1] = r_new
+            st[pr], st[pr + 1] = pr_new
+            st[e], st[e + 1] = eta_new
     for i in range(6):
         st[base + G_Y + i] = y[i]
     gpebo_output(oc, st, base, est, eo)
@@ -885,18 +874,17 @@ def command_filter_step(cc, st, c_phi, c_theta, phi, theta, out, o):
         st[ST_FILT + 2], st[ST_FILT + 3] = v1 + 0.0 * c_theta, 0.0 * c_theta
         st[ST_FILT_ON] = 1.0
     else:
+        coefficients = (cc[f], cc[f + 1], cc[f + 2], cc[f + 3], cc[f + 4], cc[f + 5], cc[f + 6], cc[f + 7])
         for j in range(2):
             c = c_phi if j == 0 else c_theta
-            cp = st[ST_CPREV + j]
-            v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
-            st[ST_FILT + 2 * j] = cc[f] * v + cc[f + 1] * r + cc[f + 4] * cp + cc[f + 6] * c
-            st[ST_FILT + 2 * j + 1] = cc[f + 2] * v + cc[f + 3] * r + cc[f + 5] * cp + cc[f + 7] * c
+            st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1] = filter_step(st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1],
+                                                                      st[ST_CPREV + j], c, coefficients)
     st[ST_CPREV], st[ST_CPREV + 1] = c_phi, c_theta
     for j in range(2):
         c = c_phi if j == 0 else c_theta
         v, r = st[ST_FILT + 2 * j], st[ST_FILT + 2 * j + 1]
         out[o + j], out[o + 2 + j] = v, r
-        out[o + 4 + j] = cc[f + 8] * (c - v) - cc[f + 9] * r
+        out[o + 4 + j] = filter_acceleration(v, r, c, cc[f + 8], cc[f + 9])
 
 
 @njit(cache=True, error_model="numpy", inline="always")

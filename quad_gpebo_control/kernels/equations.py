@@ -25,7 +25,7 @@ import types as pytypes
 from numba.extending import overload, register_jitable
 
 from .. import frames, model, numerics
-from ..control import allocation, cnftsm
+from ..control import allocation, cnftsm, command_filter
 from ..observers import gpebo, restarting
 
 __all__ = ["JIT_OPTIONS", "SHARED"]
@@ -41,8 +41,8 @@ SHARED = (
     model.drag_coefficients, model.coupling_coefficients, model.rotor_mix, model.channel_inputs,
     model.lumped_disturbance, model.accelerations,
     allocation.squared_speed_demands, allocation.rotor_speed,
-    cnftsm.channel_law, cnftsm.desired_attitude,
-    gpebo.adaptation_step, restarting.smootherstep,
+    cnftsm.channel_law, cnftsm.desired_attitude, command_filter.filter_step, command_filter.filter_acceleration,
+    gpebo.adaptation_step, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
 )
 """The equations the kernels and the continuous loop compile (each defined once, in its core module)."""
 

@@ -96,7 +96,7 @@ import numpy as np
 from ..numerics import all_finite, expm, foh_discretise, scalar_foh_weights
 from .base import Estimate, LinearStep
 
-__all__ = ["Gpebo", "DremRegressor", "adaptation_step"]
+__all__ = ["Gpebo", "DremRegressor", "adaptation_step", "drem_step", "lre_update"]
 
 _TINY_DELTA = 1e-150
 
@@ -131,15 +131,10 @@ class DremRegressor:
         self.det = 0.0
 
     def step(self) -> None:
-        """Advance one (sub)step of length h."""
+        """Advance one (sub)step of length h (:func:`drem_step` after the exact step of ``z``)."""
         self.z = z = self._advance(self.z)
-        kf11, kf12, kf21, kf22 = z[4], z[5], z[6], z[7]
-        p = [kf11 * kf11 + kf21 * kf21, kf11 * kf12 + kf21 * kf22, kf12 * kf12 + kf22 * kf22]
-        phi, c0, c1 = self.weights
-        self.delta = [phi * d + c0 * q0 + c1 * q1 for d, q0, q1 in zip(self.delta, self.products, p)]
-        self.products = p
-        d11, d12, d22 = self.delta
-        self.det = d11 * d22 - d12 * d12
+        delta, products, self.det = drem_step((z[4], z[5], z[6], z[7]), self.delta, self.products, self.weights)
+        self.delta, self.products = list(delta), list(products)
 
     @property
     def kappa_f(self) -> tuple[float, float, float, float]:
@@ -150,6 +145,76 @@ class DremRegressor:
         """True once a signal has left the float range (``A > 0`` channels, long enough)."""
         return not (math.isfinite(self.det) and all(math.isfinite(v) for v in self.z)
                     and all(math.isfinite(v) for v in self.delta))
+
+
+def drem_step(kappa_f, delta, products, weights) -> tuple:
+    """The DREM part of one regressor (sub)step, after ``kappa_f`` has stepped.
+
+    ``P = kappa_f^T kappa_f`` (entries ``p11, p12, p22``, symmetric), ``delta`` its filtered value
+    (``delta' = -lam delta + P``, stepped exactly for ``P`` linear over the step: ``delta <- phi delta + c0 P_prev
+    + c1 P`` with ``weights`` = ``(phi, c0, c1)``), and ``Delta = det(delta)``.
+
+    Parameters
+    ----------
+    kappa_f : 4 values
+        ``(kf11, kf12, kf21, kf22)`` at the end of the step.
+    delta, products : 3 values each
+        ``(d11, d12, d22)`` and ``P`` at the start of the step.
+    weights : (phi, c0, c1)
+
+    Returns
+    -------
+    delta, products : 3-tuples at the end of the step
+    det : float
+    """
+    kf11, kf12, kf21, kf22 = kappa_f
+    p0 = kf11 * kf11 + kf21 * kf21
+    p1 = kf11 * kf12 + kf21 * kf22
+    p2 = kf12 * kf12 + kf22 * kf22
+    phi, c0, c1 = weights
+    d11 = phi * delta[0] + c0 * products[0] + c1 * p0
+    d12 = phi * delta[1] + c0 * products[1] + c1 * p1
+    d22 = phi * delta[2] + c0 * products[2] + c1 * p2
+    return (d11, d12, d22), (p0, p1, p2), d11 * d22 - d12 * d12
+
+
+def lre_update(kappa_f, q_f, r, pr, delta, det, eta_hat, nu, gamma: float, h: float, weights) -> tuple:
+    """One channel's LRE and update law over one (sub)step, after its filters have stepped.
+
+    ``r' = -lam r + kappa_f^T q_f`` (stepped exactly like ``delta``: ``r <- phi r + c0 pr + c1 kappa_f^T q_f``,
+    ``pr`` the previous ``kappa_f^T q_f``), ``Y = adj(delta) r``, then the exact step of the update law
+    (:func:`adaptation_step`): ``nu <- (1 - g) nu``, ``eta_hat <- (1 - g) eta_hat + (g/Delta) Y``; nothing
+    adapts where ``(g, g/Delta) = (0, 0)``.
+
+    Parameters
+    ----------
+    kappa_f : 4 values; q_f, r, pr, eta_hat : 2 values each; delta : (d11, d12, d22)
+    det : float
+        ``Delta``. ``nu`` and the others: floats, or (B,) arrays.
+    gamma, h : float
+        Adaptation gain and step length.
+    weights : (phi, c0, c1)
+
+    Returns
+    -------
+    r, pr, eta_hat : 2-tuples (``pr`` is this step's ``kappa_f^T q_f``); nu
+    """
+    kf11, kf12, kf21, kf22 = kappa_f
+    p0 = kf11 * q_f[0] + kf21 * q_f[1]  # kappa_f^T q_f
+    p1 = kf12 * q_f[0] + kf22 * q_f[1]
+    phi, c0, c1 = weights
+    r0 = phi * r[0] + c0 * pr[0] + c1 * p0
+    r1 = phi * r[1] + c0 * pr[1] + c1 * p1
+    d11, d12, d22 = delta
+    y_1 = d22 * r0 - d12 * r1
+    y_2 = -d12 * r0 + d11 * r1
+    e0, e1 = eta_hat[0], eta_hat[1]
+    g, gain = adaptation_step(gamma, det, h)
+    if g != 0.0 or gain != 0.0:  # else nothing adapts (Delta = 0 or not finite)
+        nu = nu * (1.0 - g)
+        keep = 1.0 - g
+        e0, e1 = keep * e0 + gain * y_1, keep * e1 + gain * y_2
+    return (r0, r1), (p0, p1), (e0, e1), nu
 
 
 def adaptation_step(gamma: float, det: float, h: float) -> tuple[float, float]:
@@ -243,7 +308,6 @@ class Gpebo:
     def update(self, y, b0, b1) -> Estimate:
         n = self.substeps
         old_eta = list(self.eta_hat)
-        phi_r, c0, c1 = self.r_weights
         for sub in range(n):
             w0, w1 = sub / n, (sub + 1) / n
             for reg in self._unique:
@@ -254,21 +318,10 @@ class Gpebo:
                 u1 = (bb0 + (bb1 - bb0) * w1, y0 + (y1 - y0) * w1)
                 s = self.s[i] = self.steps[i](self.s[i], u0, u1)
                 reg = self.regressors[i]
-                kf11, kf12, kf21, kf22 = reg.kappa_f
-                p = (kf11 * s[2] + kf21 * s[3], kf12 * s[2] + kf22 * s[3])  # kappa_f^T q_f
-                r, pr = self.r[i], self.pr[i]
-                r = self.r[i] = [phi_r * r[0] + c0 * pr[0] + c1 * p[0], phi_r * r[1] + c0 * pr[1] + c1 * p[1]]
-                self.pr[i] = p
-                # Y = adj(delta) r, then the exact update-law step
-                d11, d12, d22 = reg.delta
-                y_1 = d22 * r[0] - d12 * r[1]
-                y_2 = -d12 * r[0] + d11 * r[1]
-                g, gain = adaptation_step(self.gamma[i], reg.det, self.h)
-                if g or gain:  # else nothing adapts (Delta = 0 or not finite)
-                    self.nu[i] *= 1.0 - g
-                    keep = 1.0 - g
-                    e = self.eta_hat[i]
-                    self.eta_hat[i] = [keep * e[0] + gain * y_1, keep * e[1] + gain * y_2]
+                r, pr, eta, self.nu[i] = lre_update(reg.kappa_f, (s[2], s[3]), self.r[i], self.pr[i], reg.delta,
+                                                    reg.det, self.eta_hat[i], self.nu[i], self.gamma[i], self.h,
+                                                    self.r_weights)
+                self.r[i], self.pr[i], self.eta_hat[i] = list(r), pr, list(eta)
         self.y = list(y)
         est = self.output()
         if not all_finite(est.velocity + est.disturbance):
