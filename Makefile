@@ -19,7 +19,7 @@ $(VPY):
 $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(VPY)
 	$(VPY) -m pip install --disable-pip-version-check -r requirements.txt
 	$(VPY) -m pip install --disable-pip-version-check -e .
-	$(VPY) -m quad_gpebo_control.kernels --warm
+	$(VPY) -m quad_gpebo_control.warm --warm
 	touch $@
 
 test: $(STAMP)

@@ -236,7 +236,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="skip timing numba's first compile (a fresh cache; ~20-40 s)")
 
 
-_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.kernels.__main__ import warm; "
+_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.warm import warm; "
          "warm(verbose=False); print(time.perf_counter() - t)")
 
 

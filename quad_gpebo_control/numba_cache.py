@@ -26,7 +26,7 @@ and the caller compiles afresh; the source stamp is that digest too. An edit of
 a file a kernel imports without calling also recompiles it (a few seconds,
 never a stale entry).
 
-``make setup`` warms the cache (``python -m quad_gpebo_control.kernels --warm``).
+``make setup`` warms the cache (``python -m quad_gpebo_control.warm --warm``).
 Only files of this package (``quad_gpebo_control``, ``quad_sim``) use it.
 ``NUMBA_CACHE_DIR`` set by the user wins (numba's own locator then applies),
 and an unwritable cache directory falls back to numba's default chain.

@@ -4,7 +4,7 @@ One control period ``h = 1/control_rate``, at ``t_k = k h``:
 
 1. the plant's pose ``y_k`` is measured (no velocity);
 2. the observer updates with ``y_k`` and the rotor speeds held over
-   ``[t_{k-1}, t_k]`` (:class:`~quad_gpebo_control.observers.stage.ObserverStage`, as in the observer node);
+   ``[t_{k-1}, t_k]`` (:class:`~quad_gpebo_control.kernels.stages.ObserverStage`, as in the observer node);
 3. the controller computes rotor speeds from ``y_k`` and the estimate;
 4. the plant holds them over ``[t_k, t_{k+1}]``.
 
@@ -61,12 +61,13 @@ class RunLog:
 
 def build_plant(scenario: Scenario, batch: int | None = None, body: RigidBody | None = None,
                 disturbance=None, initial_state=None) -> Plant:
-    """The scenario's plant: one run (``batch=None``, floats) or B runs ((B,) arrays)."""
+    """The scenario's plant: one run (``batch=None``, floats; the compiled step) or B runs ((B,) arrays, the
+    float/array code)."""
     p = scenario.plant
     limits = (0.0, p.actuator.rotor_speed_max) if p.actuator.mode == "limited" else None
     return Plant(body or RigidBody.from_params(p.model), disturbance or external_disturbance(p.disturbance),
                  1.0 / p.control_rate, p.integration_substeps,
-                 p.initial_state if initial_state is None else initial_state, batch, limits)
+                 p.initial_state if initial_state is None else initial_state, batch, limits, compiled=batch is None)
 
 
 def simulate(scenario: Scenario, duration: float | None = None, batch: int | None = None, *,

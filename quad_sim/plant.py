@@ -40,15 +40,24 @@ class Plant:
     rotor_limits : (low, high) or None
         Physical rotor speed range [rad/s] in actuator-limits mode; ``None``
         for signed (reversible) rotors.
+    compiled : bool
+        True: each :meth:`step` is the compiled kernel of the offline loop
+        (:func:`quad_gpebo_control.kernels.core.plant_step`, the same bits), which needs one run
+        (``batch=None``), a low rotor limit of 0 and an
+        :class:`~.disturbances.ExternalDisturbance` of piece tables; anything else is refused with
+        ``ValueError``. False (default): the float/array code below (batches, any callable disturbance).
     """
 
     def __init__(self, body: RigidBody, disturbance: ExternalDisturbance, period: float, substeps: int = 1,
                  initial_state=None, batch: int | None = None, rotor_limits: tuple[float, float] | None = None,
-                 compiled: bool = True):
+                 compiled: bool = False):
         self.body = body
-        # one run with the scenario's piece tables: the compiled step of the offline loop
-        # (quad_gpebo_control.kernels.core.plant_step); else the float/array code below
-        self.compiled = bool(compiled and batch is None and (rotor_limits is None or rotor_limits[0] == 0.0))
+        self.compiled = bool(compiled)
+        if self.compiled and batch is not None:
+            raise ValueError(f"Plant(compiled=True) steps one run: batch must be None, got {batch}")
+        if self.compiled and rotor_limits is not None and rotor_limits[0] != 0.0:
+            raise ValueError(f"Plant(compiled=True) clips rotor speeds to [0, max]: rotor_limits[0] must be 0, got "
+                             f"{rotor_limits[0]}")
         self.disturbance = disturbance
         self.period = float(period)
         self.substeps = int(substeps)
@@ -71,13 +80,16 @@ class Plant:
     def disturbance(self, value) -> None:
         self._disturbance = value
         self._kernel = None
-        if self.compiled and isinstance(value, ExternalDisturbance):
+        if self.compiled:
+            if not isinstance(value, ExternalDisturbance):
+                raise ValueError(f"Plant(compiled=True) needs an ExternalDisturbance of piece tables as disturbance, "
+                                 f"got {type(value).__name__}")
             from quad_gpebo_control.kernels.program import body_of, disturbance_table
 
             try:
                 self._kernel = (body_of(self.body), *disturbance_table(value))
-            except TypeError:  # a piece the kernel does not know: the float code
-                self._kernel = None
+            except TypeError as err:  # a piece the kernel does not know
+                raise ValueError(f"Plant(compiled=True): disturbance: {err}") from None
 
     def apply_limits(self, omega) -> list[Value]:
         """Rotor speeds the hardware realises (clipped in actuator-limits mode)."""

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import BagError
 from ..metrics import convergence_time, tracking_metrics
-from ..observers.stage import ObserverStage
+from ..kernels.stages import ObserverStage
 from ..frames import unwrap
 from ..ros import topics
 from ..simulation import RunLog

@@ -1,6 +1,6 @@
 """The compiled closed loop (numba): :mod:`.core` holds the kernels, :mod:`.program` their Python set-up.
 
-``python -m quad_gpebo_control.kernels --warm`` compiles every kernel into
+``python -m quad_gpebo_control.warm --warm`` compiles every kernel into
 numba's on-disk cache (``make setup`` runs it), so later processes only load
 the machine code; the cache is keyed by the sources' content and shared by
 every copy of the package, a colcon install included

@@ -17,7 +17,7 @@ from ..observers.base import Estimate
 from . import core
 from .program import arrays_of_observer, body_of, controller_arrays
 
-__all__ = ["CompiledObserverStage", "CompiledController"]
+__all__ = ["CompiledObserverStage", "ObserverStage", "CompiledController"]
 
 
 class _Observed:
@@ -122,3 +122,7 @@ def _with_trajectory(params, trajectory):
     import dataclasses
 
     return dataclasses.replace(params, trajectory=trajectory)
+
+
+ObserverStage = CompiledObserverStage
+"""The observer stage the observer node and the bag evaluation step (the offline loop's kernel, one call a step)."""

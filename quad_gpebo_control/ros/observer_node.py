@@ -18,7 +18,7 @@ The estimate at pose ``k`` needs the rotor speeds held over ``[t_{k-1},
 t_k]``, i.e. the command stamped ``t_{k-1}``. The two arrive from different
 publishers in no guaranteed order, so pose ``k`` waits until command
 ``k-1`` is there (the first pose resets the observer). Then
-:meth:`quad_gpebo_control.observers.stage.ObserverStage.step` runs exactly as in
+:meth:`quad_gpebo_control.kernels.stages.ObserverStage.step` runs exactly as in
 the offline loop. In ``realtime`` a pose whose command is not there yet is
 processed at once with the newest older command (what the plant holds).
 In either mode, a newer pose (or a repeat of the waiting one, in lockstep:
@@ -43,7 +43,7 @@ from sensor_msgs.msg import JointState
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
-from quad_gpebo_control.observers.stage import ObserverStage
+from quad_gpebo_control.kernels.stages import ObserverStage
 from quad_gpebo_control.params import ObserverParams
 
 from . import codec, topics

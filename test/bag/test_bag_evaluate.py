@@ -54,7 +54,7 @@ def test_reestimating_with_another_observer_scores_it(run_and_bag):
     """The ESO over the recorded inputs: its estimates, not the recorded (GPEBO) ones, and its scores."""
     from quad_gpebo_control.model import RigidBody
     from quad_gpebo_control.observers import make_observer
-    from quad_gpebo_control.observers.stage import ObserverStage
+    from quad_gpebo_control.kernels.stages import ObserverStage
 
     log, bag = run_and_bag
     eso = SCENARIO.with_observer("eso")

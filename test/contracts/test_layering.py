@@ -3,9 +3,9 @@
 From the bottom up::
 
     core       errors, numerics, frames, model, profiles, params/, observers/, control/   (no ROS, no numba)
-    compiled   kernels/ (numba: the core's arithmetic, compiled), numba_cache, observers/stage.py
+    compiled   kernels/ (numba: the core's equations, compiled), numba_cache
     quad_sim   plant, disturbances (the simulated vehicle), stepping and plant_loop (the plant node's run)
-    offline    simulation, continuous, experiment, metrics, plots, montecarlo/, kernels/__main__ (warm-up)
+    offline    simulation, continuous, experiment, metrics, plots, montecarlo/, warm (the kernels' warm-up)
     ros        ros/ (messages, the node skeleton, the nodes)
     tools      launch/ (supervision, runs through the nodes), bag/
     cli        cli.py
@@ -30,12 +30,11 @@ LAYERS = (
               "quad_gpebo_control.frames", "quad_gpebo_control.model",
               "quad_gpebo_control.profiles", "quad_gpebo_control.params", "quad_gpebo_control.observers",
               "quad_gpebo_control.control")),
-    ("compiled", ("quad_gpebo_control.kernels", "quad_gpebo_control.numba_cache",
-                  "quad_gpebo_control.observers.stage")),
+    ("compiled", ("quad_gpebo_control.kernels", "quad_gpebo_control.numba_cache")),
     ("quad_sim", ("quad_sim",)),
     ("offline", ("quad_gpebo_control.simulation", "quad_gpebo_control.continuous", "quad_gpebo_control.experiment",
                  "quad_gpebo_control.metrics", "quad_gpebo_control.plots", "quad_gpebo_control.montecarlo",
-                 "quad_gpebo_control.kernels.__main__")),
+                 "quad_gpebo_control.warm")),
     ("ros", ("quad_gpebo_control.ros",)),
     ("tools", ("quad_gpebo_control.launch", "quad_gpebo_control.bag")),
     ("cli", ("quad_gpebo_control.cli",)),

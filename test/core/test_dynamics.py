@@ -87,3 +87,22 @@ def test_a_diverged_single_run_raises_a_clear_error():
     with pytest.raises(DivergedError, match="diverged at t = "):
         for _ in range(10):
             plant.step([BODY.hover_speed()] * 4)
+
+
+def test_the_compiled_plant_refuses_what_it_cannot_step_instead_of_falling_back():
+    """compiled=True is the offline loop's kernel or an error naming the parameter, never silently the float code."""
+    with pytest.raises(ValueError, match="disturbance"):
+        Plant(BODY, no_disturbance, 1e-3, compiled=True)
+    with pytest.raises(ValueError, match="batch"):
+        Plant(BODY, no_disturbance, 1e-3, batch=2, compiled=True)
+    with pytest.raises(ValueError, match=r"rotor_limits\[0\]"):
+        Plant(BODY, no_disturbance, 1e-3, rotor_limits=(10.0, 900.0), compiled=True)
+    from quad_gpebo_control.params import default_config_path, load_scenario
+    from quad_gpebo_control.simulation import build_plant
+
+    scenario = load_scenario(default_config_path())
+    single, batch = build_plant(scenario), build_plant(scenario, batch=2)
+    assert single.compiled and single._kernel is not None
+    assert not batch.compiled and batch._kernel is None
+    with pytest.raises(ValueError, match="disturbance"):
+        single.disturbance = no_disturbance  # a run-time change to a plain callable is refused too
