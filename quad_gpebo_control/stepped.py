@@ -6,7 +6,7 @@ stepping -- RotorPy's ``Multirotor`` (``plant.backend: rotorpy``,
 :class:`quad_sim.rotorpy_plant.RotorpyPlant`) or any object with
 ``step(omega)``, ``pose()``, ``lumped_disturbance()`` and ``state`` -- runs
 here instead, with the nodes' compiled stages
-(:class:`~.observers.stage.ObserverStage`,
+(:class:`~.kernels.stages.ObserverStage`,
 :class:`~.kernels.stages.CompiledController`) and every conversion the nodes
 make between them (:func:`pose_as_read`: the pose message's quaternion round
 trip and yaw unwrap; :func:`odometry_as_read`: the estimate's body twist and
@@ -30,10 +30,10 @@ import numpy as np
 
 from .frames import body_twist, euler_to_quaternion, quaternion_to_euler, unwrap, world_velocity
 from .kernels.core import REC_FIELDS
-from .kernels.stages import CompiledController
+from .kernels.stages import CompiledController, ObserverStage
 from .model import RigidBody
 from .observers import Estimate, make_observer
-from .observers.stage import ObserverStage
+
 from .params import Scenario
 from .simulation import RunLog, build_plant
 
