@@ -123,7 +123,15 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
         print(f"{scheme}: running plant, observer, controller{', recorder' if not args.no_record else ''} ...",
               flush=True)
         record = None if args.no_record else {"bag_path": str(bag)}
-        run = run_via_nodes(config, [scheme], duration=duration, record=record)
+        try:
+            run = run_via_nodes(config, [scheme], duration=duration, record=record)
+        except KeyboardInterrupt:  # the nodes are stopped: the schemes done so far, then the partial run
+            if results:
+                from .experiment import format_table
+
+                print(format_table(results), flush=True)
+            print(f"{scheme}: interrupted" + ("" if args.no_record else f", bag {bag} (partial)"), flush=True)
+            raise
         results[scheme] = run["schemes"][scheme]
         report = run["runs"][scheme] or {}
         print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
@@ -305,8 +313,12 @@ def run_bench(args) -> int:
         from .launch.via_nodes import bench_nodes
 
         config = args.config or scenario.source
-        report = bench_nodes(config, duration=duration)
-        report["lockstep_recording"] = bench_recording(config, duration)
+        try:
+            report = bench_nodes(config, duration=duration)
+            report["lockstep_recording"] = bench_recording(config, duration)
+        except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
+            print_node_bench(getattr(err, "partial", None) or {}, partial=True)
+            raise
         print_node_bench(report)
     return 0
 
@@ -315,19 +327,22 @@ def bench_recording(config, duration: float) -> dict:
     """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
     import tempfile
 
-    from .launch.supervisor import launch
+    from .launch.supervisor import RunInterrupted, launch
 
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
         bag = Path(tmp) / "bench"
         result = launch(config, "gpebo", duration=duration, record={"bag_path": str(bag)}, quiet=True)
+        if result.failed == "interrupted":
+            raise RunInterrupted(result)
         size = sum(f.stat().st_size for f in bag.glob("*") if f.is_file()) if bag.exists() else 0
     report = result.report or {}
     return {"cycles_per_s": report.get("cycles_per_s"), "latency_ms": report.get("latency_ms"),
             "bag_MB": size / 1e6, "bytes_per_s": size / duration, "returncode": result.returncode}
 
 
-def print_node_bench(report: dict) -> None:
-    print("\nthrough the nodes (3 processes over DDS, loopback):")
+def print_node_bench(report: dict, partial: bool = False) -> None:
+    print("\nthrough the nodes (3 processes over DDS, loopback)" + (", interrupted: the runs done" if partial else "")
+          + ":", flush=partial)
     for key, value in report.items():
         print(f"  {key}: {value}")
 
@@ -393,14 +408,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv``, run the subcommand; exit code (2: an ``error:`` line; 130: SIGINT or SIGTERM).
+
+    SIGTERM raises KeyboardInterrupt as Ctrl-C does (:func:`~.launch.supervisor.sigterm_interrupts`), so
+    every command stops what it started (nodes, sweep workers) and prints its partial report.
+    """
+    from .launch.supervisor import sigterm_interrupts
+
     args = build_parser().parse_args(argv)
     single_threaded_blas()  # numpy's BLAS threads only spin on the cores our kernels need (blas.py)
     try:
-        return int(args._run(args) or 0)
+        with sigterm_interrupts():
+            return int(args._run(args) or 0)
     except QuadGpeboError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
+        if str(err):  # the partial report (RunInterrupted: the launcher's summary line)
+            print(str(err), file=sys.stderr)
         print("interrupted", file=sys.stderr)
         return 130
 

@@ -7,15 +7,13 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..params import EXECUTORS, OBSERVER_KINDS, STORAGES, TIMINGS
 from .overrides import parse_set
-from .supervisor import launch
+from .supervisor import launch, sigterm_interrupts
 
 __all__ = ["add_launch_arguments", "run_launch", "main_launch"]
 
@@ -55,16 +53,10 @@ def run_launch(args: argparse.Namespace) -> int:
         config = args.config or _default_config()
         record = {"output_dir": args.output_dir, "storage": args.storage} if args.record else None
         node_params = {"all": {"executor": args.executor}} if args.executor else None
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-        try:
+        with sigterm_interrupts():  # SIGTERM (timeout, systemd, CI) stops the nodes as Ctrl-C does
             result = launch(config, args.scheme, domain_id=args.domain_id, timing=args.timing, record=record,
                             extra_params=parse_set(args.set), node_params=node_params,
                             log_prefix=not args.no_prefix, duration=args.duration)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -39,6 +39,7 @@ import sys
 import tempfile
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, TextIO
@@ -46,12 +47,13 @@ from typing import Any, Callable, TextIO
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES, TIMINGS
 from ..ros import dds, shm
-from ..ros.lifecycle import REPORT_PREFIX
+from ..ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
 from ..ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
 from .summary import missed_messages, summary_line
 
-__all__ = ["LaunchResult", "launch", "environment_domain", "observer_kind", "NODE_MODULES", "RECORDER_MODULE"]
+__all__ = ["LaunchResult", "RunInterrupted", "launch", "environment_domain", "observer_kind", "sigterm_interrupts",
+           "NODE_MODULES", "RECORDER_MODULE", "SUPERVISOR_VARIABLE"]
 
 NODE_MODULES = {
     "plant": "quad_gpebo_control.ros.plant_node",
@@ -65,6 +67,37 @@ RECORDER_MODULE = "quad_gpebo_control.bag.recorder_node"
 SIGINT_WAIT = 5.0
 
 SIGTERM_WAIT = 2.0
+
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run through the nodes stopped by SIGINT / SIGTERM; :attr:`result` is its (partial) :class:`LaunchResult`,
+    :attr:`partial` what the caller had gathered before (e.g. the finished schemes' metrics)."""
+
+    def __init__(self, result: "LaunchResult", partial: Any = None):
+        super().__init__(result.summary)
+        self.result, self.partial = result, partial
+
+
+@contextmanager
+def sigterm_interrupts():
+    """Within the block SIGTERM raises KeyboardInterrupt, as Ctrl-C does (main thread only; else a no-op).
+
+    What ``timeout``, systemd or a CI runner send: the code that started nodes then stops them in its
+    ``finally`` / ``except KeyboardInterrupt`` instead of dying and leaving them running.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt()
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass
@@ -215,6 +248,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         "ROS_DOMAIN_ID" if os.environ.get("ROS_DOMAIN_ID", "").strip() else "default, ROS_DOMAIN_ID unset")
     domain_id = environment_domain() if domain_id is None else domain_id
     env = dds.child_environment(domain_id)
+    env[SUPERVISOR_VARIABLE] = str(os.getpid())  # each node gets SIGTERM if we die (lifecycle.die_with_supervisor)
     if not quiet:
         print(f"launch: ROS domain {domain_id} ({source})", file=stream or sys.stderr, flush=True)
     _child_pythonpath(env)

@@ -13,11 +13,17 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES
-from .supervisor import launch, observer_kind
+from .supervisor import LaunchResult, RunInterrupted, launch, observer_kind
 
 __all__ = ["run_via_nodes", "bench_nodes"]
 
 _SCHEME_IDS = (*SCHEMES, *(k for k in OBSERVER_KINDS if k not in SCHEMES))  # nftsm, eso, gpebo, none
+
+
+def _check_interrupted(result: LaunchResult, partial) -> None:
+    """A run stopped by SIGINT / SIGTERM (its nodes are stopped already): RunInterrupted with what was gathered."""
+    if result.failed == "interrupted":
+        raise RunInterrupted(result, partial)
 
 def _metrics_from_trace(path: Path) -> dict:
     """What ``experiment.metrics_of`` gives offline: tracking_metrics + ``diverged_at``."""
@@ -48,7 +54,8 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     ``peak`` per axis x, y, z (:func:`~quad_gpebo_control.metrics.tracking_metrics` of the true
     position minus the ``reference`` messages, per step) and ``diverged_at``. The data come from
     the plant's trace (``trace_path``), not from a bag. Raises RuntimeError naming the scheme and
-    node if a run fails.
+    node if a run fails; :class:`~.supervisor.RunInterrupted` (its nodes stopped, ``partial`` = the
+    schemes done) after SIGINT, or SIGTERM under :func:`~.supervisor.sigterm_interrupts`.
     """
     out: dict = {"schemes": {}, "runs": {}}
     for scheme in schemes:
@@ -58,6 +65,7 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
             trace = Path(tmp) / "trace.npz"
             result = launch(config_path, observer_kind(scheme), domain_id=domain_id, timing="lockstep",
                             duration=duration, trace_path=trace, quiet=quiet, timeout=timeout, **launch_kwargs)
+            _check_interrupted(result, out)
             if result.returncode != 0 or not trace.exists():
                 tail = "\n".join(result.output[-20:])
                 raise RuntimeError(f"scheme {scheme}: run failed ({result.failed}, code {result.returncode})\n{tail}")
@@ -83,14 +91,15 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
         extra = {"all": {"control_rate": float(rate)}} if rate else None
         res = launch(config_path, scheme, domain_id=domain_id, timing=timing, duration=dur, quiet=quiet,
                      extra_params=extra, node_params=node_params, timeout=dur * 10 + 120)
+        _check_interrupted(res, out)
         if res.returncode != 0 or res.report is None:
             tail = "\n".join(res.output[-20:])
             raise RuntimeError(f"bench {timing} run failed ({res.failed}, code {res.returncode})\n{tail}")
         return res.report
 
+    out: dict = {"scheme": scheme}
     rep = run("lockstep", duration, None)
-    out: dict = {"scheme": scheme, "lockstep": {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s",
-                                                                   "latency_ms")}}
+    out["lockstep"] = {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s", "latency_ms")}
     out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
     out["realtime"] = {}
     for rate in realtime_rates:

@@ -343,14 +343,28 @@ def execute(jobs: Sequence[Job], *, executor: str = "process", workers: int = 2,
                 progress(n)
 
     results: list = [None] * len(jobs)
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)) or 1, mp_context=ctx, initializer=_init_worker,
-                             initargs=(q,)) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)) or 1, mp_context=ctx, initializer=_init_worker,
+                               initargs=(q,))
+    try:
         pending = {pool.submit(_run_in_worker, task, job): i for i, job in enumerate(jobs)}
         while pending:
             done, _ = wait(list(pending), timeout=0.25, return_when=FIRST_COMPLETED)
             drain()
             for fut in done:
                 results[pending.pop(fut)] = fut.result()
+    except KeyboardInterrupt:  # SIGINT / SIGTERM (cli.main): no new batch; the running ones end with their workers
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in multiprocessing.active_children():
+            worker.terminate()
+        for worker in multiprocessing.active_children():
+            worker.join(5.0)
+        done_runs = sum(len(r) for r in results if r is not None)
+        raise KeyboardInterrupt(f"sweep: {sum(r is not None for r in results)} of {len(jobs)} batches done "
+                                f"({done_runs} runs); their results are not written") from None
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
     drain()
     return results
 

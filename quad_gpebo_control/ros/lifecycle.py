@@ -20,9 +20,40 @@ from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 from . import dds
 from .spin import catch_stop_signals, restore_signals, stop_signal
 
-__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "REPORT_PREFIX"]
+__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "die_with_supervisor",
+           "REPORT_PREFIX", "SUPERVISOR_VARIABLE"]
 
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
+
+SUPERVISOR_VARIABLE = "QUAD_GPEBO_SUPERVISOR_PID"
+"""The launcher's pid, in the environment of the nodes it starts (:mod:`quad_gpebo_control.launch.supervisor`)."""
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def die_with_supervisor(environ=os.environ) -> bool:
+    """If a launcher started this process (``QUAD_GPEBO_SUPERVISOR_PID``), get SIGTERM when it dies.
+
+    ``prctl(PR_SET_PDEATHSIG, SIGTERM)``: the kernel signals this process when its parent goes, even by
+    SIGKILL, and the stop flag (:mod:`.spin`) ends the node cleanly (partial report, shared memory
+    removed). If the parent is already gone (it died before this call), the SIGTERM is sent at once.
+    Returns True when armed; False without the variable or off Linux.
+    """
+    import ctypes
+    import signal
+
+    text = environ.get(SUPERVISOR_VARIABLE, "").strip()
+    if not text.isdigit() or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+            return False
+    except (OSError, AttributeError):
+        return False
+    if os.getppid() != int(text):  # orphaned before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+    return True
 
 
 def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
@@ -124,6 +155,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
         RCLError = RuntimeError  # noqa: N806
 
     previous = catch_stop_signals()
+    die_with_supervisor()  # a launcher that dies (even by SIGKILL) takes its nodes with it
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
