@@ -8,54 +8,19 @@ their environment from the ``ros_env`` fixture.
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 from quad_gpebo_control.ros import dds
+from quad_gpebo_control.ros.domains import DomainLease
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
-# ROS domain IDs used by tests: 10..99, inside the 0..101 range whose ports stay
-# clear of Linux's ephemeral ports (101 is the launch checker's default).
-DOMAIN_FIRST = 10
-DOMAIN_COUNT = 90
-LEASE_DIR = Path(tempfile.gettempdir()) / "quad_gpebo_test_domains"
-
-
-class DomainLease:
-    """A ROS domain ID held exclusively by this process, machine-wide, until :meth:`release`.
-
-    Each domain has a lock file in :data:`LEASE_DIR`; holding an ``flock`` on
-    it is the lease, so two pytest sessions (or xdist workers) on one machine
-    never share a domain, and a crashed session's leases vanish with it.
-    ``key`` (a test id) picks where the search starts, so tests spread over
-    the range instead of reusing the domain the previous test just left.
-    """
-
-    def __init__(self, key: str):
-        LEASE_DIR.mkdir(parents=True, exist_ok=True)
-        start = zlib.crc32(key.encode()) % DOMAIN_COUNT
-        for offset in range(DOMAIN_COUNT):
-            domain = DOMAIN_FIRST + (start + offset) % DOMAIN_COUNT
-            handle = open(LEASE_DIR / f"{domain}.lock", "a")  # noqa: SIM115 - held for the lease's life
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                handle.close()
-                continue
-            self.domain_id, self._handle = domain, handle
-            return
-        raise RuntimeError(f"all {DOMAIN_COUNT} test ROS domains {DOMAIN_FIRST}..{DOMAIN_FIRST + DOMAIN_COUNT - 1} "
-                           f"are leased by other test sessions on this machine")
-
-    def release(self) -> None:
-        self._handle.close()
+# Each test's ROS domain: a machine-wide lease (quad_gpebo_control.ros.domains, shared with the CLI's runs),
+# so two pytest sessions, xdist workers or a `quad-gpebo launch` beside them never share a domain.
 
 
 def _force_loopback(environ) -> None:

@@ -29,7 +29,7 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--timing", choices=TIMINGS, default="lockstep")
     parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the config's)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID (default: the environment's, 0 when unset)")
+                        help="ROS_DOMAIN_ID (default: the environment's; unset: a domain leased for this run alone)")
     parser.add_argument("--no-record", dest="record", action="store_false",
                         help="do not record (by default every run is recorded to OUTPUT_DIR/<scheme>-<UTC time>)")
     parser.add_argument("--output-dir", default="bags", help="bag directory (default: bags)")

@@ -3,8 +3,9 @@
 :func:`launch` runs each node with ``sys.executable -m <module> --ros-args
 --params-file CONFIG --params-file OVERRIDES -r __ns:=/quad [-p ...]`` in
 :func:`~quad_gpebo_control.ros.dds.child_environment` (loopback DDS, one ROS
-domain: given, else the environment's ``ROS_DOMAIN_ID``, 0 when unset -- the ROS
-convention -- printed at the start), streams their output line by line with a
+domain: given, else the environment's ``ROS_DOMAIN_ID``, else one leased machine-wide for this run
+alone (:mod:`~quad_gpebo_control.ros.domains`: two runs at once never exchange a message) -- printed at
+the start), streams their output line by line with a
 ``[plant]`` / ``[observer]`` / ``[controller]`` prefix, and waits:
 
 * the plant gates the start (it waits until every loop topic is matched) and
@@ -47,6 +48,7 @@ from typing import Any, Callable, TextIO
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES, TIMINGS
 from ..ros import dds, shm
+from ..ros.domains import DomainLease
 from ..ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
 from ..ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
@@ -132,11 +134,11 @@ class LaunchResult:
     summary: str = ""
 
 
-def environment_domain(environ=os.environ) -> int:
-    """The ROS convention: ``ROS_DOMAIN_ID`` from the environment, 0 when unset or empty."""
+def environment_domain(environ=os.environ) -> int | None:
+    """``ROS_DOMAIN_ID`` from the environment; None when unset or empty (:func:`launch` then leases a domain)."""
     text = environ.get("ROS_DOMAIN_ID", "").strip()
     if not text:
-        return 0
+        return None
     try:
         return int(text)
     except ValueError:
@@ -222,7 +224,8 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     ----------
     config_path : the scenario params file (e.g. ``config/paper.yaml``).
     scheme : observer kind, ``gpebo`` | ``eso`` | ``none`` (``nftsm`` is accepted for ``none``).
-    domain_id : ROS domain (default: the environment's ``ROS_DOMAIN_ID``, 0 when unset).
+    domain_id : ROS domain (default: the environment's ``ROS_DOMAIN_ID``; when unset, a domain leased for this
+        run alone, :class:`~quad_gpebo_control.ros.domains.DomainLease`, so runs at once never meet).
     timing : ``lockstep`` | ``realtime``.
     record : None/False (no bag); True or a dict (``output_dir``, ``storage``, any recorder parameter) to
         start ``quad_gpebo_control.bag.recorder_node`` (if that module exists), or a callable
@@ -244,9 +247,29 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     config_path = Path(config_path)
     if not config_path.is_file():
         raise ConfigError("params_file", f"cannot read {config_path}")
-    source = "--domain-id" if domain_id is not None else (
-        "ROS_DOMAIN_ID" if os.environ.get("ROS_DOMAIN_ID", "").strip() else "default, ROS_DOMAIN_ID unset")
-    domain_id = environment_domain() if domain_id is None else domain_id
+    lease = None
+    if domain_id is not None:
+        source = "--domain-id"
+    elif environment_domain() is not None:
+        domain_id, source = environment_domain(), "ROS_DOMAIN_ID"
+    else:  # isolation by construction: a domain no other run on this machine uses (ros.domains)
+        lease = DomainLease(f"launch:{os.getpid()}:{time.monotonic_ns()}")
+        domain_id = lease.domain_id
+        source = "leased for this run, ROS_DOMAIN_ID unset; set it to join the run from other tools"
+    try:
+        return _launch(config_path, scheme, domain_id, source, timing=timing, record=record,
+                       extra_params=extra_params, log_prefix=log_prefix, duration=duration, trace_path=trace_path,
+                       node_params=node_params, namespace=namespace, timeout=timeout, ready_timeout=ready_timeout,
+                       stream=stream, quiet=quiet)
+    finally:
+        if lease is not None:
+            lease.release()
+
+
+def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timing: str, record: Any,
+            extra_params: dict | None, log_prefix: bool, duration: float | None, trace_path: str | Path | None,
+            node_params: dict | None, namespace: str, timeout: float | None, ready_timeout: float,
+            stream: TextIO | None, quiet: bool) -> LaunchResult:
     env = dds.child_environment(domain_id)
     env[SUPERVISOR_VARIABLE] = str(os.getpid())  # each node gets SIGTERM if we die (lifecycle.die_with_supervisor)
     if not quiet:

@@ -146,6 +146,12 @@ def _timing(doc: str) -> "ParamSpec":
     return local_param("timing", "lockstep", doc, choices=TIMINGS)
 
 
+def _single_publisher() -> "ParamSpec":
+    return local_param("single_publisher", True, "lockstep: stop with an error naming the topic and its "
+                       "publishers when an input this node owns gets a second publisher (another run on the "
+                       "ROS domain); false: allow it (fault injection)")
+
+
 def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
     return {
         "plant": (
@@ -159,6 +165,7 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
                         "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
             local_param("wait_for_recorder", False, "lockstep: wait for the recorder's recorder/ack of step k "
                         "before integrating past k"),
+            _single_publisher(),
             *_viz_params(),
         ),
         "observer": (
@@ -166,6 +173,7 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             _executor(),
             local_param("wait_for_subscribers", 0, "subscribe to pose only once estimate/* each have this many "
                         "matched subscribers (the controller, + a recorder, ...); 0: at once", low=0),
+            _single_publisher(),
         ),
         "controller": (
             _timing("as the plant's: realtime enables the stale-estimate fallback"),
@@ -173,6 +181,7 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             local_param("wait_for_subscribers", 0, "subscribe to the estimates only once rotor_speeds has this "
                         "many matched subscribers (the plant and the observer, + a recorder, ...); 0: at once",
                         low=0),
+            _single_publisher(),
             *_viz_params(),
         ),
         "recorder": (

@@ -43,6 +43,7 @@ class ControllerNode(LoopNode):
     """The controller node (see the module docstring)."""
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ControllerParams, "commands"
+    OWNED_INPUTS = (topics.ESTIMATE_ODOMETRY.name, topics.ESTIMATE_DISTURBANCE.name)
     COUNTS = ("commands", "duplicates", "fallback_steps", "stale_steps", "stale_estimates", "rejected")
     WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps")
 

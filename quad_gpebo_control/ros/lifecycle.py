@@ -18,7 +18,7 @@ from quad_gpebo_control.blas import single_threaded_blas
 from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 
 from . import dds
-from .spin import catch_stop_signals, restore_signals, stop_signal
+from .spin import catch_stop_signals, restore_signals, stop_error, stop_signal
 
 __all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "die_with_supervisor",
            "REPORT_PREFIX", "SUPERVISOR_VARIABLE"]
@@ -177,6 +177,9 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
                 prof.dump_stats(f"{profile}.{node.get_name()}.prof")
         else:
             code = node.run()
+        if stop_error() is not None:  # the node stopped itself (spin.fail): a second publisher on an input...
+            print(f"error: {stop_error()}", file=sys.stderr, flush=True)
+            code = error_exit or 2
     except (ConfigError, DivergedError) as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = error_exit or (2 if isinstance(err, ConfigError) else 3)

@@ -43,9 +43,12 @@ from . import topics
 from .diagnostics import Diagnostics, Throttle
 from .lifecycle import count_publications, log_cpu, print_report, run_node
 from .parameters import SchemaParameters
-from .spin import STOP_POLL, make_executor, running, spin_for
+from .spin import STOP_POLL, fail, make_executor, running, spin_for
 
 __all__ = ["LoopNode", "RCLError"]
+
+_UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"  # rmw's node name of an endpoint whose participant's names are not known yet
+NAME_WAIT = 2.0  # s: longest wait for a second publisher's node name before the error names its writer only
 
 
 class LoopNode(Node):
@@ -60,6 +63,9 @@ class LoopNode(Node):
     DIAGNOSTICS = True  # publish ``diagnostics`` (the recorder and player do not)
     STEP_COUNT = ""  # the counter whose first increment starts the CPU clock (count_step), and log_cpu's unit
     ERROR_EXIT: int | None = None  # exit code of any QuadGpeboError (run_node's error_exit); None: 2 / 3
+    # lockstep: the inputs whose one publisher is the loop's node upstream (single_publisher, watch_publishers)
+    OWNED_INPUTS: tuple[str, ...] = ()
+    PUBLISHER_CHECK = 0.2  # s between checks of OWNED_INPUTS' publishers (steady clock)
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, namespace=self.NAMESPACE, **kwargs)
@@ -85,6 +91,41 @@ class LoopNode(Node):
         self.setup(self.params)
         if self.DIAGNOSTICS:  # (after the node's own publishers, as before the skeleton: the report's order)
             self.diag = Diagnostics(self, self.NODE_NAME)
+        self.watch_publishers()
+
+    def watch_publishers(self) -> None:
+        """Lockstep, ``single_publisher``: stop (:func:`~.spin.fail`) once an input of ``OWNED_INPUTS`` has
+        more than one publisher -- another run on this ROS domain, whose messages would be taken for ours.
+
+        Checked every ``PUBLISHER_CHECK`` s on the steady clock, outside the message callbacks (a graph
+        query costs ~50 us); the error names the topic and its publishers (node and writer GUID).
+        """
+        if not self.OWNED_INPUTS or self.extra("timing") != "lockstep" or not self.extra("single_publisher"):
+            return
+        from rclpy.clock import Clock, ClockType
+
+        owned = tuple(self.resolve_topic_name(t) for t in self.OWNED_INPUTS)
+        seen: dict[str, float] = {}  # topic -> when a second publisher was first seen
+
+        def check() -> None:
+            for topic in owned:
+                infos = self.get_publishers_info_by_topic(topic)
+                if len(infos) > 1:
+                    # the writer is discovered before its node's name: give the name up to NAME_WAIT s
+                    first = seen.setdefault(topic, time.monotonic())
+                    unnamed = any(i.node_name == _UNKNOWN_NAME for i in infos)
+                    if unnamed and time.monotonic() - first < NAME_WAIT:
+                        continue
+                    who = " and ".join(
+                        ("a node not yet named" if i.node_name == _UNKNOWN_NAME else
+                         i.node_namespace.rstrip("/") + "/" + i.node_name)
+                        + f" (writer {bytes(i.endpoint_gid[:12]).hex()})" for i in infos)
+                    fail(f"lockstep input {topic} has {len(infos)} publishers: {who}; another run on this ROS "
+                         f"domain? (give each its own ROS_DOMAIN_ID, or single_publisher:=false to allow it)")
+                    self.destroy_timer(timer)
+                    return
+
+        timer = self.create_timer(self.PUBLISHER_CHECK, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
     def params(self) -> Any:

@@ -62,6 +62,7 @@ class ObserverNode(LoopNode):
     """The observer node (see the module docstring)."""
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ObserverParams, "estimates"
+    OWNED_INPUTS = (topics.POSE.name, topics.ROTOR_SPEEDS.name)
     COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected")
     WARN_COUNTS = ("rejected", "held_commands")
 

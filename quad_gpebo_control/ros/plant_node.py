@@ -44,6 +44,7 @@ class PlantNode(LoopNode):
     """The plant simulator node (see the module docstring); the I/O of its :class:`PlantLoop`."""
 
     NODE_NAME, SCHEMA, COUNTS = NODE_NAME, PlantParams, COUNTS
+    OWNED_INPUTS = (topics.ROTOR_SPEEDS.name,)
     WARN_COUNTS = ("rejected", "missed_deadlines", "watchdog_ticks")
 
     def setup(self, p: PlantParams) -> None:

@@ -15,7 +15,7 @@ from typing import Callable
 from quad_gpebo_control.params import EXECUTORS
 
 __all__ = ["EXECUTORS", "STOP_POLL", "make_executor", "spin_for", "spin_until", "Spinner", "running", "signal_count",
-           "stop_signal", "catch_stop_signals", "restore_signals"]
+           "stop_signal", "stop_error", "fail", "catch_stop_signals", "restore_signals"]
 
 STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notices SIGINT / SIGTERM when idle
 
@@ -102,14 +102,26 @@ class Spinner:
         return running()
 
 
-_STOP = {"signal": 0, "count": 0}
+_STOP: dict = {"signal": 0, "count": 0, "error": None}
 
 
 def running() -> bool:
-    """True until SIGINT / SIGTERM (see :func:`~.lifecycle.run_node`) or an rclpy shutdown."""
+    """True until SIGINT / SIGTERM (see :func:`~.lifecycle.run_node`), :func:`fail` or an rclpy shutdown."""
     import rclpy
 
-    return not _STOP["signal"] and rclpy.ok()
+    return not _STOP["signal"] and _STOP["error"] is None and rclpy.ok()
+
+
+def fail(text: str) -> None:
+    """Stop the node as a signal would (between callbacks), with an error: :func:`~.lifecycle.run_node` prints
+    ``error: {text}`` and exits 2. The first error is kept."""
+    if _STOP["error"] is None:
+        _STOP["error"] = text
+
+
+def stop_error() -> str | None:
+    """The text given to :func:`fail`, or None."""
+    return _STOP["error"]
 
 
 def signal_count() -> int:

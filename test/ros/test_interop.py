@@ -23,8 +23,8 @@ CLIENT = Path(__file__).resolve().parents[1] / "helpers" / "foreign_client.py"
 
 
 def test_domain_follows_the_ros_convention():
-    assert environment_domain({}) == 0
-    assert environment_domain({"ROS_DOMAIN_ID": ""}) == 0
+    assert environment_domain({}) is None  # (launch then leases a domain: ros.domains)
+    assert environment_domain({"ROS_DOMAIN_ID": ""}) is None
     assert environment_domain({"ROS_DOMAIN_ID": "42"}) == 42
     with pytest.raises(ConfigError, match="ROS_DOMAIN_ID"):
         environment_domain({"ROS_DOMAIN_ID": "forty-two"})

@@ -478,11 +478,13 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     out = _Lines()
     result: dict = {}
     extra = {"all": {"control_rate": rate}, **({"controller": RT_FILTER} if realtime else {})}
-    plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime}
+    # the probe is a second publisher on the loop's inputs, on purpose (lockstep would stop: single_publisher)
+    plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime, "single_publisher": False}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
         # the controller's commands reach the probe from step 0 (gate.InputGate): plant, observer, probe
-        node_params={"plant": plant, "controller": {"wait_for_subscribers": 3}}, stream=out, timeout=90)))
+        node_params={"plant": plant, "controller": {"wait_for_subscribers": 3, "single_publisher": False},
+                     "observer": {"single_publisher": False}}, stream=out, timeout=90)))
     try:
         run.start()
         out.wait_for("all topics matched", 60)
