@@ -137,8 +137,9 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
         print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
               f"cycles/s" + ("" if args.no_record else f", bag {bag}"), flush=True)
         if record is not None:
-            missed = run.get("missed", {}).get(scheme) or {}
-            print(f"{scheme}: recorder missed {sum(missed.values()) if missed else '?'} of the messages the nodes "
+            missed = run.get("missed", {}).get(scheme)
+            lost = "?" if missed is None else sum(missed.values())
+            print(f"{scheme}: recorder missed {lost} of the messages the nodes "
                   "published (lockstep: the recorder gates the plant)", flush=True)
             logs[scheme] = load_run(bag)
             from_bag = metrics_of(logs[scheme])

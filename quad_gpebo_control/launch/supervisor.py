@@ -52,7 +52,7 @@ from ..ros.domains import DomainLease
 from ..ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
 from ..ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
-from .summary import missed_messages, summary_line
+from .summary import missed_messages, recorder_verdict, summary_line
 
 __all__ = ["LaunchResult", "RunInterrupted", "launch", "environment_domain", "observer_kind", "sigterm_interrupts",
            "NODE_MODULES", "RECORDER_MODULE", "SUPERVISOR_VARIABLE"]
@@ -118,8 +118,9 @@ class LaunchResult:
     output : every line printed by the children, prefixed.
     reports : every node's ``QUAD_GPEBO_REPORT`` by node name (the observer's, controller's and
         recorder's are printed when they are stopped).
-    missed : per topic, messages the nodes published that the recorder did not write (empty
-        without a recorder or without every node's report).
+    missed : per topic that lost any, messages the nodes published that the recorder did not write: ``{}``
+        when it wrote them all; None without a recorder or without every node's report. A lockstep run
+        (the recorder gates the plant) that ends with anything else fails (``failed='recorder'``, code 1).
     summary : the ``summary:`` line printed at the end.
     """
 
@@ -130,7 +131,7 @@ class LaunchResult:
     returncodes: dict[str, int | None] = field(default_factory=dict)
     output: list[str] = field(default_factory=list)
     reports: dict[str, dict] = field(default_factory=dict)
-    missed: dict[str, int] = field(default_factory=dict)
+    missed: dict[str, int] | None = None
     summary: str = ""
 
 
@@ -377,6 +378,13 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
     if failed in NODE_MODULES or failed == "recorder":
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
     missed = missed_messages(reports, NODE_MODULES)
+    if recorder_argv is not None and failed is None:  # the recorder's count is a verdict
+        lossless = timing == "lockstep" and not callable(record)  # the recorder gated the plant
+        verdict = recorder_verdict(missed, lossless)
+        if verdict is not None:
+            sink("launcher", verdict, True)
+            if lossless:
+                failed, code = "recorder", 1
     summary = summary_line(reports, missed, failed)
     sink("launcher", summary, False)
     return LaunchResult(returncode=code, report=reports.get("plant"), failed=failed, domain_id=domain_id,

@@ -69,7 +69,8 @@ def test_a_foreign_client_on_the_users_domain_decodes_what_the_bag_holds(ros_env
         assert client.stdout.readline().strip() == "subscribed", client.stderr.read()
         log = io.StringIO()
         result = launch(CONFIG, "gpebo", duration=1.0, record={"bag_path": str(bag)}, stream=log, timeout=90,
-                        node_params={"plant": {"wait_for_subscribers": 3}})  # observer, recorder, the client
+                        # observer, recorder, the client; whose NaN poses are a second publisher on pose
+                        node_params={"plant": {"wait_for_subscribers": 3}, "observer": {"single_publisher": False}})
         assert result.returncode == 0, log.getvalue()[-3000:]
         assert result.domain_id == ros_env.domain_id
         assert f"launch: ROS domain {ros_env.domain_id} (ROS_DOMAIN_ID)" in log.getvalue()

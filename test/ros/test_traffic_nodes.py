@@ -103,6 +103,7 @@ def test_launched_nodes_and_recorder_send_no_dds_packet_off_loopback(ros_env, tm
     assert result.returncode == 0, "\n".join(result.output[-30:])
     assert result.report["steps"] == 3000
     assert result.returncodes == {"recorder": 0, "observer": 0, "controller": 0, "plant": 0}, result.returncodes
+    assert result.missed == {}, result.summary  # the recorder wrote every message the nodes published
     with open_bag(bag) as b:
         counts = {name: t.count for name, t in b.topics.items()}
     for topic in ("/quad/pose", "/quad/rotor_speeds", "/quad/estimate/odometry", "/quad/reference"):
