@@ -35,6 +35,7 @@ setup(
             "plant_node = quad_gpebo_control.ros.plant_node:main",
             "observer_node = quad_gpebo_control.ros.observer_node:main",
             "controller_node = quad_gpebo_control.ros.controller_node:main",
+            "estimator_controller_node = quad_gpebo_control.ros.estimator_controller_node:main",
             "recorder_node = quad_gpebo_control.bag.recorder_node:main",
             "player_node = quad_gpebo_control.bag.player_node:main",
         ],

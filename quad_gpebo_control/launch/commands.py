@@ -37,6 +37,9 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE",
                         help="override a parameter, e.g. plant:duration=10 or all:control_rate=500 (YAML value)")
     parser.add_argument("--executor", choices=EXECUTORS, default=None, help="rclpy executor of the nodes")
+    parser.add_argument("--fused", action="store_true",
+                        help="observer and controller in one process (estimator_controller_node): one callback "
+                             "per pose, the same messages")
     parser.add_argument("--no-prefix", action="store_true", help="do not prefix output lines with [node]")
     return parser
 
@@ -56,7 +59,7 @@ def run_launch(args: argparse.Namespace) -> int:
         with sigterm_interrupts():  # SIGTERM (timeout, systemd, CI) stops the nodes as Ctrl-C does
             result = launch(config, args.scheme, domain_id=args.domain_id, timing=args.timing, record=record,
                             extra_params=parse_set(args.set), node_params=node_params,
-                            log_prefix=not args.no_prefix, duration=args.duration)
+                            log_prefix=not args.no_prefix, duration=args.duration, fused=args.fused)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

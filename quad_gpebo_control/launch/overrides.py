@@ -36,12 +36,14 @@ def param_arg(name: str, value: Any) -> str:
     return f"{name}:={text}"
 
 
-def override_file(directory: Path, namespace: str, sections: dict[str, dict[str, Any]]) -> Path:
+def override_file(directory: Path, namespace: str, sections: dict[str, dict[str, Any]],
+                  name: str = "overrides.yaml") -> Path:
+    """``directory/name``: a params file with a ``/<namespace>/<node>`` section per node of ``sections``."""
     doc = {}
     for node, values in sections.items():
         if values:
             doc[f"{namespace.rstrip('/')}/{node}"] = {"ros__parameters": _nest(values)}
-    path = directory / "overrides.yaml"
+    path = directory / name
     path.write_text(yaml.safe_dump(doc, sort_keys=False) if doc else "{}\n")
     return path
 

@@ -55,7 +55,7 @@ from .overrides import override_file, param_arg, split_extra
 from .summary import missed_messages, recorder_verdict, summary_line
 
 __all__ = ["LaunchResult", "RunInterrupted", "launch", "environment_domain", "observer_kind", "sigterm_interrupts",
-           "NODE_MODULES", "RECORDER_MODULE", "SUPERVISOR_VARIABLE"]
+           "NODE_MODULES", "RECORDER_MODULE", "FUSED_MODULE", "FUSED_NAME", "SUPERVISOR_VARIABLE"]
 
 NODE_MODULES = {
     "plant": "quad_gpebo_control.ros.plant_node",
@@ -65,6 +65,9 @@ NODE_MODULES = {
 
 
 RECORDER_MODULE = "quad_gpebo_control.bag.recorder_node"
+
+FUSED_MODULE = "quad_gpebo_control.ros.estimator_controller_node"
+FUSED_NAME = "estimator_controller"  # the child that runs the observer and the controller in one process
 
 SIGINT_WAIT = 5.0
 
@@ -218,7 +221,8 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
            record: Any = None, extra_params: dict | None = None, log_prefix: bool = True,
            duration: float | None = None, trace_path: str | Path | None = None,
            node_params: dict | None = None, namespace: str = DEFAULT_NAMESPACE, timeout: float | None = None,
-           ready_timeout: float = 60.0, stream: TextIO | None = None, quiet: bool = False) -> LaunchResult:
+           ready_timeout: float = 60.0, stream: TextIO | None = None, quiet: bool = False,
+           fused: bool = False) -> LaunchResult:
     """Run plant, observer (``kind = scheme``) and controller as processes until the plant finishes.
 
     Parameters
@@ -241,6 +245,8 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its
         stderr -- where ROS logs go -- and the launcher's errors to ``sys.stderr``); ``quiet`` drops it.
     log_prefix : prefix each line with ``[node]``.
+    fused : the observer and the controller in one process (``estimator_controller_node``, child
+        ``estimator_controller``; its two reports are filed under ``observer`` and ``controller``).
     """
     if timing not in TIMINGS:
         raise ConfigError("timing", f"got {timing!r}; allowed: {', '.join(repr(t) for t in TIMINGS)}")
@@ -261,7 +267,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         return _launch(config_path, scheme, domain_id, source, timing=timing, record=record,
                        extra_params=extra_params, log_prefix=log_prefix, duration=duration, trace_path=trace_path,
                        node_params=node_params, namespace=namespace, timeout=timeout, ready_timeout=ready_timeout,
-                       stream=stream, quiet=quiet)
+                       stream=stream, quiet=quiet, fused=fused)
     finally:
         if lease is not None:
             lease.release()
@@ -270,7 +276,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
 def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timing: str, record: Any,
             extra_params: dict | None, log_prefix: bool, duration: float | None, trace_path: str | Path | None,
             node_params: dict | None, namespace: str, timeout: float | None, ready_timeout: float,
-            stream: TextIO | None, quiet: bool) -> LaunchResult:
+            stream: TextIO | None, quiet: bool, fused: bool) -> LaunchResult:
     env = dds.child_environment(domain_id)
     env[SUPERVISOR_VARIABLE] = str(os.getpid())  # each node gets SIGTERM if we die (lifecycle.die_with_supervisor)
     if not quiet:
@@ -298,9 +304,11 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
     def sink(name: str, line: str, is_err: bool) -> None:
         if line.startswith(REPORT_PREFIX):
             try:
-                reports[name] = json.loads(line[len(REPORT_PREFIX):])
+                report = json.loads(line[len(REPORT_PREFIX):])
             except json.JSONDecodeError:
-                pass
+                report = None
+            if isinstance(report, dict):  # (the fused child prints its observer's and its controller's)
+                reports[report.get("node", name) if name == FUSED_NAME else name] = report
         if name == "plant" and "all topics matched" in line:
             # the shared memory each child owns (see the finally below), before anyone can see the line
             # and act on it (a test that kills a node at once)
@@ -322,10 +330,14 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
         # every answer of step 0 reaches its readers (gate.InputGate): the observer's estimates the
         # controller, the controller's commands the plant and the observer (+ the recorder each)
         readers = int(recorder_argv is not None)
-        local["observer"].setdefault("wait_for_subscribers", 1 + readers)
-        local["controller"].setdefault("wait_for_subscribers", 2 + readers)
+        if fused:  # the pose waits until the commands reach the plant (+ the recorder); nothing else is gated
+            local["observer"].setdefault("wait_for_subscribers", 1 + readers)
+            local["controller"].setdefault("wait_for_subscribers", 0)
+        else:
+            local["observer"].setdefault("wait_for_subscribers", 1 + readers)
+            local["controller"].setdefault("wait_for_subscribers", 2 + readers)
         if recorder_argv is not None:  # the observer (+ the controller in realtime) and the recorder
-            local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" else 3)
+            local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" or fused else 3)
             if timing == "lockstep" and not callable(record):  # lossless: the recorder gates the plant
                 recorder_argv += ["-p", "ack:=true"]
                 local["plant"].setdefault("wait_for_recorder", True)
@@ -337,11 +349,19 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
                 out += ["-p", param_arg(name, value)]
             return out
 
+        def fused_argv() -> list[str]:  # node-local values per node: a params file (a -p would set both)
+            own = override_file(Path(tmp), namespace, {n: local[n] for n in ("observer", "controller")},
+                                name="fused.yaml")
+            return [sys.executable, "-m", FUSED_MODULE, "--ros-args", "--params-file", str(config_path),
+                    "--params-file", str(overrides), "--params-file", str(own), "-r", f"__ns:={namespace}"]
+
         start = time.monotonic()
         try:
             if recorder_argv is not None:
                 children.append(_Child("recorder", recorder_argv, env, sink))
-            for node in ("observer", "controller", "plant"):
+            if fused:
+                children.append(_Child(FUSED_NAME, fused_argv(), env, sink))
+            for node in ("plant",) if fused else ("observer", "controller", "plant"):
                 children.append(_Child(node, argv(node), env, sink))
             plant = children[-1]
             while True:
@@ -375,7 +395,7 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
             for c in children:
                 if (c.proc.returncode or 0) < 0:
                     shm.remove_orphaned(segments.get(c.name, ()))
-    if failed in NODE_MODULES or failed == "recorder":
+    if failed in NODE_MODULES or failed in ("recorder", FUSED_NAME):
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
     missed = missed_messages(reports, NODE_MODULES)
     if recorder_argv is not None and failed is None:  # the recorder's count is a verdict

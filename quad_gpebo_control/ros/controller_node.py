@@ -56,22 +56,23 @@ class ControllerNode(LoopNode):
         self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts, io=self,
                                     log=self.get_logger(), hover=self.hover, realtime=self.realtime)
         self.cmd_data, self.ref_data = b"", b""
-        qos = loop_qos()
         self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
         self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
         self.viz = controller_view(self, self.cfg)  # live reference path (ros/viz.py); None when off
-
-        def open_inputs():  # the estimates (the trigger) once our commands reach their readers (InputGate)
-            self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
-            self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
-                                     raw=True)
-            if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (saves ~60 us/step)
-                self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
-
-        self.gate = InputGate(self, self.extra("wait_for_subscribers"), (self.cmd_pub,), (self.ref_pub,), open_inputs)
+        self.gate = InputGate(self, self.extra("wait_for_subscribers"), (self.cmd_pub,), (self.ref_pub,),
+                              self.open_inputs)
         # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
         self.get_logger().info(f"ready: trajectory {p.trajectory.kind}, {self.extra('timing')}, "
                                f"{p.control_rate:g} Hz")
+
+    def open_inputs(self) -> None:
+        """The estimates (the trigger), once our commands reach their readers (:class:`~.gate.InputGate`)."""
+        qos = loop_qos()
+        self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
+        self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
+                                 raw=True)
+        if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (saves ~60 us/step)
+            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
 
     def apply_params(self, new: ControllerParams, changed: set) -> None:
         bad = sorted(n for n in changed if n.startswith("command_filter."))

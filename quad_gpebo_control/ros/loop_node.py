@@ -202,9 +202,13 @@ class LoopNode(Node):
                 spin_for(executor, STOP_POLL)
                 self.refresh_diagnostics()
         finally:
-            log_cpu(self.get_logger(), self.counts[self.STEP_COUNT], self.STEP_COUNT, self.cpu0)
-            print_report(self.report())
+            self.end_of_run()
         return 0
+
+    def end_of_run(self) -> None:
+        """Log the CPU cost per step and print the (partial) report."""
+        log_cpu(self.get_logger(), self.counts[self.STEP_COUNT], self.STEP_COUNT, self.cpu0)
+        print_report(self.report())
 
     def report_fields(self) -> dict:
         """The node's own report entries (after ``node``, before the counters)."""

@@ -65,6 +65,7 @@ class ObserverNode(LoopNode):
     OWNED_INPUTS = (topics.POSE.name, topics.ROTOR_SPEEDS.name)
     COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected")
     WARN_COUNTS = ("rejected", "held_commands")
+    COMMANDS_FROM_DDS = True  # False in the fused process (estimator_controller_node): its own controller's
 
     def setup(self, p: ObserverParams) -> None:
         nominal = RigidBody.from_params(p.model)
@@ -80,13 +81,18 @@ class ObserverNode(LoopNode):
         # every pose and command is needed (the filters integrate them): a deep queue, so that a
         # burst (a replayed bag, a stalled machine) is processed late rather than dropped
         inputs = loop_qos(1000)
-        self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
-        # the pose (the trigger) once our estimates reach their readers (gate.InputGate)
-        self.gate = InputGate(self, self.extra("wait_for_subscribers"), (self.odom_pub, self.dist_pub), (),
+        if self.COMMANDS_FROM_DDS:
+            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
+        # the pose (the trigger) once our answers reach their readers (gate.InputGate)
+        self.gate = InputGate(self, self.extra("wait_for_subscribers"), *self.gated_outputs(),
                               lambda: self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose,
                                                                inputs, raw=True))
         # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
         self.get_logger().info(f"ready: kind {p.kind}, {self.extra('timing')}, {p.control_rate:g} Hz")
+
+    def gated_outputs(self) -> tuple[tuple, tuple]:
+        """The publishers the pose waits for (:class:`~.gate.InputGate`'s ``main`` and ``others``)."""
+        return (self.odom_pub, self.dist_pub), ()
 
     def apply_params(self, new: ObserverParams, changed: set) -> None:
         if any(name.startswith(new.kind + ".") for name in changed):

@@ -119,13 +119,25 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ run
     def _graph_ready(self) -> bool:
-        wanted = self.extra("wait_for_subscribers") or (1 if self.lockstep else 2)
+        fused = self._fused()
+        wanted = self.extra("wait_for_subscribers") or (1 if self.lockstep or fused else 2)
         subs, pubs = self.count_subscribers, self.count_publishers
-        return (self.pose_pub.get_subscription_count() >= wanted and self.rotor_sub.get_publisher_count() >= 1
-                and (self.ack_sub is None or self.ack_sub.get_publisher_count() >= 1)
-                and subs(topics.ROTOR_SPEEDS.name) >= 2
+        if not (self.pose_pub.get_subscription_count() >= wanted and self.rotor_sub.get_publisher_count() >= 1
+                and (self.ack_sub is None or self.ack_sub.get_publisher_count() >= 1)):
+            return False
+        if fused:  # one process observes and controls: nobody else needs the estimates
+            return True
+        return (subs(topics.ROTOR_SPEEDS.name) >= 2
                 and pubs(topics.ESTIMATE_ODOMETRY.name) >= 1 and subs(topics.ESTIMATE_ODOMETRY.name) >= 1
                 and pubs(topics.ESTIMATE_DISTURBANCE.name) >= 1 and subs(topics.ESTIMATE_DISTURBANCE.name) >= 1)
+
+    def _fused(self) -> bool:
+        """The commands come from the process that also publishes the estimates (estimator_controller_node):
+        a writer of ``rotor_speeds`` and one of ``estimate/odometry`` share a DDS participant (GUID prefix)."""
+        def participants(topic: str) -> set[bytes]:
+            infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
+            return {bytes(i.endpoint_gid[:12]) for i in infos}
+        return bool(participants(topics.ROTOR_SPEEDS.name) & participants(topics.ESTIMATE_ODOMETRY.name))
 
     def run(self) -> int:
         loop = self.loop

@@ -242,15 +242,22 @@ def test_run_time_parameter_changes_are_validated(ros_env):
 
 # ----------------------------------------------------------------------------- launcher
 
+# A real-time scenario that survives held commands, so that a test of the counters does not depend on the
+# machine's idle time: hover where the vehicle starts (at rest at the origin; no disturbance before 10 s), the
+# command filter from the first command. A command held for many periods (seen: 115 under two CPU hogs) then
+# holds the hover; the paper's helix from the ground diverged under such starvation (t = 0.98 s, issue 22).
+RT_HOVER = {"command_filter.start": "command", "trajectory.kind": "hover", "trajectory.center": [0.0, 0.0, 0.0]}
+
+
 def test_realtime_run_reports_its_counters(ros_env):
     result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, timing="realtime", duration=2.0, quiet=True,
-                    extra_params={"all": {"control_rate": 500.0}}, timeout=60)
+                    extra_params={"all": {"control_rate": 500.0}, "controller": RT_HOVER}, timeout=60)
     assert result.returncode == 0, "\n".join(result.output[-20:])
     rep = result.report
     assert rep["timing"] == "realtime" and rep["steps"] == 1000
     # the schedule: tick k at start + k / rate, never earlier; the last one may be late by the measured
-    # lateness (+ 0.1 s for integrating and publishing it on a loaded machine)
-    assert 2.0 <= rep["wall_s"] <= 2.0 + rep["lateness_ms"]["max"] * 1e-3 + 0.1, (rep["wall_s"], rep["lateness_ms"])
+    # lateness (+ 0.5 s for integrating and publishing it, and the end of the run, on a loaded machine)
+    assert 2.0 <= rep["wall_s"] <= 2.0 + rep["lateness_ms"]["max"] * 1e-3 + 0.5, (rep["wall_s"], rep["lateness_ms"])
     counts = rep["counts"]
     for key in ("missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks"):
         assert key in counts
