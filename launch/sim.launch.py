@@ -10,7 +10,9 @@ Arguments (``ros2 launch ... --show-args``):
 ``record`` (true: the recorder writes ``<bag_dir>/<scheme>-<UTC time>/``); ``bag_dir`` (bags);
 ``duration`` [s] and ``control_rate`` [Hz] (empty: the params file's);
 ``use_sim_time`` for observer and controller (empty: true in lockstep, false in realtime);
-``viz`` (true: the plant and controller publish the live views for RViz, see config/quad.rviz).
+``viz`` (true: the plant and controller publish the live views for RViz, see config/quad.rviz);
+``fused`` (true: observer and controller in one process, ``estimator_controller_node``: one callback per
+pose, the same topics and messages; as ``quad-gpebo launch --fused``).
 
 When the plant has flown ``duration`` it exits and the launch shuts down (the others get SIGINT; the
 recorder closes its bag). Every value below goes to the nodes as ``parameters=[{...}]``, which
@@ -48,10 +50,25 @@ def _float(name, text):
     return value
 
 
+def _sections(ns, **nodes):
+    """A params file with a ``/<ns>/<node>`` section per node (removed when the launch process exits)."""
+    import atexit
+    import tempfile
+
+    import yaml
+
+    handle = tempfile.NamedTemporaryFile('w', prefix='quad_gpebo_fused_', suffix='.yaml', delete=False)
+    with handle:
+        yaml.safe_dump({f"/{ns.strip('/')}/{name}".replace('//', '/'): {'ros__parameters': values}
+                        for name, values in nodes.items()}, handle)
+    atexit.register(os.unlink, handle.name)
+    return handle.name
+
+
 def _nodes(context):
     arg = {name: context.launch_configurations[name] for name in (
         'scheme', 'timing', 'namespace', 'params_file', 'record', 'bag_dir', 'duration', 'control_rate',
-        'use_sim_time', 'viz')}
+        'use_sim_time', 'viz', 'fused')}
     if arg['scheme'] not in SCHEMES:
         raise RuntimeError(f"launch argument 'scheme': got {arg['scheme']!r}; allowed: {', '.join(SCHEMES)}")
     if arg['timing'] not in TIMINGS:
@@ -60,6 +77,7 @@ def _nodes(context):
     timing = arg['timing']
     record = _bool('record', arg['record'])
     viz = _bool('viz', arg['viz'])
+    fused = _bool('fused', arg['fused'])
     sim_time = timing == 'lockstep' if not arg['use_sim_time'] else _bool('use_sim_time', arg['use_sim_time'])
     shared = {}
     if arg['control_rate']:
@@ -68,7 +86,7 @@ def _nodes(context):
     if arg['duration']:
         plant['duration'] = _float('duration', arg['duration'])
     if record:  # the observer (+ the controller in realtime) and the recorder, as quad-gpebo launch does
-        plant['wait_for_subscribers'] = 2 if timing == 'lockstep' else 3
+        plant['wait_for_subscribers'] = 2 if timing == 'lockstep' or fused else 3
         plant['wait_for_recorder'] = timing == 'lockstep'  # and its recorder/ack in lockstep
     loop = {'timing': timing, 'use_sim_time': sim_time}
     # answers of step 0 reach every reader before the plant starts (observer -> controller -> plant, observer,
@@ -82,9 +100,16 @@ def _nodes(context):
                     parameters=[params_file, values])
 
     plant_node = node('plant_node', 'plant', plant)
+    observer = {**shared, **loop, 'kind': kind, 'wait_for_subscribers': 1 + readers}
+    controller = {**shared, **loop, 'viz': viz, 'wait_for_subscribers': 2 + readers}
+    if fused:  # one process, two nodes: a dict would reach both (a /** section), so a file with one section each
+        controller['wait_for_subscribers'] = 0  # (the observer's pose waits for the commands' readers)
+        loop_nodes = [Node(package=PKG, executable='estimator_controller_node', namespace=ns, output='screen',
+                           parameters=[params_file, _sections(ns, observer=observer, controller=controller)])]
+    else:
+        loop_nodes = [node('observer_node', 'observer', observer), node('controller_node', 'controller', controller)]
     actions = [
-        node('observer_node', 'observer', {**shared, **loop, 'kind': kind, 'wait_for_subscribers': 1 + readers}),
-        node('controller_node', 'controller', {**shared, **loop, 'viz': viz, 'wait_for_subscribers': 2 + readers}),
+        *loop_nodes,
         plant_node,
         # the run ends when the plant has flown its duration (or fails): shut everything down
         RegisterEventHandler(OnProcessExit(target_action=plant_node, on_exit=[
@@ -117,5 +142,7 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='',
                               description='observer/controller use /clock (empty: true in lockstep)'),
         DeclareLaunchArgument('viz', default_value='true', description='publish live views for RViz'),
+        DeclareLaunchArgument('fused', default_value='false',
+                              description='observer and controller in one process (estimator_controller_node)'),
         OpaqueFunction(function=_nodes),
     ])

@@ -42,6 +42,7 @@ import numpy as np
 import pytest
 import yaml
 
+from helpers.realtime import RT_HOVER
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.ros import cdr, codec, shm
@@ -477,7 +478,8 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     probe = _Probe(ros_env.domain_id, inject=True, rate=rate, gate_pose=pose_readers, ack=not realtime)
     out = _Lines()
     result: dict = {}
-    extra = {"all": {"control_rate": rate}, **({"controller": RT_FILTER} if realtime else {})}
+    # (real time: a scenario that survives held commands; this test is about rejections, not the law)
+    extra = {"all": {"control_rate": rate}, **({"controller": RT_HOVER} if realtime else {})}
     # the probe is a second publisher on the loop's inputs, on purpose (lockstep would stop: single_publisher)
     plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime, "single_publisher": False}
     run = threading.Thread(target=lambda: result.update(res=launch(

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from helpers.procs import node_and_probe
+from helpers.realtime import RT_HOVER
 from quad_gpebo_control import simulation
 from quad_gpebo_control.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
@@ -241,13 +242,6 @@ def test_run_time_parameter_changes_are_validated(ros_env):
 
 
 # ----------------------------------------------------------------------------- launcher
-
-# A real-time scenario that survives held commands, so that a test of the counters does not depend on the
-# machine's idle time: hover where the vehicle starts (at rest at the origin; no disturbance before 10 s), the
-# command filter from the first command. A command held for many periods (seen: 115 under two CPU hogs) then
-# holds the hover; the paper's helix from the ground diverged under such starvation (t = 0.98 s, issue 22).
-RT_HOVER = {"command_filter.start": "command", "trajectory.kind": "hover", "trajectory.center": [0.0, 0.0, 0.0]}
-
 
 def test_realtime_run_reports_its_counters(ros_env):
     result = launch(CONFIG, "gpebo", domain_id=ros_env.domain_id, timing="realtime", duration=2.0, quiet=True,
