@@ -8,7 +8,9 @@ period) on ``pose_topic`` and takes ``sensor_msgs/JointState`` rotor speeds (``r
 signed rad/s) from ``rotor_speeds_topic``; the estimates go to ``odometry_topic`` and
 ``disturbance_topic``, the tracked reference to ``reference_topic`` (relative names resolve in
 ``namespace``). ``scheme`` is the observer (gpebo | eso | none), ``params_file`` the vehicle and gains
-(the package's config/paper.yaml by default). In ``timing:=lockstep`` your plant must also publish
+(the package's config/paper.yaml by default). ``fused:=true`` runs both in one process
+(``estimator_controller_node``: one callback per pose, the same topics and messages).
+In ``timing:=lockstep`` your plant must also publish
 ``/clock`` and wait for each command (``use_sim_time`` is then true unless given).
 """
 import os
@@ -48,8 +50,31 @@ def _nodes(context):
         return Node(package=PKG, executable=executable, name=name, namespace=arg['namespace'], output='screen',
                     parameters=[arg['params_file'], {**common, **values}], remappings=remaps)
 
+    fused = arg['fused'].strip().lower()
+    if fused not in ('true', 'false'):
+        raise RuntimeError(f"launch argument 'fused': got {arg['fused']!r}; allowed: true, false")
+    if fused == 'true':  # one process, two nodes: a dict would reach both (a /** section): one section each
+        sections = {'observer': {**common, 'kind': KINDS[arg['scheme']]}, 'controller': dict(common)}
+        return [Node(package=PKG, executable='estimator_controller_node', namespace=arg['namespace'],
+                     output='screen', parameters=[arg['params_file'], _sections(arg['namespace'], sections)],
+                     remappings=remaps)]
     return [node('observer_node', 'observer', {'kind': KINDS[arg['scheme']]}),
             node('controller_node', 'controller', {})]
+
+
+def _sections(ns, nodes):
+    """A params file with a ``/<ns>/<node>`` section per node (removed when the launch process exits)."""
+    import atexit
+    import tempfile
+
+    import yaml
+
+    handle = tempfile.NamedTemporaryFile('w', prefix='quad_gpebo_fused_', suffix='.yaml', delete=False)
+    with handle:
+        yaml.safe_dump({('/' + ns.strip('/') + '/' + name).replace('//', '/'): {'ros__parameters': values}
+                        for name, values in nodes.items()}, handle)
+    atexit.register(lambda: os.path.exists(handle.name) and os.unlink(handle.name))
+    return handle.name
 
 
 def generate_launch_description():
@@ -62,6 +87,8 @@ def generate_launch_description():
         DeclareLaunchArgument('params_file', default_value=config, description='vehicle model and gains'),
         DeclareLaunchArgument('control_rate', default_value='', description="[Hz] (empty: the file's)"),
         DeclareLaunchArgument('use_sim_time', default_value='', description='empty: true in lockstep'),
+        DeclareLaunchArgument('fused', default_value='false',
+                              description='observer and controller in one process (estimator_controller_node)'),
         *(DeclareLaunchArgument(name, default_value=ours, description=f"remap of '{ours}'")
           for name, ours in TOPICS.items()),
         OpaqueFunction(function=_nodes),

@@ -61,7 +61,7 @@ def _sections(ns, **nodes):
     with handle:
         yaml.safe_dump({f"/{ns.strip('/')}/{name}".replace('//', '/'): {'ros__parameters': values}
                         for name, values in nodes.items()}, handle)
-    atexit.register(os.unlink, handle.name)
+    atexit.register(lambda: os.path.exists(handle.name) and os.unlink(handle.name))
     return handle.name
 
 

@@ -99,6 +99,10 @@ def runs(checker, tmp_path_factory):
         bags = tmp / f"bags-{scheme}"
         jobs[f"sim-{scheme}"] = ("sim.launch.py", [*expect, f"scheme:={scheme}", f"duration:={SIM_DURATION}",
                                                    f"bag_dir:={bags}"], bags)
+    bags = tmp / "bags-fused"  # the observer and the controller in one process
+    jobs["sim-fused"] = ("sim.launch.py", [*expect, "--expect-node", "/quad/observer", "--expect-node",
+                                           "/quad/controller", "fused:=true", f"duration:={SIM_DURATION}",
+                                           f"bag_dir:={bags}"], bags)
     bags = tmp / "bags-xml"
     jobs["sim-xml"] = ("sim.launch.xml", [*expect, "scheme:=eso", f"duration:={SIM_DURATION}",
                                           f"bag_dir:={bags}"], bags)
@@ -154,6 +158,20 @@ def test_sim_launch_py_flies_a_scheme_and_ends_cleanly(runs, scheme):
     assert result["shutdown_reason"] == "the plant finished"
     assert f"ready: kind {scheme}, lockstep" in result["_log"]  # dict parameters reached the observer
     _assert_bag(bags, scheme)
+
+
+@pytest.mark.integration
+def test_sim_launch_py_fused_flies_with_one_estimator_controller_process(runs):
+    result, bags = runs["sim-fused"]
+    assert result["ok"] and result["_returncode"] == 0, _summary(result)
+    assert result["clean_exit"] and not result["died_early"] and not result["leftover_processes"], _summary(result)
+    assert result["ended_by"] == "processes_exited" and result["shutdown_reason"] == "the plant finished"
+    assert set(result["graph"]["seen_nodes"]) >= SIM_NODES and not result["graph"]["missing_topics"], \
+        _summary(result)
+    commands = [p["cmd"] for p in result["processes"]]
+    assert len(commands) == 3 and sum("estimator_controller_node" in c[0] for c in commands) == 1, commands
+    assert "ready: kind gpebo, lockstep" in result["_log"]  # the observer's section reached it
+    _assert_bag(bags, "gpebo")
 
 
 @pytest.mark.integration

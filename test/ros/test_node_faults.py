@@ -593,9 +593,14 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     # the episode the kill starts. A loaded machine can stall the controller for > 0.1 s before the kill
     # (seen at load 10: hover from step 87, then commands again): the watchdog rightly acts then too, and
     # those ticks count, but the kill's episode is the one that must last to the end
-    first = killed_at + int(np.argmax(hover[killed_at:]))
-    assert hover[first], "the watchdog never acted after the kill"
-    assert hover[first:].all(), "hover until the end of the run (the controller never came back)"
+    # Under load the probe (in this test's process) may not have seen the controller's newest commands when
+    # the kill is sent (seen at load 19: a command arrived after a stall's hover past killed_at): the kill's
+    # episode is the final hover stretch, after the last command the plant integrated
+    assert hover[-1], "hover until the end of the run (the controller never came back)"
+    first = int(np.nonzero(~hover)[0][-1]) + 1
+    stalled = rep["lateness_ms"]["max"] * 1e-3 * RT_RATE
+    late_by = first - killed_at  # its start after the kill: the timeout, a stall, commands the probe missed
+    assert late_by <= 1.3 * wd.timeout * RT_RATE + 2 + stalled + 0.5 * RT_RATE, (first, killed_at, stalled)
     assert int(hover.sum()) == ticks  # one watchdog tick = one period integrated at hover speed
     # before it, the last command was held for watchdog.timeout (ticks are wall-clock periods)
     last_fresh = first - 1
@@ -606,7 +611,6 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     # ticks follow the wall clock, but a plant that was stalled runs its overdue ticks at once (seen:
     # Fast DDS blocking the plant's pose writes for up to ~0.3 s after the controller's SIGKILL), and
     # the watchdog then acts on the first of them: fewer ticks held, as many as the stall is long
-    stalled = rep["lateness_ms"]["max"] * 1e-3 * RT_RATE
     assert max(1.0, 0.8 * expected - stalled) <= held <= 1.3 * expected + 2, (held, expected, rep["lateness_ms"])
     assert 0.5 * RT_RATE < first < n - 0.5 * RT_RATE  # the kill was mid-run
 
