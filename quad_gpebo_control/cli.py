@@ -243,6 +243,10 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-batch", action="store_true", help="skip the batched Monte Carlo figure")
     parser.add_argument("--skip-compile", action="store_true",
                         help="skip timing numba's first compile (a fresh cache; ~20-40 s)")
+    parser.add_argument("--realtime-duration", type=float, default=10.0,
+                        help="seconds of each real-time node run (default 10)")
+    parser.add_argument("--loops", nargs="+", choices=("separate", "fused"), default=["separate", "fused"],
+                        help="node loops to time, side by side (default: both)")
 
 
 _WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.kernels.__main__ import warm; "
@@ -313,14 +317,23 @@ def run_bench(args) -> int:
     if not args.skip_nodes:
         from .launch.via_nodes import bench_nodes
 
+        from .ros.stage_bench import format_stage_costs, stage_costs
+
         config = args.config or scenario.source
+        print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
+        print(format_stage_costs(stage_costs(config)))
+        reports: dict = {}
         try:
-            report = bench_nodes(config, duration=duration)
-            report["lockstep_recording"] = bench_recording(config, duration)
+            for loop in args.loops:
+                reports[loop] = bench_nodes(config, duration=duration, realtime_duration=args.realtime_duration,
+                                            fused=loop == "fused")
+            reports[args.loops[0]]["lockstep_recording"] = bench_recording(config, duration)
         except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
-            print_node_bench(getattr(err, "partial", None) or {}, partial=True)
+            if getattr(err, "partial", None):
+                reports["interrupted"] = err.partial
+            print_node_bench(reports, partial=True)
             raise
-        print_node_bench(report)
+        print_node_bench(reports)
     return 0
 
 
@@ -341,11 +354,50 @@ def bench_recording(config, duration: float) -> dict:
             "bag_MB": size / 1e6, "bytes_per_s": size / duration, "returncode": result.returncode}
 
 
-def print_node_bench(report: dict, partial: bool = False) -> None:
-    print("\nthrough the nodes (3 processes over DDS, loopback)" + (", interrupted: the runs done" if partial else "")
-          + ":", flush=partial)
-    for key, value in report.items():
-        print(f"  {key}: {value}")
+def print_node_bench(reports: dict, partial: bool = False) -> None:
+    """The node figures, one column per loop (``separate``: three processes; ``fused``: plant +
+    estimator_controller_node), measured one after the other in this run."""
+    print("\nthrough the nodes (processes over DDS, loopback), one column per loop"
+          + (", interrupted: the runs done" if partial else "") + ":", flush=partial)
+    loops = list(reports)
+    rows: list[tuple[str, list]] = []
+
+    def row(name: str, get) -> None:
+        values = []
+        for loop in loops:
+            try:
+                values.append(get(reports[loop]))
+            except (KeyError, TypeError):
+                values.append("-")
+        rows.append((name, values))
+
+    row("lockstep cycles/s", lambda r: f"{r['lockstep']['cycles_per_s']:,.0f}")
+    row("lockstep pose->command p50/p99 ms", lambda r: "{p50:.3f} / {p99:.3f}".format(**r["lockstep"]["latency_ms"]))
+    row("lockstep CPU us/message per node", lambda r: ", ".join(f"{k} {v}" for k, v in
+                                                                 r["lockstep"]["node_cpu_us"].items()))
+    rates = sorted({rate for r in reports.values() for rate in r.get("realtime", {})}, key=float)
+    for rate in rates:
+        def rt(r, key, rate=rate):
+            return r["realtime"][rate][key]
+        row(f"real time {rate} Hz: late / missing of steps", lambda r, rt=rt: (
+            f"{rt(r, 'late')} / {rt(r, 'missing')} of {rt(r, 'steps')} "
+            f"({(rt(r, 'late') + rt(r, 'missing')) / max(1, rt(r, 'steps')) * 100:.2f} %)"))
+        row(f"real time {rate} Hz: missed deadlines", lambda r, rt=rt: rt(r, "missed_deadlines"))
+        row(f"real time {rate} Hz: pose->command p50/p99 ms",
+            lambda r, rt=rt: "{p50:.3f} / {p99:.3f}".format(**rt(r, "latency_ms")))
+        row(f"real time {rate} Hz: tick lateness p99/max ms",
+            lambda r, rt=rt: "{p99:.3f} / {max:.3f}".format(**rt(r, "lateness_ms")) if rt(r, "lateness_ms") else "-")
+        row(f"real time {rate} Hz: CPU us/message per node",
+            lambda r, rt=rt: ", ".join(f"{k} {v}" for k, v in rt(r, "node_cpu_us").items()))
+    width = max(len(name) for name, _ in rows) + 2
+    cols = [max(len(str(v)) for _, vals in rows for v in [vals[i]]) + 2 for i in range(len(loops))]
+    cols = [max(c, len(loop) + 2) for c, loop in zip(cols, loops)]
+    print(f"{'':>{width}s}" + "".join(f"{loop:>{c}s}" for loop, c in zip(loops, cols)))
+    for name, vals in rows:
+        print(f"{name:>{width}s}" + "".join(f"{str(v):>{c}s}" for v, c in zip(vals, cols)))
+    for loop, r in reports.items():
+        if "lockstep_recording" in r:
+            print(f"  lockstep with the recorder ({loop}): {r['lockstep_recording']}")
 
 
 # ---------------------------------------------------------------- params

@@ -9,6 +9,7 @@ are computed exactly as the offline runner does.
 from __future__ import annotations
 
 import tempfile
+import re
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -76,9 +77,23 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     return out
 
 
+_CPU_LINE = re.compile(r"\[(\w+)\].*\[quad\.(\w+)\]: \d+ \w+; process CPU [\d.]+ s, (\d+) us each")
+
+
+def node_cpu_us(output: list[str]) -> dict[str, int]:
+    """Each node's process CPU per message, from its end-of-run log line (:func:`~quad_gpebo_control.ros.
+    lifecycle.log_cpu`); in the fused process both lines are the one process's CPU per pose."""
+    out = {}
+    for line in output:
+        m = _CPU_LINE.search(line)
+        if m:
+            out[m.group(2)] = int(m.group(3))
+    return out
+
+
 def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_duration: float = 10.0,
                 realtime_rates=(500.0, 1000.0), scheme: str = "gpebo", domain_id: int | None = None,
-                quiet: bool = True, executor: str | None = None) -> dict:
+                quiet: bool = True, executor: str | None = None, fused: bool = False) -> dict:
     """Lockstep throughput and latency, and real-time runs at each rate.
 
     Returns ``{"lockstep": {"cycles_per_s", "latency_ms": {p50, p99, max}, "steps", "wall_s"},
@@ -90,16 +105,16 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
     def run(timing: str, dur: float, rate: float | None) -> dict:
         extra = {"all": {"control_rate": float(rate)}} if rate else None
         res = launch(config_path, scheme, domain_id=domain_id, timing=timing, duration=dur, quiet=quiet,
-                     extra_params=extra, node_params=node_params, timeout=dur * 10 + 120)
+                     extra_params=extra, node_params=node_params, timeout=dur * 10 + 120, fused=fused)
         _check_interrupted(res, out)
         if res.returncode != 0 or res.report is None:
             tail = "\n".join(res.output[-20:])
             raise RuntimeError(f"bench {timing} run failed ({res.failed}, code {res.returncode})\n{tail}")
-        return res.report
+        return dict(res.report, node_cpu_us=node_cpu_us(res.output))
 
-    out: dict = {"scheme": scheme}
+    out: dict = {"scheme": scheme, "fused": fused}
     rep = run("lockstep", duration, None)
-    out["lockstep"] = {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s", "latency_ms")}
+    out["lockstep"] = {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s", "latency_ms", "node_cpu_us")}
     out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
     out["realtime"] = {}
     for rate in realtime_rates:
@@ -107,6 +122,6 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
         c = r["counts"]
         out["realtime"][f"{rate:g}"] = dict(steps=r["steps"], **{k: c[k] for k in (
             "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},
-            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"))
+            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"), node_cpu_us=r["node_cpu_us"])
     return out
 

@@ -20,15 +20,16 @@ __all__ = ["EXECUTORS", "STOP_POLL", "make_executor", "spin_for", "spin_until", 
 STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notices SIGINT / SIGTERM when idle
 
 
-def make_executor(kind: str):
-    """``events``: rclpy.experimental.EventsExecutor (driven by spin_once); ``single``: SingleThreadedExecutor."""
+def make_executor(kind: str, context=None):
+    """``events``: rclpy.experimental.EventsExecutor (driven by spin_once); ``single``: SingleThreadedExecutor
+    (of ``context``; default: rclpy's default context)."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     from rclpy.executors import SingleThreadedExecutor
 
-    return SingleThreadedExecutor()
+    return SingleThreadedExecutor(context=context)
 
 
 def spin_for(executor, seconds: float, future=None) -> None:
