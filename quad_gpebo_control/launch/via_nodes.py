@@ -77,6 +77,10 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     return out
 
 
+RT_START = {"command_filter.start": "command"}
+"""The real-time runs' controller override: the paper's config starts the command filter from the measured
+attitude, a transient that, with commands held on a loaded machine, diverged (issue 9, issue 22)."""
+
 _CPU_LINE = re.compile(r"\[(\w+)\].*\[quad\.(\w+)\]: \d+ \w+; process CPU [\d.]+ s, (\d+) us each")
 
 
@@ -94,7 +98,8 @@ def node_cpu_us(output: list[str]) -> dict[str, int]:
 def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_duration: float = 10.0,
                 realtime_rates=(500.0, 1000.0), scheme: str = "gpebo", domain_id: int | None = None,
                 quiet: bool = True, executor: str | None = None, fused: bool = False) -> dict:
-    """Lockstep throughput and latency, and real-time runs at each rate.
+    """Lockstep throughput and latency, and real-time runs at each rate (controller: :data:`RT_START`; a
+    real-time run that fails is ``{"error": ...}``, the others still run).
 
     Returns ``{"lockstep": {"cycles_per_s", "latency_ms": {p50, p99, max}, "steps", "wall_s"},
     "realtime": {"500": {"missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks",
@@ -103,7 +108,8 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
     node_params = {"all": {"executor": executor}} if executor else None
 
     def run(timing: str, dur: float, rate: float | None) -> dict:
-        extra = {"all": {"control_rate": float(rate)}} if rate else None
+        # real time: the command filter from the first command (RT_START), as a real vehicle starts it
+        extra = {"all": {"control_rate": float(rate)}, "controller": RT_START} if rate else None
         res = launch(config_path, scheme, domain_id=domain_id, timing=timing, duration=dur, quiet=quiet,
                      extra_params=extra, node_params=node_params, timeout=dur * 10 + 120, fused=fused)
         _check_interrupted(res, out)
@@ -118,7 +124,11 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
     out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
     out["realtime"] = {}
     for rate in realtime_rates:
-        r = run("realtime", realtime_duration, rate)
+        try:
+            r = run("realtime", realtime_duration, rate)
+        except RuntimeError as err:  # (a vehicle that diverged on a starved machine): the other figures stand
+            out["realtime"][f"{rate:g}"] = {"error": str(err).splitlines()[0]}
+            continue
         c = r["counts"]
         out["realtime"][f"{rate:g}"] = dict(steps=r["steps"], **{k: c[k] for k in (
             "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},

@@ -131,6 +131,6 @@ def stage_costs(config: str | Path, *, n: int = 2000, repeats: int = 5, executor
 
 def format_stage_costs(costs: dict) -> str:
     """The table ``quad-gpebo bench`` prints."""
-    lines = [f"{'stage':>26s}{'us per call':>13s}"]
-    lines += [f"{name:>26s}{us:13.1f}" for name, us in costs.items()]
+    lines = [f"{'stage':>30s}{'us per call':>13s}"]
+    lines += [f"{name:>30s}{us:13.1f}" for name, us in costs.items()]
     return "\n".join(lines)
