@@ -81,17 +81,19 @@ RT_START = {"command_filter.start": "command"}
 """The real-time runs' controller override: the paper's config starts the command filter from the measured
 attitude, a transient that, with commands held on a loaded machine, diverged (issue 9, issue 22)."""
 
-_CPU_LINE = re.compile(r"\[(\w+)\].*\[quad\.(\w+)\]: \d+ \w+; process CPU [\d.]+ s, (\d+) us each")
+_CPU_LINE = re.compile(r"\[(\w+)\].*\[quad\.(\w+)\]: \d+ \w+; process CPU [\d.]+ s, (\d+) us each"
+                       r"(?: \(([^)]*) us each by thread\))?")
 
 
-def node_cpu_us(output: list[str]) -> dict[str, int]:
+def node_cpu_us(output: list[str]) -> dict[str, str]:
     """Each node's process CPU per message, from its end-of-run log line (:func:`~quad_gpebo_control.ros.
-    lifecycle.log_cpu`); in the fused process both lines are the one process's CPU per pose."""
+    lifecycle.log_cpu`), with its split over threads (``main`` runs the callbacks, ``dds`` is Fast DDS), as
+    ``{node: "300 (dds 120, main 170, other 10)"}``; in the fused process both lines are the one process's."""
     out = {}
     for line in output:
         m = _CPU_LINE.search(line)
         if m:
-            out[m.group(2)] = int(m.group(3))
+            out[m.group(2)] = m.group(3) + (f" ({m.group(4)})" if m.group(4) else "")
     return out
 
 

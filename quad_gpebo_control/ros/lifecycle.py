@@ -20,7 +20,8 @@ from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 from . import dds
 from .spin import catch_stop_signals, restore_signals, stop_error, stop_signal
 
-__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "die_with_supervisor",
+__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "thread_cpu", "flush_publishers",
+           "die_with_supervisor",
            "REPORT_PREFIX", "SUPERVISOR_VARIABLE"]
 
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
@@ -56,10 +57,39 @@ def die_with_supervisor(environ=os.environ) -> bool:
     return True
 
 
-def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
-    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run."""
+def thread_cpu() -> dict[str, float]:
+    """CPU seconds (user + system) of this process's threads since they started, by kind: ``main`` (rclpy's
+    callbacks run there), ``dds`` (Fast DDS's ``dds.*`` threads: receive, events, shared memory), ``other``.
+    Empty where ``/proc/self/task`` cannot be read."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        kind = "main" if int(tid) == os.getpid() else "dds" if name.startswith("dds.") else "other"
+        out[kind] = out.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+    return out
+
+
+def log_cpu(logger, steps: int, what: str, since: float = 0.0, threads_since: dict | None = None) -> None:
+    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run, and how it
+    splits over the threads (:func:`thread_cpu`, minus ``threads_since``) -- rclpy's callbacks run in ``main``."""
     cpu = time.process_time() - since
     text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
+    if steps:
+        before = threads_since or {}
+        split = {k: (v - before.get(k, 0.0)) / steps * 1e6 for k, v in thread_cpu().items()}
+        if split:
+            text += " (" + ", ".join(f"{k} {v:.0f}" for k, v in sorted(split.items())) + " us each by thread)"
     import rclpy
 
     if rclpy.ok():  # (a node stopped by a signal still has its context: see run_node)

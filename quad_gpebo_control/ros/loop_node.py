@@ -41,7 +41,7 @@ from quad_gpebo_control.params import node_local_specs
 
 from . import topics
 from .diagnostics import Diagnostics, Throttle
-from .lifecycle import count_publications, log_cpu, print_report, run_node
+from .lifecycle import count_publications, log_cpu, print_report, run_node, thread_cpu
 from .parameters import SchemaParameters
 from .spin import STOP_POLL, fail, make_executor, running, spin_for
 
@@ -72,6 +72,7 @@ class LoopNode(Node):
         self.pns = 0  # the control period in ns (set by setup): the stamps' unit, for decode
         self.published: dict[str, int] = {}
         self.cpu0 = 0.0  # process CPU time at the first step
+        self.threads0: dict[str, float] = {}  # and its threads' (lifecycle.thread_cpu)
 
     @classmethod
     def main(cls, args=None) -> int:
@@ -168,6 +169,7 @@ class LoopNode(Node):
         self.counts[self.STEP_COUNT] += 1
         if self.counts[self.STEP_COUNT] == 1:
             self.cpu0 = time.process_time()
+            self.threads0 = thread_cpu()
 
     # ------------------------------------------------------------ diagnostics
     def diagnostics_warn(self) -> bool:
@@ -207,7 +209,7 @@ class LoopNode(Node):
 
     def end_of_run(self) -> None:
         """Log the CPU cost per step and print the (partial) report."""
-        log_cpu(self.get_logger(), self.counts[self.STEP_COUNT], self.STEP_COUNT, self.cpu0)
+        log_cpu(self.get_logger(), self.counts[self.STEP_COUNT], self.STEP_COUNT, self.cpu0, self.threads0)
         print_report(self.report())
 
     def report_fields(self) -> dict:
