@@ -24,7 +24,8 @@
     control_rate: 1000.0        # [Hz]
     actuator:
       # The paper's torques need negative squared speeds (see control/allocation.py):
-      # 'signed' (reversible rotors) reproduces it; 'limited' is what real rotors do.
+      # 'signed' (reversible rotors) reproduces it; 'limited' is what real rotors do, and
+      # the default where a file does not declare 'signed' (fail safe).
       mode: signed
       rotor_speed_max: 1000.0   # [rad/s], used in 'limited' mode (thrust/weight 2.25)
 
@@ -35,8 +36,8 @@
     # OPEN: the paper gives no initial state. At rest at the origin (on the ground),
     # 1 m from x_d(0) = 1 and 2 m below z_d(0) = 2.
     initial_state: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    # timing (lockstep | realtime) is node-local, default lockstep: not set here, so that
-    # `-p timing:=realtime` works (rcl lets a node section of a params file beat -p).
+    # timing (lockstep | realtime) is node-local, default lockstep: not set here (a node's
+    # `-p timing:=realtime` wins over any params file anyway: ros/parameters.py applies -p last).
     # Offline runner only (the nodes are always 'sampled'): 'continuous' is the
     # paper-style reference (controller, command filter, observer at every RK4 stage).
     loop: sampled
@@ -51,7 +52,7 @@
         gain: [1.0, 1.0, 1.0]
     watchdog:
       timeout: 0.1              # [s] real-time mode: no fresh command for this long ...
-      action: hover             # ... -> hover thrust, zero torque (see README)
+      action: hover             # ... -> hover thrust, zero torque (docs/timing-and-bags.md)
 
 /**/observer:
   ros__parameters:
@@ -121,15 +122,16 @@
       damping: 1.0
       # OPEN (paper silent). 'attitude': the filter's integrators start at rest where
       # the vehicle is (measured roll/pitch, zero rate), as in the paper's block
-      # diagram (vehicle at rest, level; README "Results: the paper's experiment, and
-      # fidelity" gives both starts' numbers).
+      # diagram (vehicle at rest, level; docs/fidelity.md gives both starts'
+      # numbers).
       # It feeds the filter's first acceleration w_n^2 (phi_c - phi)
       # forward: ~1,360 / 2,020 N m in the first ms (the vehicle starts 1 m / 2 m off
       # the path). The code default, for real vehicles, is 'command' (start at the
       # first command: ~40 N m, and a loop that does not amplify rounding).
       start: attitude
       # 'zoh': the exact samples of the filter driven by the held command (causal,
-      # consistent value/rate/acceleration at t_k). 'implicit' was the scheme before
-      # issue 9 (costs Y ISE x5.8 at 1 kHz): `quad-gpebo experiment --discretisation`.
+      # consistent value/rate/acceleration at t_k). 'implicit' (the command at t_k held
+      # over the period before it) costs Y ISE x5.8 at 1 kHz: `quad-gpebo experiment
+      # --discretisation`.
       scheme: zoh
-    estimate_timeout: 0.05      # [s] stale estimates -> fallback (see README)
+    estimate_timeout: 0.05      # [s] stale estimates -> fallback (docs/timing-and-bags.md)

@@ -44,20 +44,34 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
 def _config_argument(parser: argparse.ArgumentParser) -> None:
     from .params import default_config_path
 
-    parser.add_argument("--config", type=Path, default=None,
-                        help=f"ROS 2 params file (default: the paper scenario, {default_config_path()})")
+    parser.add_argument("--config", type=Path, nargs="+", default=None, metavar="FILE",
+                        help="ROS 2 params file(s), layered: a later file wins (default: the paper scenario, "
+                             f"{default_config_path()})")
+    parser.add_argument("--vehicle", default=None, metavar="NAME",
+                        help="fly a shipped vehicle: config/vehicles/NAME.yaml layered over --config (its helix, "
+                             "disturbance scaled to its authority, limited rotors; docs/vehicles.md)")
+
+
+def config_files(args) -> list[Path]:
+    """The params files of ``--config`` and ``--vehicle``, first to last (an unknown vehicle: ConfigError)."""
+    from .params import default_config_path, vehicle_path
+
+    files = list(args.config or [default_config_path()])
+    if getattr(args, "vehicle", None):
+        files.append(vehicle_path(args.vehicle))
+    return files
 
 
 def _load(args):
-    from .params import default_config_path, load_scenario
+    from .params import load_scenario
 
-    return load_scenario(args.config or default_config_path())
+    return load_scenario(config_files(args))
 
 
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -87,6 +101,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
                         help="also swap one discretised part at a time (continuous -> sampled loop), ARGPEBO")
+    parser.add_argument("--plant", choices=PLANT_BACKENDS, default=None,
+                        help="override plant.backend: 'numba' (the paper's model) or 'rotorpy' (RotorPy's "
+                             "Multirotor, an optional extra); a backend other than numba also flies the same "
+                             "vehicle on numba and prints both side by side")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -114,17 +132,22 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     from .bag.evaluate import load_run
     from .experiment import metrics_of
     from .launch.via_nodes import run_via_nodes
+    from .params import one_params_file
 
-    config = args.config or scenario.source
+    import tempfile
+
     results, logs = {}, {}
+    tmp = tempfile.TemporaryDirectory(prefix="quad_gpebo_config_")
+    config = one_params_file(config_files(args), tmp.name)
     for scheme in args.schemes:
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         bag = args.bags / f"{scheme}-{stamp}"
         print(f"{scheme}: running plant, observer, controller{', recorder' if not args.no_record else ''} ...",
               flush=True)
         record = None if args.no_record else {"bag_path": str(bag)}
+        extra = {"plant": {"backend": args.plant}} if args.plant else None
         try:
-            run = run_via_nodes(config, [scheme], duration=duration, record=record)
+            run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
         except KeyboardInterrupt:  # the nodes are stopped: the schemes done so far, then the partial run
             if results:
                 from .experiment import format_table
@@ -147,17 +170,23 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
                         for m in ("ISE", "IAE") for a in "xyz")
             print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "
                   "(relative, worst axis)", flush=True)
+    tmp.cleanup()
     return results, logs
 
 
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_discretisation, \
-        format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, run_schemes, with_loop, \
-        write_json
+    from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
+        format_actuator, format_backends, format_discretisation, format_ranges, format_sweep, format_table, \
+        metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
 
-    scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
+    scenario = with_backend(with_loop(with_actuator(_load(args), args.actuator), args.loop), args.plant)
+    if scenario.plant.backend == "rotorpy":
+        from quad_sim.rotorpy_plant import quad_params, require_rotorpy
+
+        require_rotorpy()
+        quad_params(scenario.plant)  # a vehicle RotorPy cannot represent: one line, nothing run
     if args.filter_start or args.filter_scheme:
         import dataclasses
 
@@ -181,15 +210,27 @@ def run_experiment(args) -> int:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
-        results = {s: metrics_of(log) for s, log in logs.items()}
+        results = {s: {**metrics_of(log), **actuator_metrics(log, scenario)} for s, log in logs.items()}
         payload = {"schemes": results}
-    payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
+        if scenario.plant.backend != "numba":  # the same vehicle on our own plant, for the side-by-side table
+            own = with_backend(scenario, "numba")
+            with tqdm(total=steps, unit="step", disable=args.no_progress, desc="numba plant") as bar:
+                own_logs = run_schemes(own, args.schemes, duration, progress=bar.update)
+            payload["numba"] = {s: {**metrics_of(log), **actuator_metrics(log, own)} for s, log in own_logs.items()}
+    payload.update(plant=scenario.plant.backend)
+    payload.update(paper=PAPER_TABLE, config=str(scenario.source), vehicle=args.vehicle, duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
                    command_filter={"start": scenario.controller.command_filter.start,
                                    "scheme": scenario.controller.command_filter.scheme})
     print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
           f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
+    if any("rotor_speed_range" in m for m in results.values()):
+        print(format_actuator(results))
+    if "numba" in payload:
+        print(f"the same vehicle on plant {scenario.plant.backend!r} and on our own ('numba'):")
+        print(format_backends({scenario.plant.backend: results, "numba": payload["numba"]}))
+        print()
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
             held = ordering_holds(results, metric)
@@ -278,7 +319,7 @@ def bench_experiment_wall(config) -> float:
 
     cmd = [sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--no-figures", "--no-progress"]
     if config:
-        cmd += ["--config", str(config)]
+        cmd += ["--config", *(str(c) for c in config)]
     start = time.perf_counter()
     subprocess.run(cmd, capture_output=True, check=True)
     return time.perf_counter() - start
@@ -306,7 +347,7 @@ def run_bench(args) -> int:
         steps = duration * scenario.plant.control_rate
         print(f"{scheme:>8s}{wall:10.3f}{duration / wall:13.1f}{wall / steps * 1e6:10.2f}{cpu / steps * 1e6:13.2f}")
     print(f"the 3-scheme experiment (quad-gpebo experiment --no-figures), incl. process start: "
-          f"{bench_experiment_wall(args.config):.2f} s wall")
+          f"{bench_experiment_wall(config_files(args)):.2f} s wall")
     if not args.skip_batch:
         try:
             from .montecarlo.bench import print_batch_bench
@@ -316,23 +357,27 @@ def run_bench(args) -> int:
             print_batch_bench(scenario)
     if not args.skip_nodes:
         from .launch.via_nodes import bench_nodes
+        from .params import one_params_file
+
+        import tempfile
 
         from .ros.stage_bench import format_stage_costs, stage_costs
 
-        config = args.config or scenario.source
-        print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
-        print(format_stage_costs(stage_costs(config)))
-        reports: dict = {}
-        try:
-            for loop in args.loops:
-                reports[loop] = bench_nodes(config, duration=duration, realtime_duration=args.realtime_duration,
-                                            fused=loop == "fused")
-            reports[args.loops[0]]["lockstep_recording"] = bench_recording(config, duration)
-        except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
-            if getattr(err, "partial", None):
-                reports["interrupted"] = err.partial
-            print_node_bench(reports, partial=True)
-            raise
+        with tempfile.TemporaryDirectory(prefix="quad_gpebo_config_") as tmp:
+            config = one_params_file(config_files(args), tmp)
+            print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
+            print(format_stage_costs(stage_costs(config)))
+            reports: dict = {}
+            try:
+                for loop in args.loops:
+                    reports[loop] = bench_nodes(config, duration=duration, realtime_duration=args.realtime_duration,
+                                                fused=loop == "fused")
+                reports[args.loops[0]]["lockstep_recording"] = bench_recording(config, duration)
+            except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
+                if getattr(err, "partial", None):
+                    reports["interrupted"] = err.partial
+                print_node_bench(reports, partial=True)
+                raise
         print_node_bench(reports)
     return 0
 
@@ -405,6 +450,13 @@ def print_node_bench(reports: dict, partial: bool = False) -> None:
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--node", choices=("plant", "observer", "controller", "recorder", "player"), default=None,
                         help="only this node (default: all)")
+    parser.add_argument("--write", type=Path, default=None, metavar="FILE",
+                        help=f"replace the tables between {TABLE_START}... and {TABLE_END} in FILE "
+                             "(docs/parameters.md) instead of printing them")
+
+
+TABLE_START = "<!-- PARAMETER TABLE"
+TABLE_END = "<!-- END PARAMETER TABLE -->"
 
 
 def _cell(text: str) -> str:
@@ -413,7 +465,7 @@ def _cell(text: str) -> str:
 
 
 def parameter_table(node: str | None = None) -> str:
-    """The Markdown parameter tables of the README (generated from the schemas and ``NODE_LOCAL``)."""
+    """The Markdown parameter tables of docs/parameters.md (generated from the schemas and ``NODE_LOCAL``)."""
     from .params import NODE_LOCAL, NODE_SCHEMAS, parameter_specs
 
     out = []
@@ -433,8 +485,27 @@ def parameter_table(node: str | None = None) -> str:
     return "\n".join(out)
 
 
+def tables_in(text: str, name: str = "the page") -> tuple[int, int]:
+    """Start and end offsets of the generated block of ``text`` (between the two markers)."""
+    start = text.find(TABLE_START)
+    end = text.find(TABLE_END, start + 1) if start >= 0 else -1
+    if end < 0:
+        raise ConfigError("--write", f"{name} has no {TABLE_START} ... --> and {TABLE_END} markers")
+    return text.index("-->", start) + 3, end
+
+
 def run_params(args) -> int:
-    print(parameter_table(args.node))
+    table = parameter_table(args.node)
+    if args.write is None:
+        print(table)
+        return 0
+    try:
+        text = args.write.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError("--write", f"cannot read {args.write}: {err.strerror}") from None
+    start, end = tables_in(text, str(args.write))
+    args.write.write_text(f"{text[:start]}\n\n{table.strip()}\n{text[end:]}", encoding="utf-8")
+    print(f"params: tables written to {args.write}")
     return 0
 
 

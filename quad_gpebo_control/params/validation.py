@@ -72,6 +72,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
             raise fail(f"got {v!r}")
         return v
 
+    if spec.words and isinstance(value, str) and value in spec.words:
+        return value
     if spec.kind in ("floats", "ints", "strs"):
         if isinstance(value, (str, bytes, dict)) or not isinstance(value, (list, tuple)) and not (
                 hasattr(value, "__len__") and hasattr(value, "__iter__")):
@@ -93,7 +95,7 @@ def unknown_parameter(name: str, known: Iterator[str] | set[str], where: str) ->
         return ConfigError(name, f"is a group of parameters, not a value ({where}); give its members, "
                            f"e.g. '{next(k for k in known if k.startswith(name + '.'))}'")
     close = difflib.get_close_matches(name, known, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else " (see the README's parameter table)"
+    hint = f"; did you mean '{close[0]}'?" if close else " (see docs/parameters.md)"
     return ConfigError(name, f"unknown parameter {where}{hint}")
 
 

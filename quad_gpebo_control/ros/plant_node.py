@@ -48,6 +48,7 @@ class PlantNode(LoopNode):
     WARN_COUNTS = ("rejected", "missed_deadlines", "watchdog_ticks")
 
     def setup(self, p: PlantParams) -> None:
+        self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.lockstep = self.extra("timing") == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
@@ -73,7 +74,9 @@ class PlantNode(LoopNode):
                               self.counts, self, self.get_logger(), trace)
 
     def apply_params(self, new: PlantParams, changed: set) -> None:
-        if any(name.startswith("disturbance.") for name in changed):
+        """Apply an accepted change of writable parameters (the read-only ones rclpy refuses): a new
+        disturbance profile is built as at start-up; the watchdog's parameters are read at every tick."""
+        if new.disturbance != self.params.disturbance:
             self.loop.plant.disturbance = external_disturbance(new.disturbance)
 
     # ------------------------------------------------------------ core -> messages (PlantIO)
@@ -103,7 +106,7 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
-        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
+        decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.loop.on_command(*decoded)
 
