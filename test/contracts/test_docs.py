@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[2]
 README = REPO / "README.md"
 DOCS = REPO / "docs"
 # pages the README links that other branches write; an entry must still be missing (remove it once merged)
-PENDING_PAGES = {"docs/realtime.md": "real time", "docs/smoothness.md": "smoothness"}
+PENDING_PAGES = {"docs/smoothness.md": "smoothness"}
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)\s]*)?\)")
 
 
