@@ -148,14 +148,23 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
               flush=True)
         record = None if args.no_record else {"bag_path": str(bag)}
         extra = {"plant": {"backend": args.plant}} if args.plant else None
-        run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
+        try:
+            run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
+        except KeyboardInterrupt:  # the nodes are stopped: the schemes done so far, then the partial run
+            if results:
+                from .experiment import format_table
+
+                print(format_table(results), flush=True)
+            print(f"{scheme}: interrupted" + ("" if args.no_record else f", bag {bag} (partial)"), flush=True)
+            raise
         results[scheme] = run["schemes"][scheme]
         report = run["runs"][scheme] or {}
         print(f"{scheme}: {report.get('steps', '?')} steps, {report.get('cycles_per_s', float('nan')):.0f} "
               f"cycles/s" + ("" if args.no_record else f", bag {bag}"), flush=True)
         if record is not None:
-            missed = run.get("missed", {}).get(scheme) or {}
-            print(f"{scheme}: recorder missed {sum(missed.values()) if missed else '?'} of the messages the nodes "
+            missed = run.get("missed", {}).get(scheme)
+            lost = "?" if missed is None else sum(missed.values())
+            print(f"{scheme}: recorder missed {lost} of the messages the nodes "
                   "published (lockstep: the recorder gates the plant)", flush=True)
             logs[scheme] = load_run(bag)
             from_bag = metrics_of(logs[scheme])
@@ -277,6 +286,10 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-batch", action="store_true", help="skip the batched Monte Carlo figure")
     parser.add_argument("--skip-compile", action="store_true",
                         help="skip timing numba's first compile (a fresh cache; ~20-40 s)")
+    parser.add_argument("--realtime-duration", type=float, default=10.0,
+                        help="seconds of each real-time node run (default 10)")
+    parser.add_argument("--loops", nargs="+", choices=("separate", "fused"), default=["separate", "fused"],
+                        help="node loops to time, side by side (default: both)")
 
 
 _WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.warm import warm; "
@@ -350,11 +363,24 @@ def run_bench(args) -> int:
 
         import tempfile
 
+        from .ros.stage_bench import format_stage_costs, stage_costs
+
         with tempfile.TemporaryDirectory(prefix="quad_gpebo_config_") as tmp:
             config = one_params_file(config_files(args), tmp)
-            report = bench_nodes(config, duration=duration)
-            report["lockstep_recording"] = bench_recording(config, duration)
-        print_node_bench(report)
+            print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
+            print(format_stage_costs(stage_costs(config)))
+            reports: dict = {}
+            try:
+                for loop in args.loops:
+                    reports[loop] = bench_nodes(config, duration=duration, realtime_duration=args.realtime_duration,
+                                                fused=loop == "fused")
+                reports[args.loops[0]]["lockstep_recording"] = bench_recording(config, duration)
+            except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
+                if getattr(err, "partial", None):
+                    reports["interrupted"] = err.partial
+                print_node_bench(reports, partial=True)
+                raise
+        print_node_bench(reports)
     return 0
 
 
@@ -362,21 +388,63 @@ def bench_recording(config, duration: float) -> dict:
     """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
     import tempfile
 
-    from .launch.supervisor import launch
+    from .launch.supervisor import RunInterrupted, launch
 
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
         bag = Path(tmp) / "bench"
         result = launch(config, "gpebo", duration=duration, record={"bag_path": str(bag)}, quiet=True)
+        if result.failed == "interrupted":
+            raise RunInterrupted(result)
         size = sum(f.stat().st_size for f in bag.glob("*") if f.is_file()) if bag.exists() else 0
     report = result.report or {}
     return {"cycles_per_s": report.get("cycles_per_s"), "latency_ms": report.get("latency_ms"),
             "bag_MB": size / 1e6, "bytes_per_s": size / duration, "returncode": result.returncode}
 
 
-def print_node_bench(report: dict) -> None:
-    print("\nthrough the nodes (3 processes over DDS, loopback):")
-    for key, value in report.items():
-        print(f"  {key}: {value}")
+def print_node_bench(reports: dict, partial: bool = False) -> None:
+    """The node figures, one column per loop (``separate``: three processes; ``fused``: plant +
+    estimator_controller_node), measured one after the other in this run."""
+    print("\nthrough the nodes (processes over DDS, loopback), one column per loop"
+          + (", interrupted: the runs done" if partial else "") + ":", flush=partial)
+    loops = list(reports)
+    rows: list[tuple[str, list]] = []
+
+    def row(name: str, get) -> None:
+        values = []
+        for loop in loops:
+            try:
+                values.append(get(reports[loop]))
+            except (KeyError, TypeError):
+                values.append("-")
+        rows.append((name, values))
+
+    row("lockstep cycles/s", lambda r: f"{r['lockstep']['cycles_per_s']:,.0f}")
+    row("lockstep pose->command p50/p99 ms", lambda r: "{p50:.3f} / {p99:.3f}".format(**r["lockstep"]["latency_ms"]))
+    row("lockstep CPU us/message per node", lambda r: ", ".join(f"{k} {v}" for k, v in
+                                                                 r["lockstep"]["node_cpu_us"].items()))
+    rates = sorted({rate for r in reports.values() for rate in r.get("realtime", {})}, key=float)
+    for rate in rates:
+        def rt(r, key, rate=rate):
+            return r["realtime"][rate][key]
+        row(f"real time {rate} Hz: late / missing of steps", lambda r, rt=rt: (
+            f"{rt(r, 'late')} / {rt(r, 'missing')} of {rt(r, 'steps')} "
+            f"({(rt(r, 'late') + rt(r, 'missing')) / max(1, rt(r, 'steps')) * 100:.2f} %)"))
+        row(f"real time {rate} Hz: missed deadlines", lambda r, rt=rt: rt(r, "missed_deadlines"))
+        row(f"real time {rate} Hz: pose->command p50/p99 ms",
+            lambda r, rt=rt: "{p50:.3f} / {p99:.3f}".format(**rt(r, "latency_ms")))
+        row(f"real time {rate} Hz: tick lateness p99/max ms",
+            lambda r, rt=rt: "{p99:.3f} / {max:.3f}".format(**rt(r, "lateness_ms")) if rt(r, "lateness_ms") else "-")
+        row(f"real time {rate} Hz: CPU us/message per node",
+            lambda r, rt=rt: ", ".join(f"{k} {v}" for k, v in rt(r, "node_cpu_us").items()))
+    width = max(len(name) for name, _ in rows) + 2
+    cols = [max(len(str(v)) for _, vals in rows for v in [vals[i]]) + 2 for i in range(len(loops))]
+    cols = [max(c, len(loop) + 2) for c, loop in zip(cols, loops)]
+    print(f"{'':>{width}s}" + "".join(f"{loop:>{c}s}" for loop, c in zip(loops, cols)))
+    for name, vals in rows:
+        print(f"{name:>{width}s}" + "".join(f"{str(v):>{c}s}" for v, c in zip(vals, cols)))
+    for loop, r in reports.items():
+        if "lockstep_recording" in r:
+            print(f"  lockstep with the recorder ({loop}): {r['lockstep_recording']}")
 
 
 # ---------------------------------------------------------------- vehicle
@@ -507,14 +575,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv``, run the subcommand; exit code (2: an ``error:`` line; 130: SIGINT or SIGTERM).
+
+    SIGTERM raises KeyboardInterrupt as Ctrl-C does (:func:`~.launch.supervisor.sigterm_interrupts`), so
+    every command stops what it started (nodes, sweep workers) and prints its partial report.
+    """
+    from .launch.supervisor import sigterm_interrupts
+
     args = build_parser().parse_args(argv)
     single_threaded_blas()  # numpy's BLAS threads only spin on the cores our kernels need (blas.py)
     try:
-        return int(args._run(args) or 0)
+        with sigterm_interrupts():
+            return int(args._run(args) or 0)
     except QuadGpeboError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
+        if str(err):  # the partial report (RunInterrupted: the launcher's summary line)
+            print(str(err), file=sys.stderr)
         print("interrupted", file=sys.stderr)
         return 130
 

@@ -7,15 +7,13 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..params import EXECUTORS, OBSERVER_KINDS, STORAGES, TIMINGS
 from .overrides import parse_set
-from .supervisor import launch
+from .supervisor import launch, sigterm_interrupts
 
 __all__ = ["add_launch_arguments", "run_launch", "main_launch"]
 
@@ -33,7 +31,7 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--timing", choices=TIMINGS, default="lockstep")
     parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the config's)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID (default: the environment's, 0 when unset)")
+                        help="ROS_DOMAIN_ID (default: the environment's; unset: a domain leased for this run alone)")
     parser.add_argument("--no-record", dest="record", action="store_false",
                         help="do not record (by default every run is recorded to OUTPUT_DIR/<scheme>-<UTC time>)")
     parser.add_argument("--output-dir", default="bags", help="bag directory (default: bags)")
@@ -41,6 +39,9 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--set", action="append", default=[], metavar="NODE:NAME=VALUE",
                         help="override a parameter, e.g. plant:duration=10 or all:control_rate=500 (YAML value)")
     parser.add_argument("--executor", choices=EXECUTORS, default=None, help="rclpy executor of the nodes")
+    parser.add_argument("--fused", action="store_true",
+                        help="observer and controller in one process (estimator_controller_node): one callback "
+                             "per pose, the same messages")
     parser.add_argument("--no-prefix", action="store_true", help="do not prefix output lines with [node]")
     return parser
 
@@ -60,16 +61,10 @@ def run_launch(args: argparse.Namespace) -> int:
         config = _one_config(args, Path(tmp.name))
         record = {"output_dir": args.output_dir, "storage": args.storage} if args.record else None
         node_params = {"all": {"executor": args.executor}} if args.executor else None
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-        try:
+        with sigterm_interrupts():  # SIGTERM (timeout, systemd, CI) stops the nodes as Ctrl-C does
             result = launch(config, args.scheme, domain_id=args.domain_id, timing=args.timing, record=record,
                             extra_params=parse_set(args.set), node_params=node_params,
-                            log_prefix=not args.no_prefix, duration=args.duration)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+                            log_prefix=not args.no_prefix, duration=args.duration, fused=args.fused)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -3,8 +3,9 @@
 :func:`launch` runs each node with ``sys.executable -m <module> --ros-args
 --params-file CONFIG --params-file OVERRIDES -r __ns:=/quad [-p ...]`` in
 :func:`~quad_gpebo_control.ros.dds.child_environment` (loopback DDS, one ROS
-domain: given, else the environment's ``ROS_DOMAIN_ID``, 0 when unset -- the ROS
-convention -- printed at the start), streams their output line by line with a
+domain: given, else the environment's ``ROS_DOMAIN_ID``, else one leased machine-wide for this run
+alone (:mod:`~quad_gpebo_control.ros.domains`: two runs at once never exchange a message) -- printed at
+the start), streams their output line by line with a
 ``[plant]`` / ``[observer]`` / ``[controller]`` prefix, and waits:
 
 * the plant gates the start (it waits until every loop topic is matched) and
@@ -39,6 +40,7 @@ import sys
 import tempfile
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, TextIO
@@ -46,12 +48,14 @@ from typing import Any, Callable, TextIO
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES, TIMINGS
 from ..ros import dds, shm
-from ..ros.lifecycle import REPORT_PREFIX
+from ..ros.domains import DomainLease
+from ..ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
 from ..ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
-from .summary import missed_messages, summary_line
+from .summary import missed_messages, recorder_verdict, summary_line
 
-__all__ = ["LaunchResult", "launch", "environment_domain", "observer_kind", "NODE_MODULES", "RECORDER_MODULE"]
+__all__ = ["LaunchResult", "RunInterrupted", "launch", "environment_domain", "observer_kind", "sigterm_interrupts",
+           "NODE_MODULES", "RECORDER_MODULE", "FUSED_MODULE", "FUSED_NAME", "SUPERVISOR_VARIABLE"]
 
 NODE_MODULES = {
     "plant": "quad_gpebo_control.ros.plant_node",
@@ -62,9 +66,43 @@ NODE_MODULES = {
 
 RECORDER_MODULE = "quad_gpebo_control.bag.recorder_node"
 
+FUSED_MODULE = "quad_gpebo_control.ros.estimator_controller_node"
+FUSED_NAME = "estimator_controller"  # the child that runs the observer and the controller in one process
+
 SIGINT_WAIT = 5.0
 
 SIGTERM_WAIT = 2.0
+
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run through the nodes stopped by SIGINT / SIGTERM; :attr:`result` is its (partial) :class:`LaunchResult`,
+    :attr:`partial` what the caller had gathered before (e.g. the finished schemes' metrics)."""
+
+    def __init__(self, result: "LaunchResult", partial: Any = None):
+        super().__init__(result.summary)
+        self.result, self.partial = result, partial
+
+
+@contextmanager
+def sigterm_interrupts():
+    """Within the block SIGTERM raises KeyboardInterrupt, as Ctrl-C does (main thread only; else a no-op).
+
+    What ``timeout``, systemd or a CI runner send: the code that started nodes then stops them in its
+    ``finally`` / ``except KeyboardInterrupt`` instead of dying and leaving them running.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt()
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass
@@ -83,8 +121,9 @@ class LaunchResult:
     output : every line printed by the children, prefixed.
     reports : every node's ``QUAD_GPEBO_REPORT`` by node name (the observer's, controller's and
         recorder's are printed when they are stopped).
-    missed : per topic, messages the nodes published that the recorder did not write (empty
-        without a recorder or without every node's report).
+    missed : per topic that lost any, messages the nodes published that the recorder did not write: ``{}``
+        when it wrote them all; None without a recorder or without every node's report. A lockstep run
+        (the recorder gates the plant) that ends with anything else fails (``failed='recorder'``, code 1).
     summary : the ``summary:`` line printed at the end.
     """
 
@@ -95,15 +134,15 @@ class LaunchResult:
     returncodes: dict[str, int | None] = field(default_factory=dict)
     output: list[str] = field(default_factory=list)
     reports: dict[str, dict] = field(default_factory=dict)
-    missed: dict[str, int] = field(default_factory=dict)
+    missed: dict[str, int] | None = None
     summary: str = ""
 
 
-def environment_domain(environ=os.environ) -> int:
-    """The ROS convention: ``ROS_DOMAIN_ID`` from the environment, 0 when unset or empty."""
+def environment_domain(environ=os.environ) -> int | None:
+    """``ROS_DOMAIN_ID`` from the environment; None when unset or empty (:func:`launch` then leases a domain)."""
     text = environ.get("ROS_DOMAIN_ID", "").strip()
     if not text:
-        return 0
+        return None
     try:
         return int(text)
     except ValueError:
@@ -182,14 +221,16 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
            record: Any = None, extra_params: dict | None = None, log_prefix: bool = True,
            duration: float | None = None, trace_path: str | Path | None = None,
            node_params: dict | None = None, namespace: str = DEFAULT_NAMESPACE, timeout: float | None = None,
-           ready_timeout: float = 60.0, stream: TextIO | None = None, quiet: bool = False) -> LaunchResult:
+           ready_timeout: float = 60.0, stream: TextIO | None = None, quiet: bool = False,
+           fused: bool = False) -> LaunchResult:
     """Run plant, observer (``kind = scheme``) and controller as processes until the plant finishes.
 
     Parameters
     ----------
     config_path : the scenario params file (e.g. ``config/paper.yaml``).
     scheme : observer kind, ``gpebo`` | ``eso`` | ``none`` (``nftsm`` is accepted for ``none``).
-    domain_id : ROS domain (default: the environment's ``ROS_DOMAIN_ID``, 0 when unset).
+    domain_id : ROS domain (default: the environment's ``ROS_DOMAIN_ID``; when unset, a domain leased for this
+        run alone, :class:`~quad_gpebo_control.ros.domains.DomainLease`, so runs at once never meet).
     timing : ``lockstep`` | ``realtime``.
     record : None/False (no bag); True or a dict (``output_dir``, ``storage``, any recorder parameter) to
         start ``quad_gpebo_control.bag.recorder_node`` (if that module exists), or a callable
@@ -204,6 +245,8 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its
         stderr -- where ROS logs go -- and the launcher's errors to ``sys.stderr``); ``quiet`` drops it.
     log_prefix : prefix each line with ``[node]``.
+    fused : the observer and the controller in one process (``estimator_controller_node``, child
+        ``estimator_controller``; its two reports are filed under ``observer`` and ``controller``).
     """
     if timing not in TIMINGS:
         raise ConfigError("timing", f"got {timing!r}; allowed: {', '.join(repr(t) for t in TIMINGS)}")
@@ -211,10 +254,31 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     config_path = Path(config_path)
     if not config_path.is_file():
         raise ConfigError("params_file", f"cannot read {config_path}")
-    source = "--domain-id" if domain_id is not None else (
-        "ROS_DOMAIN_ID" if os.environ.get("ROS_DOMAIN_ID", "").strip() else "default, ROS_DOMAIN_ID unset")
-    domain_id = environment_domain() if domain_id is None else domain_id
+    lease = None
+    if domain_id is not None:
+        source = "--domain-id"
+    elif environment_domain() is not None:
+        domain_id, source = environment_domain(), "ROS_DOMAIN_ID"
+    else:  # isolation by construction: a domain no other run on this machine uses (ros.domains)
+        lease = DomainLease(f"launch:{os.getpid()}:{time.monotonic_ns()}")
+        domain_id = lease.domain_id
+        source = "leased for this run, ROS_DOMAIN_ID unset; set it to join the run from other tools"
+    try:
+        return _launch(config_path, scheme, domain_id, source, timing=timing, record=record,
+                       extra_params=extra_params, log_prefix=log_prefix, duration=duration, trace_path=trace_path,
+                       node_params=node_params, namespace=namespace, timeout=timeout, ready_timeout=ready_timeout,
+                       stream=stream, quiet=quiet, fused=fused)
+    finally:
+        if lease is not None:
+            lease.release()
+
+
+def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timing: str, record: Any,
+            extra_params: dict | None, log_prefix: bool, duration: float | None, trace_path: str | Path | None,
+            node_params: dict | None, namespace: str, timeout: float | None, ready_timeout: float,
+            stream: TextIO | None, quiet: bool, fused: bool) -> LaunchResult:
     env = dds.child_environment(domain_id)
+    env[SUPERVISOR_VARIABLE] = str(os.getpid())  # each node gets SIGTERM if we die (lifecycle.die_with_supervisor)
     if not quiet:
         print(f"launch: ROS domain {domain_id} ({source})", file=stream or sys.stderr, flush=True)
     _child_pythonpath(env)
@@ -240,9 +304,11 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
     def sink(name: str, line: str, is_err: bool) -> None:
         if line.startswith(REPORT_PREFIX):
             try:
-                reports[name] = json.loads(line[len(REPORT_PREFIX):])
+                report = json.loads(line[len(REPORT_PREFIX):])
             except json.JSONDecodeError:
-                pass
+                report = None
+            if isinstance(report, dict):  # (the fused child prints its observer's and its controller's)
+                reports[report.get("node", name) if name == FUSED_NAME else name] = report
         if name == "plant" and "all topics matched" in line:
             # the shared memory each child owns (see the finally below), before anyone can see the line
             # and act on it (a test that kills a node at once)
@@ -264,10 +330,14 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         # every answer of step 0 reaches its readers (gate.InputGate): the observer's estimates the
         # controller, the controller's commands the plant and the observer (+ the recorder each)
         readers = int(recorder_argv is not None)
-        local["observer"].setdefault("wait_for_subscribers", 1 + readers)
-        local["controller"].setdefault("wait_for_subscribers", 2 + readers)
+        if fused:  # the pose waits until the commands reach the plant (+ the recorder); nothing else is gated
+            local["observer"].setdefault("wait_for_subscribers", 1 + readers)
+            local["controller"].setdefault("wait_for_subscribers", 0)
+        else:
+            local["observer"].setdefault("wait_for_subscribers", 1 + readers)
+            local["controller"].setdefault("wait_for_subscribers", 2 + readers)
         if recorder_argv is not None:  # the observer (+ the controller in realtime) and the recorder
-            local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" else 3)
+            local["plant"].setdefault("wait_for_subscribers", 2 if timing == "lockstep" or fused else 3)
             if timing == "lockstep" and not callable(record):  # lossless: the recorder gates the plant
                 recorder_argv += ["-p", "ack:=true"]
                 local["plant"].setdefault("wait_for_recorder", True)
@@ -279,11 +349,19 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
                 out += ["-p", param_arg(name, value)]
             return out
 
+        def fused_argv() -> list[str]:  # node-local values per node: a params file (a -p would set both)
+            own = override_file(Path(tmp), namespace, {n: local[n] for n in ("observer", "controller")},
+                                name="fused.yaml")
+            return [sys.executable, "-m", FUSED_MODULE, "--ros-args", "--params-file", str(config_path),
+                    "--params-file", str(overrides), "--params-file", str(own), "-r", f"__ns:={namespace}"]
+
         start = time.monotonic()
         try:
             if recorder_argv is not None:
                 children.append(_Child("recorder", recorder_argv, env, sink))
-            for node in ("observer", "controller", "plant"):
+            if fused:
+                children.append(_Child(FUSED_NAME, fused_argv(), env, sink))
+            for node in ("plant",) if fused else ("observer", "controller", "plant"):
                 children.append(_Child(node, argv(node), env, sink))
             plant = children[-1]
             while True:
@@ -317,9 +395,16 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
             for c in children:
                 if (c.proc.returncode or 0) < 0:
                     shm.remove_orphaned(segments.get(c.name, ()))
-    if failed in NODE_MODULES or failed == "recorder":
+    if failed in NODE_MODULES or failed in ("recorder", FUSED_NAME):
         sink("launcher", f"error: node '{failed}' exited with code {code}", True)
     missed = missed_messages(reports, NODE_MODULES)
+    if recorder_argv is not None and failed is None:  # the recorder's count is a verdict
+        lossless = timing == "lockstep" and not callable(record)  # the recorder gated the plant
+        verdict = recorder_verdict(missed, lossless)
+        if verdict is not None:
+            sink("launcher", verdict, True)
+            if lossless:
+                failed, code = "recorder", 1
     summary = summary_line(reports, missed, failed)
     sink("launcher", summary, False)
     return LaunchResult(returncode=code, report=reports.get("plant"), failed=failed, domain_id=domain_id,

@@ -9,15 +9,22 @@ are computed exactly as the offline runner does.
 from __future__ import annotations
 
 import tempfile
+import re
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..params import OBSERVER_KINDS, SCHEMES
-from .supervisor import launch, observer_kind
+from .supervisor import LaunchResult, RunInterrupted, launch, observer_kind
 
 __all__ = ["run_via_nodes", "bench_nodes"]
 
 _SCHEME_IDS = (*SCHEMES, *(k for k in OBSERVER_KINDS if k not in SCHEMES))  # nftsm, eso, gpebo, none
+
+
+def _check_interrupted(result: LaunchResult, partial) -> None:
+    """A run stopped by SIGINT / SIGTERM (its nodes are stopped already): RunInterrupted with what was gathered."""
+    if result.failed == "interrupted":
+        raise RunInterrupted(result, partial)
 
 def _metrics_from_trace(path: Path) -> dict:
     """What ``experiment.metrics_of`` gives offline: tracking_metrics + ``diverged_at``."""
@@ -48,7 +55,8 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     ``peak`` per axis x, y, z (:func:`~quad_gpebo_control.metrics.tracking_metrics` of the true
     position minus the ``reference`` messages, per step) and ``diverged_at``. The data come from
     the plant's trace (``trace_path``), not from a bag. Raises RuntimeError naming the scheme and
-    node if a run fails.
+    node if a run fails; :class:`~.supervisor.RunInterrupted` (its nodes stopped, ``partial`` = the
+    schemes done) after SIGINT, or SIGTERM under :func:`~.supervisor.sigterm_interrupts`.
     """
     out: dict = {"schemes": {}, "runs": {}}
     for scheme in schemes:
@@ -58,6 +66,7 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
             trace = Path(tmp) / "trace.npz"
             result = launch(config_path, observer_kind(scheme), domain_id=domain_id, timing="lockstep",
                             duration=duration, trace_path=trace, quiet=quiet, timeout=timeout, **launch_kwargs)
+            _check_interrupted(result, out)
             if result.returncode != 0 or not trace.exists():
                 tail = "\n".join(result.output[-20:])
                 raise RuntimeError(f"scheme {scheme}: run failed ({result.failed}, code {result.returncode})\n{tail}")
@@ -68,10 +77,31 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     return out
 
 
+RT_START = {"command_filter.start": "command"}
+"""The real-time runs' controller override: the paper's config starts the command filter from the measured
+attitude, a transient that, with commands held on a loaded machine, diverged (issue 9, issue 22)."""
+
+_CPU_LINE = re.compile(r"\[(\w+)\].*\[quad\.(\w+)\]: \d+ \w+; process CPU [\d.]+ s, (\d+) us each"
+                       r"(?: \(([^)]*) us each by thread\))?")
+
+
+def node_cpu_us(output: list[str]) -> dict[str, str]:
+    """Each node's process CPU per message, from its end-of-run log line (:func:`~quad_gpebo_control.ros.
+    lifecycle.log_cpu`), with its split over threads (``main`` runs the callbacks, ``dds`` is Fast DDS), as
+    ``{node: "300 (dds 120, main 170, other 10)"}``; in the fused process both lines are the one process's."""
+    out = {}
+    for line in output:
+        m = _CPU_LINE.search(line)
+        if m:
+            out[m.group(2)] = m.group(3) + (f" ({m.group(4)})" if m.group(4) else "")
+    return out
+
+
 def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_duration: float = 10.0,
                 realtime_rates=(500.0, 1000.0), scheme: str = "gpebo", domain_id: int | None = None,
-                quiet: bool = True, executor: str | None = None) -> dict:
-    """Lockstep throughput and latency, and real-time runs at each rate.
+                quiet: bool = True, executor: str | None = None, fused: bool = False) -> dict:
+    """Lockstep throughput and latency, and real-time runs at each rate (controller: :data:`RT_START`; a
+    real-time run that fails is ``{"error": ...}``, the others still run).
 
     Returns ``{"lockstep": {"cycles_per_s", "latency_ms": {p50, p99, max}, "steps", "wall_s"},
     "realtime": {"500": {"missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks",
@@ -80,24 +110,30 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
     node_params = {"all": {"executor": executor}} if executor else None
 
     def run(timing: str, dur: float, rate: float | None) -> dict:
-        extra = {"all": {"control_rate": float(rate)}} if rate else None
+        # real time: the command filter from the first command (RT_START), as a real vehicle starts it
+        extra = {"all": {"control_rate": float(rate)}, "controller": RT_START} if rate else None
         res = launch(config_path, scheme, domain_id=domain_id, timing=timing, duration=dur, quiet=quiet,
-                     extra_params=extra, node_params=node_params, timeout=dur * 10 + 120)
+                     extra_params=extra, node_params=node_params, timeout=dur * 10 + 120, fused=fused)
+        _check_interrupted(res, out)
         if res.returncode != 0 or res.report is None:
             tail = "\n".join(res.output[-20:])
             raise RuntimeError(f"bench {timing} run failed ({res.failed}, code {res.returncode})\n{tail}")
-        return res.report
+        return dict(res.report, node_cpu_us=node_cpu_us(res.output))
 
+    out: dict = {"scheme": scheme, "fused": fused}
     rep = run("lockstep", duration, None)
-    out: dict = {"scheme": scheme, "lockstep": {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s",
-                                                                   "latency_ms")}}
+    out["lockstep"] = {k: rep[k] for k in ("steps", "wall_s", "cycles_per_s", "latency_ms", "node_cpu_us")}
     out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
     out["realtime"] = {}
     for rate in realtime_rates:
-        r = run("realtime", realtime_duration, rate)
+        try:
+            r = run("realtime", realtime_duration, rate)
+        except RuntimeError as err:  # (a vehicle that diverged on a starved machine): the other figures stand
+            out["realtime"][f"{rate:g}"] = {"error": str(err).splitlines()[0]}
+            continue
         c = r["counts"]
         out["realtime"][f"{rate:g}"] = dict(steps=r["steps"], **{k: c[k] for k in (
             "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},
-            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"))
+            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"), node_cpu_us=r["node_cpu_us"])
     return out
 

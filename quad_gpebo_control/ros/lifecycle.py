@@ -18,17 +18,78 @@ from quad_gpebo_control.blas import single_threaded_blas
 from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 
 from . import dds
-from .spin import catch_stop_signals, restore_signals, stop_signal
+from .spin import catch_stop_signals, restore_signals, stop_error, stop_signal
 
-__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "flush_publishers", "REPORT_PREFIX"]
+__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "thread_cpu", "flush_publishers",
+           "die_with_supervisor",
+           "REPORT_PREFIX", "SUPERVISOR_VARIABLE"]
 
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 
+SUPERVISOR_VARIABLE = "QUAD_GPEBO_SUPERVISOR_PID"
+"""The launcher's pid, in the environment of the nodes it starts (:mod:`quad_gpebo_control.launch.supervisor`)."""
 
-def log_cpu(logger, steps: int, what: str, since: float = 0.0) -> None:
-    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run."""
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def die_with_supervisor(environ=os.environ) -> bool:
+    """If a launcher started this process (``QUAD_GPEBO_SUPERVISOR_PID``), get SIGTERM when it dies.
+
+    ``prctl(PR_SET_PDEATHSIG, SIGTERM)``: the kernel signals this process when its parent goes, even by
+    SIGKILL, and the stop flag (:mod:`.spin`) ends the node cleanly (partial report, shared memory
+    removed). If the parent is already gone (it died before this call), the SIGTERM is sent at once.
+    Returns True when armed; False without the variable or off Linux.
+    """
+    import ctypes
+    import signal
+
+    text = environ.get(SUPERVISOR_VARIABLE, "").strip()
+    if not text.isdigit() or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+            return False
+    except (OSError, AttributeError):
+        return False
+    if os.getppid() != int(text):  # orphaned before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+    return True
+
+
+def thread_cpu() -> dict[str, float]:
+    """CPU seconds (user + system) of this process's threads since they started, by kind: ``main`` (rclpy's
+    callbacks run there), ``dds`` (Fast DDS's ``dds.*`` threads: receive, events, shared memory), ``other``.
+    Empty where ``/proc/self/task`` cannot be read."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        kind = "main" if int(tid) == os.getpid() else "dds" if name.startswith("dds.") else "other"
+        out[kind] = out.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+    return out
+
+
+def log_cpu(logger, steps: int, what: str, since: float = 0.0, threads_since: dict | None = None) -> None:
+    """Log this process's CPU time (user + system) since ``since`` per step, at the end of a run, and how it
+    splits over the threads (:func:`thread_cpu`, minus ``threads_since``) -- rclpy's callbacks run in ``main``."""
     cpu = time.process_time() - since
     text = f"{steps} {what}; process CPU {cpu:.2f} s" + (f", {cpu / steps * 1e6:.0f} us each" if steps else "")
+    if steps:
+        before = threads_since or {}
+        split = {k: (v - before.get(k, 0.0)) / steps * 1e6 for k, v in thread_cpu().items()}
+        if split:
+            text += " (" + ", ".join(f"{k} {v:.0f}" for k, v in sorted(split.items())) + " us each by thread)"
     import rclpy
 
     if rclpy.ok():  # (a node stopped by a signal still has its context: see run_node)
@@ -124,6 +185,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
         RCLError = RuntimeError  # noqa: N806
 
     previous = catch_stop_signals()
+    die_with_supervisor()  # a launcher that dies (even by SIGKILL) takes its nodes with it
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
@@ -145,6 +207,9 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, *, e
                 prof.dump_stats(f"{profile}.{node.get_name()}.prof")
         else:
             code = node.run()
+        if stop_error() is not None:  # the node stopped itself (spin.fail): a second publisher on an input...
+            print(f"error: {stop_error()}", file=sys.stderr, flush=True)
+            code = error_exit or 2
     except (ConfigError, DivergedError) as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = error_exit or (2 if isinstance(err, ConfigError) else 3)

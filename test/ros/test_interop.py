@@ -23,8 +23,8 @@ CLIENT = Path(__file__).resolve().parents[1] / "helpers" / "foreign_client.py"
 
 
 def test_domain_follows_the_ros_convention():
-    assert environment_domain({}) == 0
-    assert environment_domain({"ROS_DOMAIN_ID": ""}) == 0
+    assert environment_domain({}) is None  # (launch then leases a domain: ros.domains)
+    assert environment_domain({"ROS_DOMAIN_ID": ""}) is None
     assert environment_domain({"ROS_DOMAIN_ID": "42"}) == 42
     with pytest.raises(ConfigError, match="ROS_DOMAIN_ID"):
         environment_domain({"ROS_DOMAIN_ID": "forty-two"})
@@ -69,7 +69,8 @@ def test_a_foreign_client_on_the_users_domain_decodes_what_the_bag_holds(ros_env
         assert client.stdout.readline().strip() == "subscribed", client.stderr.read()
         log = io.StringIO()
         result = launch(CONFIG, "gpebo", duration=1.0, record={"bag_path": str(bag)}, stream=log, timeout=90,
-                        node_params={"plant": {"wait_for_subscribers": 3}})  # observer, recorder, the client
+                        # observer, recorder, the client; whose NaN poses are a second publisher on pose
+                        node_params={"plant": {"wait_for_subscribers": 3}, "observer": {"single_publisher": False}})
         assert result.returncode == 0, log.getvalue()[-3000:]
         assert result.domain_id == ros_env.domain_id
         assert f"launch: ROS domain {ros_env.domain_id} (ROS_DOMAIN_ID)" in log.getvalue()

@@ -102,6 +102,10 @@ def runs(checker, tmp_path_factory):
     bags = tmp / "bags-vehicle"  # a shipped vehicle layered over the params file; scheme:= beats its node section
     jobs["sim-vehicle"] = ("sim.launch.py", [*expect, "scheme:=eso", "vehicle:=x500", f"duration:={SIM_DURATION}",
                                              f"bag_dir:={bags}"], bags)
+    bags = tmp / "bags-fused"  # the observer and the controller in one process
+    jobs["sim-fused"] = ("sim.launch.py", [*expect, "--expect-node", "/quad/observer", "--expect-node",
+                                           "/quad/controller", "fused:=true", f"duration:={SIM_DURATION}",
+                                           f"bag_dir:={bags}"], bags)
     bags = tmp / "bags-xml"
     jobs["sim-xml"] = ("sim.launch.xml", [*expect, "scheme:=eso", "vehicle:=crazyflie", f"duration:={SIM_DURATION}",
                                           f"bag_dir:={bags}"], bags)
@@ -179,6 +183,20 @@ def _assert_rotors_near(bags: Path, w_max: float, hover: float) -> None:
     omega = load_run(bag).omega[:, 0]
     assert omega.min() >= 0.0 and omega.max() <= w_max
     assert abs(omega[-500:].mean() - hover) < 0.05 * hover, omega[-500:].mean()
+
+
+@pytest.mark.integration
+def test_sim_launch_py_fused_flies_with_one_estimator_controller_process(runs):
+    result, bags = runs["sim-fused"]
+    assert result["ok"] and result["_returncode"] == 0, _summary(result)
+    assert result["clean_exit"] and not result["died_early"] and not result["leftover_processes"], _summary(result)
+    assert result["ended_by"] == "processes_exited" and result["shutdown_reason"] == "the plant finished"
+    assert set(result["graph"]["seen_nodes"]) >= SIM_NODES and not result["graph"]["missing_topics"], \
+        _summary(result)
+    commands = [p["cmd"] for p in result["processes"]]
+    assert len(commands) == 3 and sum("estimator_controller_node" in c[0] for c in commands) == 1, commands
+    assert "ready: kind gpebo, lockstep" in result["_log"]  # the observer's section reached it
+    _assert_bag(bags, "gpebo")
 
 
 @pytest.mark.integration

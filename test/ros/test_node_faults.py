@@ -42,6 +42,7 @@ import numpy as np
 import pytest
 import yaml
 
+from helpers.realtime import RT_HOVER
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.ros import cdr, codec, shm
@@ -477,12 +478,15 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     probe = _Probe(ros_env.domain_id, inject=True, rate=rate, gate_pose=pose_readers, ack=not realtime)
     out = _Lines()
     result: dict = {}
-    extra = {"all": {"control_rate": rate}, **({"controller": RT_FILTER} if realtime else {})}
-    plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime}
+    # (real time: a scenario that survives held commands; this test is about rejections, not the law)
+    extra = {"all": {"control_rate": rate}, **({"controller": RT_HOVER} if realtime else {})}
+    # the probe is a second publisher on the loop's inputs, on purpose (lockstep would stop: single_publisher)
+    plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime, "single_publisher": False}
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
         # the controller's commands reach the probe from step 0 (gate.InputGate): plant, observer, probe
-        node_params={"plant": plant, "controller": {"wait_for_subscribers": 3}}, stream=out, timeout=90)))
+        node_params={"plant": plant, "controller": {"wait_for_subscribers": 3, "single_publisher": False},
+                     "observer": {"single_publisher": False}}, stream=out, timeout=90)))
     try:
         run.start()
         out.wait_for("all topics matched", 60)
@@ -589,9 +593,14 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     # the episode the kill starts. A loaded machine can stall the controller for > 0.1 s before the kill
     # (seen at load 10: hover from step 87, then commands again): the watchdog rightly acts then too, and
     # those ticks count, but the kill's episode is the one that must last to the end
-    first = killed_at + int(np.argmax(hover[killed_at:]))
-    assert hover[first], "the watchdog never acted after the kill"
-    assert hover[first:].all(), "hover until the end of the run (the controller never came back)"
+    # Under load the probe (in this test's process) may not have seen the controller's newest commands when
+    # the kill is sent (seen at load 19: a command arrived after a stall's hover past killed_at): the kill's
+    # episode is the final hover stretch, after the last command the plant integrated
+    assert hover[-1], "hover until the end of the run (the controller never came back)"
+    first = int(np.nonzero(~hover)[0][-1]) + 1
+    stalled = rep["lateness_ms"]["max"] * 1e-3 * RT_RATE
+    late_by = first - killed_at  # its start after the kill: the timeout, a stall, commands the probe missed
+    assert late_by <= 1.3 * wd.timeout * RT_RATE + 2 + stalled + 0.5 * RT_RATE, (first, killed_at, stalled)
     assert int(hover.sum()) == ticks  # one watchdog tick = one period integrated at hover speed
     # before it, the last command was held for watchdog.timeout (ticks are wall-clock periods)
     last_fresh = first - 1
@@ -602,7 +611,6 @@ def test_watchdog_applies_its_action_after_the_controller_is_killed(ros_env, tmp
     # ticks follow the wall clock, but a plant that was stalled runs its overdue ticks at once (seen:
     # Fast DDS blocking the plant's pose writes for up to ~0.3 s after the controller's SIGKILL), and
     # the watchdog then acts on the first of them: fewer ticks held, as many as the stall is long
-    stalled = rep["lateness_ms"]["max"] * 1e-3 * RT_RATE
     assert max(1.0, 0.8 * expected - stalled) <= held <= 1.3 * expected + 2, (held, expected, rep["lateness_ms"])
     assert 0.5 * RT_RATE < first < n - 0.5 * RT_RATE  # the kill was mid-run
 
