@@ -133,7 +133,8 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
             print(f"{scheme}: recorder missed {sum(missed.values()) if missed else '?'} of the messages the nodes "
                   "published (lockstep: the recorder gates the plant)", flush=True)
             logs[scheme] = load_run(bag)
-            from_bag = metrics_of(logs[scheme])
+            from_bag = metrics_of(logs[scheme], model=scenario.plant.model)
+            results[scheme]["smoothness"] = from_bag["smoothness"]  # the plant's trace has no rotor speeds
             worst = max(abs(from_bag[m][a] - results[scheme][m][a]) / abs(results[scheme][m][a])
                         for m in ("ISE", "IAE") for a in "xyz")
             print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "
@@ -145,8 +146,8 @@ def run_experiment(args) -> int:
     from tqdm import tqdm
 
     from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_discretisation, \
-        format_ranges, format_sweep, format_table, metrics_of, ordering_holds, ranges, run_schemes, with_loop, \
-        write_json
+        format_ranges, format_smoothness, format_sweep, format_table, metrics_of, ordering_holds, ranges, \
+        run_schemes, with_loop, write_json
 
     scenario = with_loop(with_actuator(_load(args), args.actuator), args.loop)
     if args.filter_start or args.filter_scheme:
@@ -172,7 +173,7 @@ def run_experiment(args) -> int:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
-        results = {s: metrics_of(log) for s, log in logs.items()}
+        results = {s: metrics_of(log, model=scenario.plant.model) for s, log in logs.items()}
         payload = {"schemes": results}
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
@@ -181,6 +182,7 @@ def run_experiment(args) -> int:
     print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
           f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
+    print(format_smoothness(results))
     if all(s in results for s in ("nftsm", "eso", "gpebo")):
         for metric in ("ISE", "IAE"):
             held = ordering_holds(results, metric)
@@ -214,7 +216,7 @@ def run_experiment(args) -> int:
     if logs and not args.no_figures:
         from .plots import save_figures
 
-        paths = save_figures(logs, args.figures)
+        paths = save_figures(logs, args.figures, model=scenario.plant.model)
         print(f"figures: {', '.join(str(p) for p in paths)}")
     if args.json:
         write_json(args.json, payload)

@@ -21,12 +21,14 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .metrics import AXES, divergence_time, tracking_metrics
-from .params import SCHEMES, Scenario
+from .metrics import AXES, INPUTS, ROTORS, divergence_time, smoothness_metrics, tracking_metrics
+from .model import RigidBody
+from .params import SCHEMES, ModelParams, Scenario
 from .simulation import RunLog, simulate
 
 __all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
-           "metrics_of", "format_table", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
+           "metrics_of", "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep",
+           "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
 LOOPS = ("continuous", "sampled")
@@ -70,10 +72,17 @@ def simulate_loop(scenario: Scenario, duration: float | None = None,
     return simulate(scenario, duration, progress=progress)
 
 
-def metrics_of(log: RunLog, run: int = 0) -> dict:
-    """ISE, IAE (whole run), RMSE, peak (after 5 s) of one run's position error, and when it diverged."""
+def metrics_of(log: RunLog, run: int = 0, model: ModelParams | None = None) -> dict:
+    """ISE, IAE (whole run), RMSE, peak (after 5 s) of one run's position error, and when it diverged.
+
+    Also ``smoothness``: :func:`~quad_gpebo_control.metrics.smoothness_metrics` of the
+    commanded rotor speeds after 5 s, U1..U4 through the mixer of ``model``
+    (default: the paper's model, :class:`~quad_gpebo_control.params.ModelParams`).
+    """
     out = tracking_metrics(log.t, log.position_error[:, run])
     out["diverged_at"] = divergence_time(log.t, log.state[:, run], log.reference[:, run])
+    body = RigidBody.from_params(model if model is not None else ModelParams())
+    out["smoothness"] = smoothness_metrics(log.t, log.omega[:, run], body)
     return out
 
 
@@ -104,6 +113,34 @@ def format_table(results: dict[str, dict], paper: dict = PAPER_TABLE) -> str:
     return "\n".join(lines)
 
 
+SMOOTHNESS_ROWS = (
+    [("U", "mean_abs", k, f"mean |{k}|") for k in INPUTS]
+    + [("U", "mean_abs_step", k, f"mean |d{k}| /step") for k in INPUTS]
+    + [("U", "tv_rate", k, f"TV {k} /s") for k in INPUTS]
+    + [("U", "sign_flips", k, f"d{k} flips %") for k in INPUTS]
+    + [("omega", "mean_abs_step", k, f"mean |d{k}| /step") for k in ROTORS]
+    + [("omega", "sign_flips", k, f"d{k} flips %") for k in ROTORS])
+
+
+def format_smoothness(results: dict[str, dict]) -> str:
+    """The commands' smoothness after 5 s (``results[s]["smoothness"]``), one column per scheme.
+
+    U in N (U1) and N m, rotor speeds w in rad/s; sign flips in % of the step changes.
+    """
+    schemes = [s for s in results if results[s].get("smoothness")]
+    if not schemes:
+        return ""
+    lines = ["commands after 5 s (U1 N, U2..U4 N m, w rad/s; per 1 control step; TV = total variation)",
+             f"{'':18s}" + "".join(f"{LABELS.get(s, s):>16s}" for s in schemes)]
+    for group, stat, key, label in SMOOTHNESS_ROWS:
+        scale = 100.0 if stat == "sign_flips" else 1.0
+        lines.append(f"{label:18s}" + "".join(f"{results[s]['smoothness'][group][stat][key] * scale:16.4g}"
+                                                for s in schemes))
+    lines.append(f"{'effort int|U|^2':18s}" + "".join(f"{results[s]['smoothness']['effort']:16.4g}"
+                                                      for s in schemes))
+    return "\n".join(lines)
+
+
 def ordering_holds(results: dict[str, dict], metric: str = "ISE") -> dict[str, bool]:
     """Per axis: does NFTSM > CNFTSM+ESO > CNFTSM+ARGPEBO (the paper's ordering) hold?"""
     return {a: results["nftsm"][metric][a] > results["eso"][metric][a] > results["gpebo"][metric][a]
@@ -118,7 +155,7 @@ def eso_sweep(scenario: Scenario, bandwidths: Iterable[float], duration: float |
         eso = dataclasses.replace(scenario.observer.eso, bandwidth=(float(w),) * 6)
         sc = dataclasses.replace(scenario_for(scenario, "eso"),
                                  observer=dataclasses.replace(scenario.observer, kind="eso", eso=eso))
-        out[float(w)] = metrics_of(simulate_loop(sc, duration, progress=progress))
+        out[float(w)] = metrics_of(simulate_loop(sc, duration, progress=progress), model=sc.plant.model)
     return out
 
 
@@ -163,7 +200,7 @@ def ranges(scenario: Scenario, loops: Iterable[str] = LOOPS, duration: float | N
                     gp = dataclasses.replace(base.observer.gpebo, gamma=(gamma,) * 6, a1=(a1,) * 6, b1=(b1,) * 6)
                     sc = dataclasses.replace(with_loop(base, loop),
                                              observer=dataclasses.replace(base.observer, gpebo=gp))
-                    m = metrics_of(simulate_loop(sc, duration, progress=progress))
+                    m = metrics_of(simulate_loop(sc, duration, progress=progress), model=sc.plant.model)
                     m.update(gamma=gamma, a1=a1, b1=b1)
                     rows[f"gamma={gamma:g},a1={a1:g},b1={b1:g}"] = m
         out[loop] = rows
@@ -227,7 +264,7 @@ def discretisation_study(scenario: Scenario, scheme: str = "gpebo", duration: fl
             log = simulate_continuous(base, duration, hold=kind == "hold", filter_map=fmap)
             if progress is not None:
                 progress(len(log.t))
-        out[key] = metrics_of(log)
+        out[key] = metrics_of(log, model=base.plant.model)
     return out
 
 

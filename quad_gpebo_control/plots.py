@@ -7,7 +7,13 @@
 * ``attitude_error.png`` -- e_phi, e_theta, e_psi against time;
 * ``velocity_estimate.png``, ``disturbance_estimate.png`` -- estimated against
   true x_2 and eta_2 for the schemes with an observer;
-* ``rotor_speeds.png``   -- the four commanded rotor speeds per scheme.
+* ``rotor_speeds.png``   -- the four commanded rotor speeds per scheme, titled with their
+  smoothness after 5 s (mean |d w| per step, sign flips);
+* ``commands.png``       -- U1..U4 of those rotor speeds (the model's mixer) per scheme, each
+  labelled with its mean |dU_i| per step and sign flips after 5 s.
+
+:func:`command_window` draws rotor speed 1 and U4 over a short window (0.2 s), one
+panel column per loop, one curve per control law (the smoothness study, docs/smoothness.md).
 """
 
 from __future__ import annotations
@@ -18,10 +24,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
+from .metrics import INPUTS, smoothness_metrics, step_statistics  # noqa: E402
+from .model import RigidBody, mixer  # noqa: E402
+from .params import ModelParams  # noqa: E402
 from .simulation import RunLog  # noqa: E402
 
-__all__ = ["save_figures"]
+__all__ = ["save_figures", "command_window"]
 
 LABELS = {"nftsm": "NFTSM", "eso": "CNFTSM+ESO", "gpebo": "CNFTSM+ARGPEBO", "none": "NFTSM"}
 CHANNELS = ("x", "y", "z", r"\phi", r"\theta", r"\psi")
@@ -40,8 +50,18 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def save_figures(logs: dict[str, RunLog], out_dir: str | Path, run: int = 0) -> list[Path]:
-    """Write the figures for ``logs`` (scheme id -> RunLog) into ``out_dir``; returns the paths."""
+def _inputs(log: RunLog, run: int, body: RigidBody):
+    """U1..U4 (N, 4) of a run's commanded rotor speeds."""
+    return np.stack(mixer(tuple(log.omega[:, run].T), body), axis=1)
+
+
+def save_figures(logs: dict[str, RunLog], out_dir: str | Path, run: int = 0,
+                 model: ModelParams | None = None) -> list[Path]:
+    """Write the figures for ``logs`` (scheme id -> RunLog) into ``out_dir``; returns the paths.
+
+    ``model``: whose mixer turns rotor speeds into U1..U4 (default: the paper's model).
+    """
+    body = RigidBody.from_params(model if model is not None else ModelParams())
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -91,14 +111,60 @@ def save_figures(logs: dict[str, RunLog], out_dir: str | Path, run: int = 0) -> 
             ax.set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{name}.png"))
 
+    smooth = {scheme: smoothness_metrics(log.t, log.omega[:, run], body) for scheme, log in logs.items()}
     fig, axes = plt.subplots(len(logs), 1, figsize=(8, 2.4 * len(logs)), sharex=True, squeeze=False)
     for ax, (scheme, log) in zip(axes[:, 0], logs.items()):
         for i in range(4):
             ax.plot(log.t, log.omega[:, run, i], lw=0.7, label=f"$\\varpi_{i + 1}$")
         ax.set_ylabel("rad/s")
-        ax.set_title(_label(scheme), fontsize=9)
+        om = smooth[scheme]["omega"]
+        ax.set_title(f"{_label(scheme)}; after 5 s: mean $|\\Delta\\varpi|$ "
+                     f"{sum(om['mean_abs_step'].values()) / 4:.3g} rad/s per step, "
+                     f"{100 * sum(om['sign_flips'].values()) / 4:.0f} % sign flips", fontsize=9)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", ncol=4)
     axes[-1, 0].set_xlabel("t [s]")
     paths.append(_save(fig, out / "rotor_speeds.png"))
+
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    for scheme, log in logs.items():
+        u = _inputs(log, run, body)
+        um = smooth[scheme]["U"]
+        for i, (ax, name) in enumerate(zip(axes, INPUTS)):
+            ax.plot(log.t, u[:, i], lw=0.7, label=f"{_label(scheme)}: mean $|\\Delta {name}|$ "
+                    f"{um['mean_abs_step'][name]:.3g}/step, {100 * um['sign_flips'][name]:.0f} % flips")
+    for ax, name, unit in zip(axes, INPUTS, ("N", "N m", "N m", "N m")):
+        ax.set_ylabel(f"${name[0]}_{name[1]}$ [{unit}]")
+        ax.legend(loc="upper right", fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    paths.append(_save(fig, out / "commands.png"))
     return paths
+
+
+def command_window(panels: dict[str, dict[str, RunLog]], path: str | Path, start: float, width: float = 0.2,
+                   run: int = 0, model: ModelParams | None = None) -> Path:
+    """Rotor speed 1 and U4 over ``[start, start + width)``: one column per panel (e.g. a loop), a curve per law.
+
+    ``panels``: column title -> {curve label -> RunLog}. Each label carries that curve's
+    mean |dU4| per step and dU4 sign flips in the window.
+    """
+    body = RigidBody.from_params(model if model is not None else ModelParams())
+    fig, axes = plt.subplots(2, len(panels), figsize=(5.5 * len(panels), 6), sharex=True, squeeze=False)
+    for col, (title, curves) in enumerate(panels.items()):
+        for label, log in curves.items():
+            sel = (log.t >= start - 1e-12) & (log.t < start + width - 1e-12)
+            u4 = _inputs(log, run, body)[:, 3]
+            st = step_statistics(log.t, u4[:, None], start, start + width)
+            axes[0, col].step(log.t[sel], log.omega[sel, run, 0], where="post", lw=0.8, label=label)
+            axes[1, col].step(log.t[sel], u4[sel], where="post", lw=0.8,
+                              label=f"{label}: mean $|\\Delta U_4|$ {st['mean_abs_step'][0]:.3g} N m/step, "
+                                    f"{100 * st['sign_flips'][0]:.0f} % flips")
+        axes[0, col].set_title(title, fontsize=10)
+        axes[0, col].set_ylabel(r"$\varpi_1$ [rad/s]")
+        axes[1, col].set_ylabel(r"$U_4$ [N m]")
+        axes[1, col].set_xlabel("t [s]")
+        for ax in axes[:, col]:
+            ax.grid(alpha=0.3)
+            ax.legend(loc="upper right", fontsize=7)
+    return _save(fig, Path(path))

@@ -21,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BagError
-from ..metrics import convergence_time, tracking_metrics
+from ..metrics import convergence_time, smoothness_metrics, tracking_metrics
+from ..model import RigidBody
+from ..params import ModelParams
 from ..observers.stage import ObserverStage
 from ..frames import unwrap
 from ..ros import topics
@@ -113,12 +115,18 @@ def observer_errors(log: RunLog, tolerance: float = 0.05, horizon: float = 5.0) 
     return out
 
 
-def evaluate_bags(paths, namespace: str = "/quad") -> dict:
-    """``{"schemes": {scheme: {...metrics, "observer": {...}, "bag": path}}}`` for several bags."""
+def evaluate_bags(paths, namespace: str = "/quad", model: ModelParams | None = None) -> dict:
+    """``{"schemes": {scheme: {...metrics, "smoothness": {...}, "observer": {...}, "bag": path}}}`` for several bags.
+
+    ``smoothness`` (:func:`~quad_gpebo_control.metrics.smoothness_metrics`) is of the recorded
+    ``rotor_speeds``, U1..U4 through the mixer of ``model`` (default: the paper's model).
+    """
     out = {}
+    body = RigidBody.from_params(model if model is not None else ModelParams())
     for p in paths:
         log = load_run(p, namespace)
         result = tracking_metrics(log.t, log.position_error[:, 0])
+        result["smoothness"] = smoothness_metrics(log.t, log.omega[:, 0], body)
         result["observer"] = observer_errors(log)
         result["bag"] = str(p)
         key = log.scheme if log.scheme not in out else f"{log.scheme}:{Path(p).name}"
@@ -172,6 +180,9 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", default="/quad")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
     parser.add_argument("--figures", type=Path, default=None, help="write the PNG figures into this directory")
+    parser.add_argument("--params", type=Path, default=None,
+                        help="ROS 2 params file whose plant model mixes the rotor speeds into U1..U4 "
+                             "(default: the paper scenario)")
 
 
 def _print_observer(name: str, obs: dict) -> None:
@@ -185,13 +196,16 @@ def _print_observer(name: str, obs: dict) -> None:
 
 
 def run_evaluate(args) -> int:
-    from ..experiment import format_table, write_json
+    from ..experiment import format_smoothness, format_table, write_json
+    from ..params import default_config_path, load_scenario
 
-    results = evaluate_bags(args.bags, args.namespace)
+    model = load_scenario(args.params or default_config_path()).plant.model
+    results = evaluate_bags(args.bags, args.namespace, model)
     schemes = results["schemes"]
     known = {k: v for k, v in schemes.items() if k in ("nftsm", "eso", "gpebo")}
     if known:
         print(format_table(known))
+    print(format_smoothness(schemes))
     for name, r in schemes.items():
         print(f"{name} ({r['bag']}): " + "  ".join(
             f"{m} " + " ".join(f"{a}={v:.4g}" for a, v in r[m].items()) for m in ("ISE", "IAE", "RMSE", "peak")))
@@ -202,7 +216,7 @@ def run_evaluate(args) -> int:
         logs = {Path(p).name: load_run(p, args.namespace) for p in args.bags}
         logs = {log.scheme if log.scheme not in ("none",) else "nftsm": log for log in logs.values()} \
             if len({log.scheme for log in logs.values()}) == len(logs) else logs
-        print("figures: " + ", ".join(str(p) for p in save_figures(logs, args.figures)))
+        print("figures: " + ", ".join(str(p) for p in save_figures(logs, args.figures, model=model)))
     if args.json:
         write_json(args.json, results)
         print(f"results: {args.json}")

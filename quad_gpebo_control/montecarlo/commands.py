@@ -56,6 +56,9 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figures", type=Path, default=None,
                         help="directory for mc_box.png, mc_cdf.png (default: --out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--smoothness", action="store_true",
+                        help="also the commands' smoothness per run (mean |dU_i|, |dw| per step, sign flips, "
+                             "effort; after settle): keeps each run's rotor speeds, batches of at most 64")
     one = parser.add_mutually_exclusive_group()
     one.add_argument("--rerun", type=int, default=None, metavar="SEED",
                      help="re-run the variant of this run seed alone (batch=None) and print its metrics")
@@ -80,7 +83,7 @@ def _bar(total: int, disabled: bool, desc: str):
 
 def run_sweep(args) -> int:
     from .report import format_summary, save_plots, summarise, write_csv, write_json
-    from .runner import execute, plan_jobs
+    from .runner import SMOOTH_BATCH, execute, plan_jobs, run_batch, run_batch_smooth
     from .sampling import run_seed, sample_variant, sample_variants
 
     spec = _spec_of(args)
@@ -95,6 +98,8 @@ def run_sweep(args) -> int:
         return _rerun(spec, variant, args.out)
 
     variants = sample_variants(spec)
+    if args.smoothness and spec.batch_size > SMOOTH_BATCH:
+        spec = spec.replace(batch_size=SMOOTH_BATCH)  # which runs share a batch changes no result
     jobs = plan_jobs(spec, variants, workers=1 if args.executor == "serial" else args.workers)
     total = sum(j.run_steps for j in jobs)
     where = args.scheduler or ("local Dask cluster" if args.executor == "dask" else f"{args.workers} processes")
@@ -103,7 +108,7 @@ def run_sweep(args) -> int:
     start = time.perf_counter()
     with _bar(total, args.no_progress, "sweep") as bar:
         batches = execute(jobs, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                          progress=bar.update)
+                          progress=bar.update, task=run_batch_smooth if args.smoothness else run_batch)
     wall = time.perf_counter() - start
     results = [r for batch in batches for r in batch]
     order = {s: i for i, s in enumerate(spec.schemes)}

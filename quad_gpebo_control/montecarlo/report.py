@@ -22,7 +22,7 @@ from ..metrics import AXES
 from .sampling import Variant
 
 __all__ = ["summarise", "format_summary", "format_run", "write_csv", "write_json", "save_plots", "METRICS",
-           "flat_row", "compare_runs"]
+           "flat_row", "compare_runs", "smoothness_columns"]
 
 METRICS = ("ISE", "IAE")
 ALL_METRICS = ("ISE", "IAE", "RMSE", "peak")
@@ -35,19 +35,39 @@ def _by_scheme(results: Iterable[dict]) -> dict[str, list[dict]]:
     return out
 
 
+def smoothness_columns(result: dict) -> dict[str, float]:
+    """A result's ``smoothness`` (if any) as flat columns: ``smooth_U_mean_abs_step_U4``, ..., ``smooth_effort``."""
+    sm = result.get("smoothness")
+    if not sm:
+        return {}
+    cols = {f"smooth_{group}_{stat}_{key}": v for group in ("U", "omega")
+            for stat, per in sm[group].items() for key, v in per.items()}
+    cols["smooth_effort"] = sm["effort"]
+    return cols
+
+
+def _stats(v: np.ndarray) -> dict:
+    return ({"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "worst": float(v.max())} if len(v)
+            else {"median": math.nan, "p95": math.nan, "worst": math.nan})
+
+
 def summarise(results: Iterable[dict]) -> dict[str, dict]:
-    """Per scheme: run count, divergences (count, reasons) and median/p95/worst of ISE and IAE per axis."""
+    """Per scheme: run count, divergences (count, reasons) and median/p95/worst of ISE and IAE per axis.
+
+    With smoothness (``sweep --smoothness``): ``smoothness`` holds the same statistics of every
+    :func:`smoothness_columns` column.
+    """
     out = {}
     for scheme, runs in _by_scheme(results).items():
         bounded = [r for r in runs if not r["diverged"]]
         stats: dict = {}
+        cols = [smoothness_columns(r) for r in bounded]
+        if cols and cols[0]:
+            stats["smoothness"] = {k: _stats(np.array([c[k] for c in cols], dtype=float)) for k in cols[0]}
         for metric in ALL_METRICS:
             stats[metric] = {}
             for axis in AXES:
-                v = np.array([r[metric][axis] for r in bounded], dtype=float)
-                stats[metric][axis] = ({"median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
-                                        "worst": float(v.max())} if len(v) else
-                                       {"median": math.nan, "p95": math.nan, "worst": math.nan})
+                stats[metric][axis] = _stats(np.array([r[metric][axis] for r in bounded], dtype=float))
         reasons = Counter(r["reason"] for r in runs if r["diverged"])
         out[scheme] = {"runs": len(runs), "diverged": len(runs) - len(bounded), "reasons": dict(reasons), **stats}
     return out
@@ -68,8 +88,19 @@ def format_summary(summary: dict[str, dict], metrics: Sequence[str] = METRICS) -
                 st = s[metric][axis]
                 cells = "".join(f"{st[k]:12.4g}" for k in ("median", "p95", "worst"))
                 lines.append(f"{metric + ' ' + axis:8s}{cells}")
+        for key, label in SMOOTHNESS_SUMMARY:
+            if key in s.get("smoothness", {}):
+                st = s["smoothness"][key]
+                scale = 100.0 if "sign_flips" in key else 1.0
+                lines.append(f"{label:8s}" + "".join(f"{st[k] * scale:12.4g}" for k in ("median", "p95", "worst")))
         lines.append("")
     return "\n".join(lines)
+
+
+SMOOTHNESS_SUMMARY = tuple((f"smooth_U_mean_abs_step_U{i}", f"|dU{i}|") for i in range(1, 5)) + tuple(
+    (f"smooth_U_sign_flips_U{i}", f"dU{i} %fl") for i in range(1, 5)) + tuple(
+    (f"smooth_omega_mean_abs_step_w{i}", f"|dw{i}|") for i in range(1, 5)) + (("smooth_effort", "effort"),)
+"""The smoothness rows of :func:`format_summary`: mean |dU_i| and |dw_i| per step, dU_i sign flips in %, effort."""
 
 
 def format_run(variant: Variant, result: dict) -> str:
@@ -102,6 +133,7 @@ def flat_row(result: dict, variant: Variant) -> dict:
     for metric in ALL_METRICS:
         for axis in AXES:
             row[f"{metric}_{axis}"] = result[metric][axis]
+    row.update(smoothness_columns(result))
     for k, x in variant.flat().items():
         if k not in ("seed", "index"):
             row[k] = x

@@ -56,7 +56,8 @@ from ..params import DisturbanceParams, Scenario
 from .sampling import Variant, noise_generator
 from .spec import SweepSpec
 
-__all__ = ["Job", "Batch", "build_batch", "run_batch", "run_variant", "simulate_job", "execute", "plan_jobs",
+__all__ = ["Job", "Batch", "build_batch", "run_batch", "run_batch_smooth", "SMOOTH_BATCH", "run_variant",
+            "simulate_job", "execute", "plan_jobs",
            "group_scenario", "measure", "REASONS", "BATCH_EXECUTORS"]
 
 REASONS = {0: "", 1: "non-finite state", 2: "attitude limit", 3: "position error limit"}
@@ -243,6 +244,27 @@ def simulate_job(job: Job, progress: Callable[[int], None] | None = None, *, rec
                 progress((k1 - k0) * b)
     return [{"index": v.index, "seed": v.seed, "scheme": job.scheme, **r}
             for v, r in zip(job.variants, results_of(batch))], (omega if record_omega else None)
+
+
+SMOOTH_BATCH = 64  # runs: the largest batch of a sweep with smoothness (its rotor speeds are kept: 1.6 MB a 50 s run)
+
+
+def run_batch_smooth(job: Job, progress: Callable[[int], None] | None = None) -> list[dict]:
+    """:func:`run_batch`, each result also with ``smoothness`` of its commanded rotor speeds.
+
+    :func:`~quad_gpebo_control.metrics.smoothness_metrics` after ``spec.settle``, U1..U4 through the
+    mixer of the scenario's nominal model; NaN for a diverged run.
+    """
+    from ..metrics import smoothness_metrics
+    from ..model import RigidBody
+
+    results, omega = simulate_job(job, progress, record_omega=True)
+    body = RigidBody.from_params(job.scenario.plant.model)
+    t = np.arange(job.steps) / job.variants[0].control_rate
+    for i, r in enumerate(results):
+        w = omega[:, i] if not r["diverged"] else np.full_like(omega[:, i], np.nan)
+        r["smoothness"] = smoothness_metrics(t, w, body, settle=job.spec.settle)
+    return results
 
 
 def run_variant(spec: SweepSpec, variant: Variant, scheme: str) -> dict:

@@ -23,11 +23,34 @@ def run_and_bag(tmp_path_factory):
 
 def test_metrics_from_the_bag_equal_the_live_metrics(run_and_bag):
     log, bag = run_and_bag
-    live = metrics_of(dataclasses.replace(log, t=log.t[:-1], state=log.state[:-1], reference=log.reference[:-1]))
+    live = metrics_of(dataclasses.replace(log, t=log.t[:-1], state=log.state[:-1], reference=log.reference[:-1],
+                                          omega=log.omega[:-1]))
     from_bag = evaluate_bags([bag])["schemes"]["gpebo"]
     for metric in ("ISE", "IAE", "RMSE", "peak"):
         for axis in "xyz":
             assert from_bag[metric][axis] == pytest.approx(live[metric][axis], rel=1e-9)
+
+
+def _numbers(doc, path=""):
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _numbers(v, f"{path}.{k}")
+    else:
+        yield path, doc
+
+
+def test_smoothness_from_the_bag_equals_the_live_smoothness(run_and_bag):
+    """Every smoothness figure (per rotor, per U_i, effort) of the bag's rotor speeds is the live run's to 1e-9."""
+    log, bag = run_and_bag
+    live = metrics_of(dataclasses.replace(log, t=log.t[:-1], state=log.state[:-1], reference=log.reference[:-1],
+                                          omega=log.omega[:-1]))["smoothness"]
+    from_bag = evaluate_bags([bag])["schemes"]["gpebo"]["smoothness"]
+    live_numbers, bag_numbers = dict(_numbers(live)), dict(_numbers(from_bag))
+    assert live_numbers.keys() == bag_numbers.keys() and len(live_numbers) == 4 * 4 * 2 + 1
+    for key, value in live_numbers.items():
+        assert np.isfinite(value), key
+        assert bag_numbers[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    assert min(live["omega"]["mean_abs_step"].values()) > 0.0 and 0.0 <= live["U"]["sign_flips"]["U2"] <= 1.0
 
 
 def test_bag_run_log_reproduces_the_series(run_and_bag):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.metrics import convergence_time, tracking_metrics
+from quad_gpebo_control.metrics import convergence_time, smoothness_metrics, step_statistics, tracking_metrics
 from quad_gpebo_control.params import (ControllerParams, GpeboParams, TrajectoryParams, build, default_config_path,
                                        load_scenario, parameter_specs)
 from quad_gpebo_control.control.trajectories import make_trajectory
@@ -107,6 +107,40 @@ def test_metrics_of_a_known_error():
     assert m["IAE"] == pytest.approx({"x": 10.0, "y": 20.0, "z": 5.0}, rel=1e-9)
     assert m["RMSE"] == pytest.approx({"x": 1.0, "y": 2.0, "z": 0.0})
     assert m["peak"]["z"] == 0.0
+
+
+def test_step_statistics_of_known_signals():
+    """A ramp never flips, a period-2 alternation always does; mean step and total variation as computed by hand."""
+    h = 0.001
+    t = np.arange(0, 2, h)
+    ramp = 3.0 * t
+    alternation = np.where(np.arange(len(t)) % 2 == 0, 1.0, -1.0)
+    still = np.full_like(t, 7.0)
+    s = step_statistics(t, np.stack([ramp, alternation, still], axis=1), start=1.0)
+    assert s["mean_abs_step"] == pytest.approx([3.0 * h, 2.0, 0.0], rel=1e-9, abs=1e-15)
+    assert s["tv_rate"] == pytest.approx([3.0, 2.0 / h, 0.0], rel=1e-6, abs=1e-12)
+    assert s["sign_flips"].tolist() == [0.0, 1.0, 0.0]
+    assert s["mean_abs"] == pytest.approx([3.0 * 1.4995, 1.0, 7.0], rel=1e-6)
+    bad = step_statistics(t, np.stack([ramp, np.where(t > 1.5, np.nan, 0.0)], axis=1), start=1.0)
+    assert np.isfinite(bad["mean_abs_step"][0]) and np.isnan(bad["mean_abs_step"][1])
+    assert np.isnan(step_statistics(t, ramp[:, None], start=1.9995)["sign_flips"][0])  # < 3 samples
+
+
+def test_smoothness_mixes_the_rotor_speeds_and_integrates_the_effort():
+    """Hover speeds give U = (m g, 0, 0, 0): effort m^2 g^2 per second of the window; a torque alternation flips."""
+    from quad_gpebo_control.model import RigidBody
+    from quad_gpebo_control.params import ModelParams
+
+    body = RigidBody.from_params(ModelParams())
+    t = np.arange(0, 10, 0.001)
+    w = np.full((len(t), 4), body.hover_speed())
+    w[::2, :2] += 1.0  # rotors 1, 2 up and 3, 4 down every other step: U4 alternates
+    w[::2, 2:] -= 1.0
+    m = smoothness_metrics(t, w, body, settle=5.0)
+    assert m["U"]["mean_abs"]["U1"] == pytest.approx(body.mass * body.gravity, rel=1e-4)
+    assert m["U"]["sign_flips"]["U4"] == 1.0 and m["U"]["sign_flips"]["U2"] == 0.0
+    assert m["omega"]["mean_abs_step"]["w1"] == pytest.approx(1.0)
+    assert m["effort"] == pytest.approx(5.0 * (body.mass * body.gravity) ** 2, rel=1e-3)
 
 
 def test_convergence_time():

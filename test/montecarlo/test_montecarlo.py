@@ -125,6 +125,21 @@ def test_on_the_fly_metrics_equal_metrics_of_a_recorded_log():
             assert mine[metric][a] == pytest.approx(ref[metric][a], rel=1e-9), (metric, a)
 
 
+def test_a_sweeps_smoothness_equals_the_smoothness_of_a_recorded_log():
+    """``sweep --smoothness``: the kernel's rotor speeds give the experiment's figures (one definition)."""
+    from quad_gpebo_control.montecarlo.runner import run_batch_smooth
+
+    spec = sweep_from_dict({"scenario": "paper.yaml", "runs": 1, "duration": 5.5}, CONFIG_DIR)
+    (mine,) = run_batch_smooth(Job("gpebo", spec, tuple(sample_variants(spec))))
+    ref = metrics_of(simulate(scenario_for(spec.scenario, "gpebo"), 5.5), model=spec.scenario.plant.model)
+    for group in ("U", "omega"):
+        for stat, per in ref["smoothness"][group].items():
+            for key, value in per.items():
+                assert mine["smoothness"][group][stat][key] == pytest.approx(value, rel=1e-9), (group, stat, key)
+    assert mine["smoothness"]["effort"] == pytest.approx(ref["smoothness"]["effort"], rel=1e-9)
+    assert mine["smoothness"]["omega"]["mean_abs_step"]["w1"] > 0.0
+
+
 # ---------------------------------------------------------------- measurement and disturbance blocks
 
 def test_latency_noise_and_quantisation_of_the_pose():
@@ -298,6 +313,19 @@ def test_sweep_command_writes_tables_csv_json_plots_and_reruns_a_run_alone(tmp_p
     assert f"{float(rows[4]['ISE_x']):14.8g}" in text
     assert main(["sweep", str(config), "--out", str(out), "--run-index", "1"]) == 0
     assert capsys.readouterr().out.count("identical") == 2
+
+
+def test_sweep_command_with_smoothness_reports_and_writes_it(tmp_path, capsys):
+    config = _sweep_file(tmp_path, schemes=["gpebo"], settle=0.05)
+    out = tmp_path / "out"
+    assert main(["sweep", str(config), "--executor", "serial", "--no-progress", "--no-plots", "--out", str(out),
+                 "--smoothness"]) == 0
+    text = capsys.readouterr().out
+    assert "|dU4|" in text and "dU4 %fl" in text and "effort" in text
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert {"smooth_U_mean_abs_step_U4", "smooth_omega_sign_flips_w1", "smooth_effort"} <= set(rows[0])
+    payload = json.loads((out / "runs.json").read_text())
+    assert payload["summary"]["gpebo"]["smoothness"]["smooth_U_mean_abs_step_U4"]["median"] > 0.0
 
 
 def test_sweep_command_errors_are_one_line(tmp_path, capsys):
