@@ -119,7 +119,7 @@ def _exponents(scenario, which: str) -> list[float]:
     c = scenario.controller
     out = []
     for g in (c.position, c.attitude):
-        for m, n, p, q in zip(g.m, g.n, g.p, g.q):
+        for p, q in zip(g.p, g.q):
             out.append(numerics.RealPower(2 * q - p, q).exponent if which == "2-p/q" else
                        numerics.RealPower(p, q).exponent)
     return out
