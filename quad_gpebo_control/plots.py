@@ -25,6 +25,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .metrics import INPUTS, smoothness_metrics, step_statistics  # noqa: E402
 from .model import RigidBody, mixer  # noqa: E402
@@ -167,4 +168,5 @@ def command_window(panels: dict[str, dict[str, RunLog]], path: str | Path, start
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
             ax.legend(loc="upper right", fontsize=7)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
     return _save(fig, Path(path))
