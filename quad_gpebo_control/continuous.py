@@ -79,6 +79,7 @@ from quad_gpebo_control.model import RigidBody
 
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
 from .kernels.libm import bind_math
+from .control import smoothing
 from .control.cnftsm import SIGNAL_LIMIT, SlidingModeLoop
 from .simulation import RunLog
 from .control.trajectories import make_trajectory
@@ -104,6 +105,10 @@ def _odd(v, r):
     return math.copysign(abs(v) ** r, v)
 
 
+_regularised_power = njit(cache=True)(smoothing.regularised_power)
+_implicit_power = njit(cache=True)(smoothing.implicit_power)
+
+
 @njit(cache=True)
 def _clip(v, lo, hi):
     return min(max(v, lo), hi)
@@ -111,14 +116,21 @@ def _clip(v, lo, hi):
 
 @njit(cache=True)
 def _law(g, i, e, edot, ref_acc, drag, x2_hat, eta_hat, d):
-    """Channel input b and surface S of :meth:`SlidingModeLoop.law`; ``g`` (10, 3) packed gains."""
+    """Channel input b and surface S of :meth:`SlidingModeLoop.law`; ``g`` (13, 3) packed gains (:func:`_gains`)."""
     lim = SIGNAL_LIMIT
     e, edot = _clip(e, -lim, lim), _clip(edot, -lim, lim)
     x2_hat, eta_hat = _clip(x2_hat, -lim, lim), _clip(eta_hat, -lim, lim)
     alpha, beta, k1, k2 = g[0, i], g[1, i], g[2, i], g[3, i]
     mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq = g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i]
     s = e + _odd(e, e_mn) / alpha + _odd(edot, e_pq) / beta
-    shaping = qp_gain * _odd(edot, e_2pq) * (1.0 + mn_gain * abs(e) ** e_mn1)
+    kind = g[11, 0]  # the shaping term's remedy (control/smoothing.py): 0 paper, 1 regularised, 2 implicit
+    if kind == 0.0:
+        power = _odd(edot, e_2pq)
+    elif kind == 1.0:
+        power = _regularised_power(edot, e_2pq, g[10, i])
+    else:
+        power = _implicit_power(edot, e_2pq, g[12, 0] * qp_gain * (1.0 + mn_gain * abs(e) ** e_mn1))
+    shaping = qp_gain * power * (1.0 + mn_gain * abs(e) ** e_mn1)
     sat = _clip(s / d, -1.0, 1.0)
     return ref_acc - drag * x2_hat - eta_hat - shaping - k1 * s - k2 * sat, s
 
@@ -459,7 +471,8 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
 
 def _gains(loop: SlidingModeLoop) -> np.ndarray:
     return np.array([loop.alpha, loop.beta, loop.k1, loop.k2, loop.mn_gain, loop.qp_gain, loop.e_mn, loop.e_mn1,
-                     loop.e_pq, loop.e_2pq], dtype=float)
+                     loop.e_pq, loop.e_2pq, loop.smooth_width, [loop.smooth_kind] * 3, [loop.period] * 3],
+                    dtype=float)
 
 
 def _body(p) -> np.ndarray:
@@ -511,8 +524,8 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
             x0[off + 3 * i] = y0[i]
         else:
             x0[off + i] = y0[i]
-    cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer)),
-                   _gains(SlidingModeLoop(c.attitude, c.boundary_layer))])
+    cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer, c.smoothing, 1.0 / rate)),
+                   _gains(SlidingModeLoop(c.attitude, c.boundary_layer, c.smoothing, 1.0 / rate))])
     ctrl = np.array([c.boundary_layer, c.thrust_floor, c.command_filter.natural_frequency, c.command_filter.damping,
                      1.0 if c.actuator.mode == "limited" else 0.0, c.actuator.rotor_speed_max], dtype=float)
     if filter_map is not None:

@@ -76,6 +76,7 @@ from ..numerics import (RealPower, Value, all_finite, arcsin, arctan, clip, cos,
 from ..observers.base import Estimate
 from .allocation import allocate
 from .command_filter import CommandFilter
+from .smoothing import SMOOTHING_CODES, resolution_width, shaping_power
 from .trajectories import Reference, make_trajectory
 
 __all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "desired_attitude"]
@@ -115,8 +116,13 @@ def desired_attitude(ux: Value, uy: Value, uz: Value, psi: Value, gravity: Value
 class SlidingModeLoop:
     """One CNFTSM loop of three channels (position x, y, z or attitude phi, theta, psi)."""
 
-    def __init__(self, gains, boundary_layer: float):
+    def __init__(self, gains, boundary_layer: float, smoothing=None, period: float = 0.0):
         g = gains
+        # the shaping term's remedy (control/smoothing.py): code, per-channel width, period
+        self.smooth_kind = SMOOTHING_CODES[smoothing.kind] if smoothing is not None else 0
+        self.period = float(period)
+        self.smooth_width = [smoothing.width * resolution_width(b, p, q, self.period) if smoothing is not None
+                             else 0.0 for b, p, q in zip(g.beta, g.p, g.q)]
         self.alpha = [float(v) for v in g.alpha]
         self.beta = [float(v) for v in g.beta]
         self.k1 = [float(v) for v in g.k1]
@@ -143,7 +149,9 @@ class SlidingModeLoop:
         e, edot, x2_hat, eta_hat = _limit(e), _limit(edot), _limit(x2_hat), _limit(eta_hat)
         ref_acc = _limit(ref_acc)  # the command filter's w_n^2 (c - v) is huge for a filter started at a huge attitude
         s = self.surface(i, e, edot)
-        shaping = self.qp_gain[i] * odd_power(edot, self.e_2pq[i]) * (
+        shaping = self.qp_gain[i] * (odd_power(edot, self.e_2pq[i]) if not self.smooth_kind else shaping_power(
+            edot, self.e_2pq[i], self.smooth_kind, self.smooth_width[i],
+            self.period * self.qp_gain[i] * (1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i])))) * (
             1.0 + self.mn_gain[i] * even_power(e, self.e_mn1[i]))
         b = ref_acc - drag * x2_hat - eta_hat - shaping - self.k1[i] * s - self.k2[i] * sat(s, self.d)
         return b, s
@@ -185,8 +193,8 @@ class Cnftsm:
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller)."""
-        self.position = SlidingModeLoop(params.position, params.boundary_layer)
-        self.attitude = SlidingModeLoop(params.attitude, params.boundary_layer)
+        self.position = SlidingModeLoop(params.position, params.boundary_layer, params.smoothing, self.period)
+        self.attitude = SlidingModeLoop(params.attitude, params.boundary_layer, params.smoothing, self.period)
         self.thrust_floor = params.thrust_floor
 
     def reference(self, t: float) -> Reference:

@@ -55,6 +55,7 @@ from numba import njit, prange
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from ..control import smoothing
 from .libm import bind_math
 
 bind_math()  # glibc's pow, atan2, asin without their wrappers (the same values): before any kernel loads
@@ -153,7 +154,10 @@ C_FLOOR = 61  # thrust floor
 C_LIMITED = 62  # actuator mode: 0 signed, 1 limited
 C_WMAX2 = 63  # rotor_speed_max ** 2
 C_FILT = 64  # 11: command filter p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 zeta w_n, start (1: attitude)
-C_SIZE = 75
+C_SMOOTH = 75  # the shaping term's remedy: 0 paper, 1 regularised, 2 implicit (control/smoothing.py)
+C_SWIDTH = 76  # 6: regularised widths per channel
+C_PERIOD = 82  # control period h (implicit)
+C_SIZE = 83
 
 # ---- trajectory configuration vector
 T_KIND = 0  # 0 helix, 1 hover, 2 step, 3 figure_eight
@@ -263,6 +267,10 @@ def odd_power(v, r):
     if v != 0.0:
         return math.copysign(abs(v) ** r, v)
     return 0.0
+
+
+regularised_power = njit(cache=True, error_model="numpy")(smoothing.regularised_power)
+implicit_power = njit(cache=True, error_model="numpy")(smoothing.implicit_power)
 
 
 @njit(cache=True, error_model="numpy")
@@ -962,7 +970,15 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
     x2_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     eta_hat = clip(eta_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     s = e + odd_power(e, cc[C_EMN + i]) / cc[C_ALPHA + i] + odd_power(edot, cc[C_EPQ + i]) / cc[C_BETA + i]
-    shaping = cc[C_QP + i] * odd_power(edot, cc[C_E2PQ + i]) * (1.0 + cc[C_MN + i] * even_power(e, cc[C_EMN1 + i]))
+    kind = cc[C_SMOOTH]
+    if kind == 0.0:
+        power = odd_power(edot, cc[C_E2PQ + i])
+    elif kind == 1.0:
+        power = regularised_power(edot, cc[C_E2PQ + i], cc[C_SWIDTH + i])
+    else:
+        power = implicit_power(edot, cc[C_E2PQ + i], cc[C_PERIOD] * cc[C_QP + i] * (
+            1.0 + cc[C_MN + i] * even_power(e, cc[C_EMN1 + i])))
+    shaping = cc[C_QP + i] * power * (1.0 + cc[C_MN + i] * even_power(e, cc[C_EMN1 + i]))
     b = ref_acc - drag * x2_hat - eta_hat - shaping - cc[C_K1 + i] * s - cc[C_K2 + i] * sat(s, cc[C_D])
     return b, s
 

@@ -218,13 +218,16 @@ def arrays_of_observer(obs) -> tuple[np.ndarray, ...]:
 def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
     """``(cc, tc)``: CNFTSM gains, guards and command-filter coefficients; the trajectory."""
     cc = np.zeros(core.C_SIZE)
-    for offset, loop in ((0, SlidingModeLoop(params.position, params.boundary_layer)),
-                         (3, SlidingModeLoop(params.attitude, params.boundary_layer))):
+    h = 1.0 / params.control_rate
+    for offset, loop in ((0, SlidingModeLoop(params.position, params.boundary_layer, params.smoothing, h)),
+                         (3, SlidingModeLoop(params.attitude, params.boundary_layer, params.smoothing, h))):
         for name, field in ((core.C_ALPHA, "alpha"), (core.C_BETA, "beta"), (core.C_K1, "k1"), (core.C_K2, "k2"),
                             (core.C_MN, "mn_gain"), (core.C_QP, "qp_gain"), (core.C_EMN, "e_mn"),
                             (core.C_EMN1, "e_mn1"), (core.C_EPQ, "e_pq"), (core.C_E2PQ, "e_2pq")):
             cc[name + offset:name + offset + 3] = getattr(loop, field)
         cc[core.C_D] = loop.d
+        cc[core.C_SWIDTH + offset:core.C_SWIDTH + offset + 3] = loop.smooth_width
+        cc[core.C_SMOOTH], cc[core.C_PERIOD] = loop.smooth_kind, loop.period
     cc[core.C_FLOOR] = params.thrust_floor
     cc[core.C_LIMITED] = 1.0 if params.actuator.mode == "limited" else 0.0
     cc[core.C_WMAX2] = params.actuator.rotor_speed_max ** 2

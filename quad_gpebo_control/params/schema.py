@@ -25,10 +25,11 @@ from ..profiles import parse_piece
 
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
-    "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES", "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
+    "TRAJECTORY_KINDS", "FILTER_STARTS", "FILTER_SCHEMES", "SMOOTHING_KINDS", "EXECUTORS", "STORAGES", "TIME_SOURCES",
+    "param",
     "section", "ModelParams", "ActuatorParams", "ProfileParams", "DisturbanceParams", "WatchdogParams",
     "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains", "TrajectoryParams",
-    "CommandFilterParams", "ControllerParams", "NODE_SCHEMAS", "Scenario",
+    "CommandFilterParams", "SmoothingParams", "ControllerParams", "NODE_SCHEMAS", "Scenario",
 ]
 
 NODE_NAMES = ("plant", "observer", "controller")
@@ -44,6 +45,7 @@ LOOPS = ("sampled", "continuous")
 TRAJECTORY_KINDS = ("helix", "hover", "step", "figure_eight")
 FILTER_STARTS = ("command", "attitude")
 FILTER_SCHEMES = ("zoh", "foh", "implicit")
+SMOOTHING_KINDS = ("none", "regularised", "implicit")
 # node-local parameters (.spec.NODE_LOCAL)
 EXECUTORS = ("events", "single")
 STORAGES = ("mcap", "sqlite3")  # == bag.writer.STORAGES (tested)
@@ -294,6 +296,18 @@ class CommandFilterParams:
 
 
 @dataclass(frozen=True)
+class SmoothingParams:
+    """Remedy for the sampled law's chattering: how the shaping term's e'^{2-p/q} is evaluated (docs/smoothness.md)."""
+
+    kind: str = param("none", "'none' (the paper's sign(e')|e'|^(2-p/q)), 'regularised' (its secant inside "
+                      "|e'| < width w_h, a finite slope at 0) or 'implicit' (its backward-Euler value over one "
+                      "period, slope 1/(h c) at 0); control/smoothing.py", choices=SMOOTHING_KINDS, read_only=True)
+    width: float = _positive("'regularised': the secant's width per channel in units of the loop's resolution "
+                             "width w_h = (h beta q/p)^(q/(p-q)), where the term's secant slope is 1/h "
+                             "(8.5e-4 rad/s in the paper's attitude loops at 1 kHz)", 100.0, read_only=True)
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """Parameters of the controller node."""
 
@@ -307,6 +321,7 @@ class ControllerParams:
     thrust_floor: float = _positive("smallest u_z + g used for theta_d, phi_d, U_1 (guards u_z + g <= 0)",
                                     0.98, "m/s^2")
     command_filter: CommandFilterParams = section(CommandFilterParams)
+    smoothing: SmoothingParams = section(SmoothingParams)
     estimate_timeout: float = _positive("estimates older than this are stale: the controller falls back",
                                         0.05, "s")
 
