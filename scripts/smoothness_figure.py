@@ -21,8 +21,9 @@ from quad_gpebo_control.plots import command_window
 
 REPO = Path(__file__).resolve().parents[1]
 
-LAWS = {"paper law": {}}
-"""Curve label -> controller parameter changes (the paper law: none)."""
+LAWS = {"paper law": {}, "regularised, 100 w_h": {"kind": "regularised", "width": 100.0},
+        "implicit": {"kind": "implicit"}}
+"""Curve label -> ``controller.smoothing`` changes (the paper law: none)."""
 
 
 def main() -> int:
@@ -37,7 +38,8 @@ def main() -> int:
     for loop, title in (("sampled", "sampled loop, 1 kHz"), ("continuous", "continuous loop")):
         curves = {}
         for label, changes in LAWS.items():
-            sc = dataclasses.replace(base, controller=dataclasses.replace(base.controller, **changes))
+            sm = dataclasses.replace(base.controller.smoothing, **changes)
+            sc = dataclasses.replace(base, controller=dataclasses.replace(base.controller, smoothing=sm))
             curves[label] = simulate_loop(with_loop(sc, loop), duration)
         panels[title] = curves
     print(command_window(panels, args.out, args.start, args.width, model=base.plant.model))

@@ -129,6 +129,11 @@ def _replace_controller(scenario, **changes):
     return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **changes))
 
 
+def _smoothing(scenario, kind: str, width: float = 100.0):
+    sm = dataclasses.replace(scenario.controller.smoothing, kind=kind, width=width)
+    return _replace_controller(scenario, smoothing=sm)
+
+
 def _with_rate(scenario, rate: float):
     rep = dataclasses.replace
     return rep(scenario, plant=rep(scenario.plant, control_rate=rate),
@@ -170,6 +175,21 @@ ROWS = {
     "hold": ("law sampled at t_k, rotor speeds held; filter, observer continuous",
              lambda sc, d: _continuous(sc, d, hold=True)),
     "continuous": ("continuous loop (law at every RK4 stage)", lambda sc, d: _continuous(sc, d)),
+    # the remedies as controller options (controller.smoothing), compiled
+    **{f"remedy-regularised-x{f:g}": (f"smoothing regularised, width {f:g} w_h", lambda sc, d, f=f: simulate(
+        _smoothing(sc, "regularised", f), d, roundtrip=False)) for f in (1, 10, 30, 100, 300, 1000)},
+    "remedy-implicit": ("smoothing implicit", lambda sc, d: simulate(_smoothing(sc, "implicit"), d,
+                                                                     roundtrip=False)),
+    "remedy-regularised-x100-layer-x10": ("smoothing regularised 100 w_h, boundary layer d = 2",
+                                          lambda sc, d: simulate(_replace_controller(
+                                              _smoothing(sc, "regularised", 100.0), boundary_layer=2.0), d,
+                                              roundtrip=False)),
+    "remedy-regularised-x100-4k": ("smoothing regularised 100 w_h, sampled 4 kHz", lambda sc, d: simulate(
+        _with_rate(_smoothing(sc, "regularised", 100.0), 4000.0), d, roundtrip=False)),
+    "remedy-regularised-x100-continuous": ("smoothing regularised 100 w_h, continuous loop",
+                                           lambda sc, d: _continuous(_smoothing(sc, "regularised", 100.0), d)),
+    "remedy-implicit-continuous": ("smoothing implicit, continuous loop",
+                                   lambda sc, d: _continuous(_smoothing(sc, "implicit"), d)),
 }
 
 
