@@ -57,7 +57,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, SCHEMES, SMOOTHING_KINDS
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -83,6 +83,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override command_filter.start (where phi_d, theta_d start)")
     parser.add_argument("--filter-scheme", choices=FILTER_SCHEMES, default=None,
                         help="override command_filter.scheme (the sampled loop's filter discretisation)")
+    parser.add_argument("--smoothing", choices=SMOOTHING_KINDS, default=None,
+                        help="override controller.smoothing.kind (the shaping term's remedy, docs/smoothness.md)")
+    parser.add_argument("--smoothing-width", type=float, default=None, metavar="W",
+                        help="override controller.smoothing.width (in units of the resolution width w_h)")
     parser.add_argument("--ranges", action="store_true",
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
@@ -142,6 +146,21 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     return results, logs
 
 
+def _with_smoothing(scenario, kind: str | None, width: float | None, via_nodes: bool):
+    """The scenario with ``controller.smoothing`` overridden (offline runner only), validated as from a file."""
+    import dataclasses
+
+    from .params import SmoothingParams, build
+
+    if via_nodes:
+        raise ConfigError("smoothing", "--smoothing/--smoothing-width are for the offline runner; "
+                          "set them in the params file")
+    sm = scenario.controller.smoothing
+    sm = build(SmoothingParams, {"smoothing.kind": sm.kind if kind is None else kind,
+                                 "smoothing.width": sm.width if width is None else width}, "smoothing.")
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, smoothing=sm))
+
+
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
@@ -160,6 +179,8 @@ def run_experiment(args) -> int:
         cf = dataclasses.replace(cf, start=args.filter_start or cf.start, scheme=args.filter_scheme or cf.scheme)
         scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
                                                                                 command_filter=cf))
+    if args.smoothing or args.smoothing_width is not None:
+        scenario = _with_smoothing(scenario, args.smoothing, args.smoothing_width, args.via_nodes)
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
         if args.actuator:

@@ -1,12 +1,28 @@
-"""Smooth commands (issue 20): the window figure."""
+"""Smooth commands (issue 20): the window figure, the remedies of control/smoothing.py, their parameters."""
 
 from __future__ import annotations
 
-import numpy as np
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
 
+import numpy as np
+import pytest
+import yaml
+
+from quad_gpebo_control.control.smoothing import implicit_power, regularised_power, resolution_width, shaping_power
+from quad_gpebo_control.experiment import metrics_of, scenario_for
+from quad_gpebo_control.kernels.core import REC_FIELDS
+from quad_gpebo_control.numerics import odd_power
 from quad_gpebo_control.params import default_config_path, load_scenario
 from quad_gpebo_control.plots import command_window
 from quad_gpebo_control.simulation import simulate
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "helpers"))
+from reference_loop import reference_run  # noqa: E402
 
 SCENARIO = load_scenario(default_config_path())
 
@@ -20,23 +36,6 @@ def test_command_window_draws_every_panel_and_curve(tmp_path):
 
 
 # ---------------------------------------------------------------- the remedies (control/smoothing.py)
-
-import dataclasses  # noqa: E402
-import math  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import pytest  # noqa: E402
-
-from quad_gpebo_control.control.smoothing import (implicit_power, regularised_power, resolution_width,  # noqa: E402
-                                                  shaping_power)
-from quad_gpebo_control.experiment import scenario_for  # noqa: E402
-from quad_gpebo_control.kernels.core import REC_FIELDS  # noqa: E402
-from quad_gpebo_control.numerics import odd_power  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "helpers"))
-from reference_loop import reference_run  # noqa: E402
 
 R = 1.0 / 3.0  # 2 - p/q of the paper's attitude loops
 
@@ -113,8 +112,6 @@ def test_the_paper_scenario_keeps_the_paper_law():
                                                  (0.0, "smoothing.width", "in (0, inf)"),
                                                  (-1.0, "smoothing.width", "in (0, inf)")])
 def test_a_bad_remedy_is_one_line_naming_the_parameter(tmp_path, value, key, allowed):
-    import yaml
-
     doc = yaml.safe_load(default_config_path().read_text())
     doc["/**/controller"]["ros__parameters"].setdefault("smoothing", {})[key.split(".")[1]] = value
     path = tmp_path / "bad.yaml"
@@ -124,3 +121,18 @@ def test_a_bad_remedy_is_one_line_naming_the_parameter(tmp_path, value, key, all
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and f"'{key}'" in lines[0] and allowed in lines[0]
+
+
+def test_the_experiments_smoothing_override_is_validated_as_a_params_file(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--smoothing", "regularised",
+                           "--smoothing-width", "-1", "--no-figures", "--no-progress", "--duration", "0.01"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.strip() == (
+        "error: parameter 'smoothing.width': got -1.0; allowed: a number, in (0, inf)")
+    out = tmp_path / "r.json"
+    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--smoothing", "implicit",
+                           "--schemes", "gpebo", "--no-figures", "--no-progress", "--duration", "0.2", "--json",
+                           str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    log = simulate(smoothed(scenario_for(SCENARIO, "gpebo"), "implicit"), 0.2)
+    assert json.loads(out.read_text())["schemes"]["gpebo"]["ISE"]["x"] == metrics_of(log)["ISE"]["x"]
