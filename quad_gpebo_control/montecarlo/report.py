@@ -196,6 +196,9 @@ def compare_runs(stored: dict, fresh: dict) -> float:
 def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_") -> list[Path]:
     """``{prefix}box.png`` and ``{prefix}cdf.png``: ISE and IAE per axis, one box / curve per scheme.
 
+    With smoothness in every result (``sweep --smoothness``), also ``{prefix}smoothness.png``
+    (:data:`SMOOTHNESS_BOXES`).
+
     Boxes show the bounded runs (whiskers 5-95 %); the CDFs count diverged runs
     as +inf, so a scheme's curve ends at its bounded fraction.
     """
@@ -262,4 +265,30 @@ def save_plots(results: Sequence[dict], out_dir: str | Path, prefix: str = "mc_"
     paths.append(out / f"{prefix}cdf.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
+
+    if all(r.get("smoothness") for r in results):  # sweep --smoothness: {prefix}smoothness.png
+        fig, axes = plt.subplots(1, len(SMOOTHNESS_BOXES), figsize=(11, 3.6), squeeze=False)
+        for ax, (key, title) in zip(axes[0], SMOOTHNESS_BOXES):
+            data = []
+            for s in schemes:
+                cols = [smoothness_columns(r) for r in groups[s] if not r["diverged"]]
+                v = [float(np.mean([c[k] for k in key])) for c in cols] if isinstance(key, tuple) else \
+                    [c[key] * (100.0 if "sign_flips" in key else 1.0) for c in cols]
+                data.append(v if v else [math.nan])
+            ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops=dict(markersize=2))
+            ax.set_xticks(range(1, len(schemes) + 1), [LABELS.get(s, s) for s in schemes], fontsize=7)
+            ax.set_title(title, fontsize=9)
+            ax.grid(alpha=0.3, axis="y")
+        fig.suptitle("Commands after settle, bounded runs (whiskers 5-95 %)", fontsize=10)
+        fig.tight_layout()
+        paths.append(out / f"{prefix}smoothness.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
     return paths
+
+
+SMOOTHNESS_BOXES = (("smooth_U_mean_abs_step_U2", "mean |dU2| per step [N m]"),
+                    ("smooth_U_mean_abs_step_U4", "mean |dU4| per step [N m]"),
+                    ("smooth_U_sign_flips_U4", "dU4 sign flips [%]"),
+                    (tuple(f"smooth_omega_mean_abs_step_w{i}" for i in range(1, 5)), "mean |dw| per step [rad/s]"))
+"""The boxes of ``{prefix}smoothness.png``: a column, or the mean of several, and its title."""

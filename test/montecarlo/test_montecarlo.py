@@ -318,7 +318,7 @@ def test_sweep_command_writes_tables_csv_json_plots_and_reruns_a_run_alone(tmp_p
 def test_sweep_command_with_smoothness_reports_and_writes_it(tmp_path, capsys):
     config = _sweep_file(tmp_path, schemes=["gpebo"], settle=0.05)
     out = tmp_path / "out"
-    assert main(["sweep", str(config), "--executor", "serial", "--no-progress", "--no-plots", "--out", str(out),
+    assert main(["sweep", str(config), "--executor", "serial", "--no-progress", "--out", str(out),
                  "--smoothness"]) == 0
     text = capsys.readouterr().out
     assert "|dU4|" in text and "dU4 %fl" in text and "effort" in text
@@ -326,6 +326,7 @@ def test_sweep_command_with_smoothness_reports_and_writes_it(tmp_path, capsys):
     assert {"smooth_U_mean_abs_step_U4", "smooth_omega_sign_flips_w1", "smooth_effort"} <= set(rows[0])
     payload = json.loads((out / "runs.json").read_text())
     assert payload["summary"]["gpebo"]["smoothness"]["smooth_U_mean_abs_step_U4"]["median"] > 0.0
+    assert (out / "mc_smoothness.png").stat().st_size > 1000
 
 
 def test_sweep_command_errors_are_one_line(tmp_path, capsys):
