@@ -21,10 +21,12 @@ setup(
             f"share/{package_name}/config",
             sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.rviz")),
         ),
+        (f"share/{package_name}/config/vehicles", sorted(glob("config/vehicles/*.yaml"))),
         (f"share/{package_name}/launch", sorted(glob("launch/*.launch.*"))),
     ],
     zip_safe=False,
     python_requires=">=3.10",
+    extras_require={"rotorpy": ["rotorpy==3.0.0"]},  # the optional RotorPy plant backend (requirements-rotorpy.txt)
     maintainer="quad_gpebo_control maintainers",
     maintainer_email="maintainer@example.com",
     description="Quadcopter GPEBO observer and NFTSM controller as rclpy nodes.",

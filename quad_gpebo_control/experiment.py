@@ -9,7 +9,9 @@ Scheme ids (the paper's names):
 
 Loops (``loop`` in the plant section, ``--loop``): ``sampled`` is the nodes'
 loop (:func:`~.simulation.simulate`), ``continuous`` the paper-style
-continuous-time reference (:func:`~.continuous.simulate_continuous`).
+continuous-time reference (:func:`~.continuous.simulate_continuous`). A plant
+``backend`` other than ``numba`` (``--plant rotorpy``) runs the sampled loop
+step by step (:func:`~.stepped.simulate_stepped`, the nodes' arithmetic).
 """
 
 from __future__ import annotations
@@ -21,14 +23,15 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from .errors import ConfigError
 from .metrics import AXES, INPUTS, ROTORS, divergence_time, smoothness_metrics, tracking_metrics
 from .model import RigidBody
-from .params import SCHEMES, ModelParams, Scenario
+from .params import PLANT_BACKENDS, SCHEMES, ModelParams, Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "simulate_loop", "run_schemes",
-           "metrics_of", "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep",
-           "RANGES", "ranges",
+__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "check_offline", "simulate_loop",
+           "run_schemes", "metrics_of", "actuator_metrics", "format_actuator", "format_backends",
+           "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
 LOOPS = ("continuous", "sampled")
@@ -59,9 +62,40 @@ def with_loop(scenario: Scenario, loop: str | None) -> Scenario:
     return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, loop=loop))
 
 
+def check_offline(scenario: Scenario) -> None:
+    """Refuse what the offline kernels do not model yet (one ConfigError line naming the parameter).
+
+    ``actuator.rotor_speed_min > 0`` in ``limited`` mode: the controller node keeps its published
+    speeds at or above it, but the kernels' allocation clips ``w^2`` at 0 (the saturation-aware
+    allocation that honours the minimum is not written yet), so offline and nodes would differ.
+    """
+    for a in (scenario.plant.actuator, scenario.controller.actuator):
+        if a.mode == "limited" and a.rotor_speed_min > 0.0:
+            raise ConfigError("actuator.rotor_speed_min", f"got {a.rotor_speed_min!r} rad/s; allowed offline: 0 "
+                              "(the offline allocation clips at 0; the controller node honours a minimum)")
+
+
+def with_backend(scenario: Scenario, backend: str | None) -> Scenario:
+    """The scenario with ``plant.backend`` replaced (``None``: unchanged)."""
+    if backend is None:
+        return scenario
+    if backend not in PLANT_BACKENDS:
+        raise ConfigError("backend", f"got {backend!r}; allowed: one of {', '.join(PLANT_BACKENDS)}")
+    return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, backend=backend))
+
+
 def simulate_loop(scenario: Scenario, duration: float | None = None,
                   progress: Callable[[int], None] | None = None) -> RunLog:
-    """One run of the scenario's loop (``plant.loop``)."""
+    """One run of the scenario's loop (``plant.loop``) on its plant (``plant.backend``); :func:`check_offline`
+    first."""
+    check_offline(scenario)
+    if scenario.plant.backend != "numba":
+        if scenario.plant.loop != "sampled":
+            raise ConfigError("loop", f"got {scenario.plant.loop!r} with plant.backend {scenario.plant.backend!r}; "
+                              "allowed: 'sampled' (the continuous reference integrates the paper's model)")
+        from .stepped import simulate_stepped
+
+        return simulate_stepped(scenario, duration, progress=progress)
     if scenario.plant.loop == "continuous":
         from .continuous import simulate_continuous
 
@@ -84,6 +118,52 @@ def metrics_of(log: RunLog, run: int = 0, model: ModelParams | None = None) -> d
     body = RigidBody.from_params(model if model is not None else ModelParams())
     out["smoothness"] = smoothness_metrics(log.t, log.omega[:, run], body)
     return out
+
+
+def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float = 1.0) -> dict:
+    """The rotor commands of one run against the vehicle's limits ``[rotor_speed_min, rotor_speed_max]``.
+
+    ``rotor_speed_range``: the smallest and largest commanded speed [rad/s] (whole run);
+    ``within_limits_fraction``: steps whose four commanded speeds are all within the limits;
+    ``saturated_fraction``: steps after ``after`` seconds on which the allocation's demand
+    ``w_i^2`` (:func:`~quad_gpebo_control.control.allocation.squared_speeds` of the demanded U, the
+    controller's nominal model) is outside ``[w_min^2, w_max^2]`` for some rotor -- in ``limited``
+    mode the steps the rotors saturate on, in ``signed`` mode the steps limited rotors could not
+    follow; ``saturated_fraction_per_rotor`` the same per core rotor (1..4).
+    """
+    from .control.allocation import squared_speeds
+    from .model import RigidBody
+
+    a = scenario.controller.actuator
+    omega = np.asarray(log.omega[:, run])
+    u = np.asarray(log.u[:, run])
+    lo, hi = a.rotor_speed_min, a.rotor_speed_max
+    within = np.all((omega >= lo) & (omega <= hi), axis=1)
+    w2 = np.stack(squared_speeds([u[:, i] for i in range(4)], RigidBody.from_params(scenario.controller.model)),
+                  axis=1)
+    late = np.asarray(log.t) >= after
+    beyond = ((w2 < lo * lo) | (w2 > hi * hi))[late]
+    n = max(int(late.sum()), 1)
+    return {"rotor_speed_range": [float(omega.min()), float(omega.max())],
+            "within_limits_fraction": float(within.mean()),
+            "saturated_fraction": float(np.any(beyond, axis=1).sum() / n),
+            "saturated_fraction_per_rotor": [float(v) / n for v in beyond.sum(axis=0)],
+            "limits": [lo, hi], "actuator_mode": a.mode}
+
+
+def format_actuator(results: dict[str, dict]) -> str:
+    """One line per scheme: rotor speed range, steps within the limits, saturated steps after 1 s."""
+    lines = []
+    for s in SCHEMES:
+        m = results.get(s, {})
+        if "rotor_speed_range" not in m:
+            continue
+        lo, hi = m["rotor_speed_range"]
+        lines.append(f"{LABELS[s]:>15s}: rotor speeds [{lo:.5g}, {hi:.5g}] rad/s ({m['actuator_mode']}, limits "
+                     f"[{m['limits'][0]:g}, {m['limits'][1]:g}]), within the limits on "
+                     f"{100 * m['within_limits_fraction']:.4g} % of steps, demand beyond them on "
+                     f"{100 * m['saturated_fraction']:.3g} % after 1 s")
+    return "\n".join(lines)
 
 
 def run_schemes(scenario: Scenario, schemes: Iterable[str] = SCHEMES, duration: float | None = None,
@@ -138,6 +218,20 @@ def format_smoothness(results: dict[str, dict]) -> str:
                                                 for s in schemes))
     lines.append(f"{'effort int|U|^2':18s}" + "".join(f"{results[s]['smoothness']['effort']:16.4g}"
                                                       for s in schemes))
+    return "\n".join(lines)
+
+
+def format_backends(by_backend: dict[str, dict[str, dict]]) -> str:
+    """Position RMSE after 5 s per scheme and axis, one column per plant backend (the same vehicle)."""
+    backends = list(by_backend)
+    schemes = [s for s in SCHEMES if all(s in r for r in by_backend.values())]
+    lines = [f"{'RMSE after 5 s [m]':<20s}" + "".join(f"{b:>12s}" for b in backends)]
+    for s in schemes:
+        for axis in AXES:
+            lines.append(f"{LABELS[s] + ' ' + axis:<20s}"
+                         + "".join(f"{by_backend[b][s]['RMSE'][axis]:12.4g}" for b in backends))
+        lines += [f"{LABELS[s]} on {b} diverged at t = {by_backend[b][s]['diverged_at']:.3f} s"
+                  for b in backends if by_backend[b][s].get("diverged_at") is not None]
     return "\n".join(lines)
 
 

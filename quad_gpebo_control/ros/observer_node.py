@@ -40,6 +40,7 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
@@ -66,6 +67,10 @@ class ObserverNode(LoopNode):
     WARN_COUNTS = ("rejected", "held_commands")
 
     def setup(self, p: ObserverParams) -> None:
+        if p.rotor_speeds != "command":
+            raise ConfigError("rotor_speeds", f"got {p.rotor_speeds!r}: the observer node pairs each pose with "
+                              "the command held before it; allowed here: 'command' ('measured' is offline only)")
+        self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
         self.pns = period_ns(p.control_rate)
@@ -88,8 +93,10 @@ class ObserverNode(LoopNode):
         self.get_logger().info(f"ready: kind {p.kind}, {self.extra('timing')}, {p.control_rate:g} Hz")
 
     def apply_params(self, new: ObserverParams, changed: set) -> None:
-        if any(name.startswith(new.kind + ".") for name in changed):
-            self.stage.observer.set_gains(*gains_of(new))
+        """Apply an accepted change of writable parameters (the read-only ones rclpy refuses): the running
+        observer's tunable gains (:func:`~quad_gpebo_control.observers.gains_of`); another kind's gains are
+        kept for the record only."""
+        self.stage.observer.set_gains(*gains_of(new))
 
     # ------------------------------------------------------------ messages -> core
     def _on_pose(self, msg) -> None:
@@ -102,7 +109,7 @@ class ObserverNode(LoopNode):
         self.prev_psi = y[5]
 
     def _on_command(self, msg) -> None:
-        decoded = self.decode(codec.ROTOR_SPEEDS.decode, msg, "a rotor_speeds message")
+        decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds message")
         if decoded is not None:
             self.pairing.on_command(*decoded)
 
