@@ -57,5 +57,7 @@
 
 /**/controller:
   ros__parameters:
+    # smoothing stays the paper's law here: with 'regularised' CNFTSM+ESO diverged at 5.41 s on RotorPy's
+    # Crazyflie (10 s runs; ARGPEBO and NFTSM unchanged or better; docs/smoothness.md)
     command_filter:
       start: command

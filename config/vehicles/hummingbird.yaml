@@ -65,5 +65,10 @@
 
 /**/controller:
   ros__parameters:
+    smoothing:
+      # the shaping term's e'^(2-p/q) regularised inside 100 resolution widths (docs/smoothness.md):
+      # on RotorPy (5 ms motors) it removes CNFTSM+ESO's rotor oscillation (7.7 -> 0.003 rad/s per
+      # step) and lowers every scheme's RMSE
+      kind: regularised
     command_filter:
       start: command            # 'attitude' pins rotors at their limits for the first ~40 ms

@@ -53,5 +53,10 @@
 
 /**/controller:
   ros__parameters:
+    smoothing:
+      # the shaping term's e'^(2-p/q) regularised inside 100 resolution widths (docs/smoothness.md):
+      # on RotorPy it removes CNFTSM+ESO's rotor oscillation (27 -> 0.004 rad/s per step) and
+      # lowers every scheme's RMSE
+      kind: regularised
     command_filter:
       start: command
