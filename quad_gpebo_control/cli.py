@@ -73,7 +73,7 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES
+    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES, SMOOTHING_KINDS
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -99,6 +99,10 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override command_filter.start (where phi_d, theta_d start)")
     parser.add_argument("--filter-scheme", choices=FILTER_SCHEMES, default=None,
                         help="override command_filter.scheme (the sampled loop's filter discretisation)")
+    parser.add_argument("--smoothing", choices=SMOOTHING_KINDS, default=None,
+                        help="override controller.smoothing.kind (the shaping term's remedy, docs/smoothness.md)")
+    parser.add_argument("--smoothing-width", type=float, default=None, metavar="W",
+                        help="override controller.smoothing.width (in units of the resolution width w_h)")
     parser.add_argument("--ranges", action="store_true",
                         help="also CNFTSM+ARGPEBO at the 8 corners of the paper's gamma, a1, b1 ranges, both loops")
     parser.add_argument("--discretisation", action="store_true",
@@ -167,7 +171,8 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
             print(f"{scheme}: recorder missed {lost} of the messages the nodes "
                   "published (lockstep: the recorder gates the plant)", flush=True)
             logs[scheme] = load_run(bag)
-            from_bag = metrics_of(logs[scheme])
+            from_bag = metrics_of(logs[scheme], model=scenario.plant.model)
+            results[scheme]["smoothness"] = from_bag["smoothness"]  # the plant's trace has no rotor speeds
             worst = max(abs(from_bag[m][a] - results[scheme][m][a]) / abs(results[scheme][m][a])
                         for m in ("ISE", "IAE") for a in "xyz")
             print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "
@@ -176,12 +181,27 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     return results, logs
 
 
+def _with_smoothing(scenario, kind: str | None, width: float | None, via_nodes: bool):
+    """The scenario with ``controller.smoothing`` overridden (offline runner only), validated as from a file."""
+    import dataclasses
+
+    from .params import SmoothingParams, build
+
+    if via_nodes:
+        raise ConfigError("smoothing", "--smoothing/--smoothing-width are for the offline runner; "
+                          "set them in the params file")
+    sm = scenario.controller.smoothing
+    sm = build(SmoothingParams, {"smoothing.kind": sm.kind if kind is None else kind,
+                                 "smoothing.width": sm.width if width is None else width}, "smoothing.")
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, smoothing=sm))
+
+
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
     from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
-        format_actuator, format_backends, format_discretisation, format_ranges, format_sweep, format_table, \
-        metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
+        format_actuator, format_backends, format_discretisation, format_ranges, format_smoothness, format_sweep, \
+        format_table, metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
 
     scenario = with_backend(with_loop(with_actuator(_load(args), args.actuator), args.loop), args.plant)
     if scenario.plant.backend == "rotorpy":
@@ -199,6 +219,8 @@ def run_experiment(args) -> int:
         cf = dataclasses.replace(cf, start=args.filter_start or cf.start, scheme=args.filter_scheme or cf.scheme)
         scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
                                                                                 command_filter=cf))
+    if args.smoothing or args.smoothing_width is not None:
+        scenario = _with_smoothing(scenario, args.smoothing, args.smoothing_width, args.via_nodes)
     duration = scenario.plant.duration if args.duration is None else args.duration
     if args.via_nodes:
         if args.actuator:
@@ -212,13 +234,15 @@ def run_experiment(args) -> int:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
-        results = {s: {**metrics_of(log), **actuator_metrics(log, scenario)} for s, log in logs.items()}
+        results = {s: {**metrics_of(log, model=scenario.plant.model), **actuator_metrics(log, scenario)}
+                   for s, log in logs.items()}
         payload = {"schemes": results}
         if scenario.plant.backend != "numba":  # the same vehicle on our own plant, for the side-by-side table
             own = with_backend(scenario, "numba")
             with tqdm(total=steps, unit="step", disable=args.no_progress, desc="numba plant") as bar:
                 own_logs = run_schemes(own, args.schemes, duration, progress=bar.update)
-            payload["numba"] = {s: {**metrics_of(log), **actuator_metrics(log, own)} for s, log in own_logs.items()}
+            payload["numba"] = {s: {**metrics_of(log, model=own.plant.model), **actuator_metrics(log, own)}
+                                for s, log in own_logs.items()}
     payload.update(plant=scenario.plant.backend)
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), vehicle=args.vehicle, duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
@@ -227,6 +251,7 @@ def run_experiment(args) -> int:
     print(f"loop: {scenario.plant.loop}, command filter start: {scenario.controller.command_filter.start}, "
           f"scheme: {scenario.controller.command_filter.scheme}")
     print(format_table(results))
+    print(format_smoothness(results))
     if any("rotor_speed_range" in m for m in results.values()):
         print(format_actuator(results))
     if "numba" in payload:
@@ -266,7 +291,7 @@ def run_experiment(args) -> int:
     if logs and not args.no_figures:
         from .plots import save_figures
 
-        paths = save_figures(logs, args.figures)
+        paths = save_figures(logs, args.figures, model=scenario.plant.model)
         print(f"figures: {', '.join(str(p) for p in paths)}")
     if args.json:
         write_json(args.json, payload)

@@ -103,9 +103,10 @@ _NSTATE = {OBSERVER_CODES["none"]: 1, _ESO: 3, _GPEBO: 17}  # observer ODE state
 
 @njit(cache=True)
 def _law(g, i, e, edot, ref_acc, drag, x2_hat, eta_hat, d):
-    """Channel input b and surface S (:func:`~quad_gpebo_control.control.cnftsm.channel_law`); ``g`` (10, 3):
+    """Channel input b and surface S (:func:`~quad_gpebo_control.control.cnftsm.channel_law`); ``g`` (13, 3):
     the gains, rows in :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
-    gains = (g[0, i], g[1, i], g[2, i], g[3, i], g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i])
+    gains = (g[0, i], g[1, i], g[2, i], g[3, i], g[4, i], g[5, i], g[6, i], g[7, i], g[8, i], g[9, i], g[10, i],
+             g[11, i], g[12, i])
     return channel_law(e, edot, ref_acc, drag, x2_hat, eta_hat, gains, d)
 
 
@@ -412,7 +413,7 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
 
 
 def _gains(loop: SlidingModeLoop) -> np.ndarray:
-    """(10, 3): the loop's gains, rows in :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
+    """(13, 3): the loop's gains, rows in :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
     return np.array([getattr(loop, name) for name in GAIN_FIELDS], dtype=float)
 
 
@@ -465,8 +466,8 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
             x0[off + 3 * i] = y0[i]
         else:
             x0[off + i] = y0[i]
-    cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer)),
-                   _gains(SlidingModeLoop(c.attitude, c.boundary_layer))])
+    cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer, c.smoothing, 1.0 / rate)),
+                   _gains(SlidingModeLoop(c.attitude, c.boundary_layer, c.smoothing, 1.0 / rate))])
     ctrl = np.array([c.boundary_layer, c.thrust_floor, c.command_filter.natural_frequency, c.command_filter.damping,
                      1.0 if c.actuator.mode == "limited" else 0.0, c.actuator.rotor_speed_max], dtype=float)
     if filter_map is not None:

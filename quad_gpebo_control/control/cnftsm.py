@@ -76,6 +76,7 @@ from ..numerics import (RealPower, Value, all_finite, arcsin, arctan, clip, cos,
 from ..observers.base import Estimate
 from .allocation import allocate
 from .command_filter import CommandFilter
+from .smoothing import SMOOTHING_CODES, resolution_width, shaping_power
 from .trajectories import Reference, make_trajectory
 
 __all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "GAIN_FIELDS", "channel_law",
@@ -84,7 +85,8 @@ __all__ = ["SlidingModeLoop", "Cnftsm", "ControlOutput", "SIGNAL_LIMIT", "GAIN_F
 SIGNAL_LIMIT = 1e6
 """Bound on the errors and estimates entering the law (SI units; see the module docstring)."""
 
-GAIN_FIELDS = ("alpha", "beta", "k1", "k2", "mn_gain", "qp_gain", "e_mn", "e_mn1", "e_pq", "e_2pq")
+GAIN_FIELDS = ("alpha", "beta", "k1", "k2", "mn_gain", "qp_gain", "e_mn", "e_mn1", "e_pq", "e_2pq", "smooth_kind",
+               "smooth_width", "period")
 """The per-channel gains of :func:`channel_law`, in its order (attributes of :class:`SlidingModeLoop`)."""
 
 
@@ -103,8 +105,10 @@ def channel_law(e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Valu
         Tracking error ``x1 - x1_d`` and ``x2_hat - x1_d'``.
     ref_acc, drag, x2_hat, eta_hat : Value
         ``x1_d''``, ``A``, the observer's velocity and disturbance estimates.
-    gains : tuple of 10 floats
-        The channel's gains in :data:`GAIN_FIELDS` order.
+    gains : tuple of 13 floats
+        The channel's gains in :data:`GAIN_FIELDS` order; the last three choose the shaping term's
+        remedy (:func:`~quad_gpebo_control.control.smoothing.shaping_power`: code, width, period ``h``);
+        code 0 is the paper's ``e'^{2-p/q}``.
     d : float
         Boundary layer of ``sat``.
 
@@ -113,12 +117,14 @@ def channel_law(e: Value, edot: Value, ref_acc: Value, drag: Value, x2_hat: Valu
     Written with operators and :mod:`~quad_gpebo_control.numerics` primitives only: the readable classes call
     it on floats or (B,) arrays, the compiled kernels and the continuous loop compile it.
     """
-    alpha, beta, k1, k2, mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq = gains
+    alpha, beta, k1, k2, mn_gain, qp_gain, e_mn, e_mn1, e_pq, e_2pq, smooth_kind, smooth_width, period = gains
     e, edot = clip(e, -SIGNAL_LIMIT, SIGNAL_LIMIT), clip(edot, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     x2_hat, eta_hat = clip(x2_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT), clip(eta_hat, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     ref_acc = clip(ref_acc, -SIGNAL_LIMIT, SIGNAL_LIMIT)
     s = e + odd_power(e, e_mn) / alpha + odd_power(edot, e_pq) / beta
-    shaping = qp_gain * odd_power(edot, e_2pq) * (1.0 + mn_gain * even_power(e, e_mn1))
+    shaping_gain = 1.0 + mn_gain * even_power(e, e_mn1)
+    shaping = qp_gain * shaping_power(edot, e_2pq, smooth_kind, smooth_width, period * qp_gain * shaping_gain) * (
+        shaping_gain)
     b = ref_acc - drag * x2_hat - eta_hat - shaping - k1 * s - k2 * sat(s, d)
     return b, s
 
@@ -150,8 +156,14 @@ def desired_attitude(ux: Value, uy: Value, uz: Value, psi: Value, gravity: Value
 class SlidingModeLoop:
     """One CNFTSM loop of three channels (position x, y, z or attitude phi, theta, psi)."""
 
-    def __init__(self, gains, boundary_layer: float):
+    def __init__(self, gains, boundary_layer: float, smoothing=None, period: float = 0.0):
         g = gains
+        # the shaping term's remedy (control/smoothing.py): code, per-channel width, period
+        code = SMOOTHING_CODES[smoothing.kind] if smoothing is not None else 0
+        self.smooth_kind = [float(code)] * 3
+        self.smooth_width = [smoothing.width * resolution_width(b, p, q, period) if smoothing is not None else 0.0
+                             for b, p, q in zip(g.beta, g.p, g.q)]
+        self.period = [float(period)] * 3
         self.alpha = [float(v) for v in g.alpha]
         self.beta = [float(v) for v in g.beta]
         self.k1 = [float(v) for v in g.k1]
@@ -212,8 +224,8 @@ class Cnftsm:
 
     def set_gains(self, params) -> None:
         """Gains that may change at run time (validated by the caller)."""
-        self.position = SlidingModeLoop(params.position, params.boundary_layer)
-        self.attitude = SlidingModeLoop(params.attitude, params.boundary_layer)
+        self.position = SlidingModeLoop(params.position, params.boundary_layer, params.smoothing, self.period)
+        self.attitude = SlidingModeLoop(params.attitude, params.boundary_layer, params.smoothing, self.period)
         self.thrust_floor = params.thrust_floor
 
     def reference(self, t: float) -> Reference:

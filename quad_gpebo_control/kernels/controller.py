@@ -14,7 +14,8 @@ from ..control.command_filter import filter_acceleration, filter_step
 from . import support  # noqa: F401  (libm bound, the core's equations registered: before any kernel)
 from .layout import (
     B_CM, B_CT, B_DRAG, B_G, B_IX, B_L, B_MASS, C_ALPHA, C_BETA, C_D, C_E2PQ, C_EMN, C_EMN1, C_EPQ, C_FILT, C_FLOOR,
-    C_K1, C_K2, C_LIMITED, C_MN, C_QP, C_WMAX2, ST_CPREV, ST_FILT, ST_FILT_ON, ST_HAS_LAST, ST_LAST_T, ST_LAST_Y,
+    C_K1, C_K2, C_LIMITED, C_MN, C_PERIOD, C_QP, C_SMOOTH, C_SWIDTH, C_WMAX2, ST_CPREV, ST_FILT, ST_FILT_ON,
+    ST_HAS_LAST, ST_LAST_T, ST_LAST_Y,
     T_CENTER, T_CLIMB, T_KIND, T_R, T_STEP, T_STEP_TIME, T_W, T_YAWA, T_YAWW, W_ATT, W_ETA, W_REF, W_UPOS, W_X2)
 
 __all__ = ['trajectory', 'smc_law', 'command_filter_step', 'allocate', 'controller_step', 'control_law']
@@ -72,7 +73,7 @@ def smc_law(cc, i, e, edot, ref_acc, drag, x2_hat, eta_hat):
     :func:`quad_gpebo_control.control.cnftsm.channel_law` with the gains ``cc[C_ALPHA + 6 j + i]``, j in
     :data:`~quad_gpebo_control.control.cnftsm.GAIN_FIELDS` order."""
     gains = (cc[C_ALPHA + i], cc[C_BETA + i], cc[C_K1 + i], cc[C_K2 + i], cc[C_MN + i], cc[C_QP + i],
-             cc[C_EMN + i], cc[C_EMN1 + i], cc[C_EPQ + i], cc[C_E2PQ + i])
+             cc[C_EMN + i], cc[C_EMN1 + i], cc[C_EPQ + i], cc[C_E2PQ + i], cc[C_SMOOTH], cc[C_SWIDTH + i], cc[C_PERIOD])
     return channel_law(e, edot, ref_acc, drag, x2_hat, eta_hat, gains, cc[C_D])
 
 

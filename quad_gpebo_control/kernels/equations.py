@@ -25,7 +25,7 @@ import types as pytypes
 from numba.extending import overload, register_jitable
 
 from .. import frames, model, numerics
-from ..control import allocation, cnftsm, command_filter
+from ..control import allocation, cnftsm, command_filter, smoothing
 from ..observers import gpebo, restarting
 
 __all__ = ["JIT_OPTIONS", "SHARED"]
@@ -41,7 +41,8 @@ SHARED = (
     model.drag_coefficients, model.coupling_coefficients, model.rotor_mix, model.channel_inputs,
     model.lumped_disturbance, model.accelerations,
     allocation.squared_speed_demands, allocation.rotor_speed,
-    cnftsm.channel_law, cnftsm.desired_attitude, command_filter.filter_step, command_filter.filter_acceleration,
+    smoothing.shaping_power, cnftsm.channel_law, cnftsm.desired_attitude, command_filter.filter_step,
+    command_filter.filter_acceleration,
     gpebo.adaptation_step, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
 )
 """The equations the kernels and the continuous loop compile (each defined once, in its core module)."""
@@ -56,7 +57,7 @@ def _float_path(impl):
 
 
 def _register() -> None:
-    for primitive, impl in numerics.FLOAT_PATHS.items():
+    for primitive, impl in (*numerics.FLOAT_PATHS.items(), *smoothing.FLOAT_PATHS.items()):
         compiled = _float_path(impl)
         overload(primitive, jit_options=JIT_OPTIONS, strict=False)(lambda *args, _f=compiled: _f)
     for function in SHARED:
