@@ -185,6 +185,9 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
                         "many matched subscribers (the plant and the observer, + a recorder, ...); 0: at once",
                         low=0),
             _single_publisher(),
+            local_param("wrench", False, "also publish wrench/demanded and wrench/achieved (geometry_msgs/"
+                        "WrenchStamped, base_link FLU: force z = U1 [N], torques [N m]) for a stack with its own "
+                        "mixer"),
             *_viz_params(),
         ),
         "recorder": (

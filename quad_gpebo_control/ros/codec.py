@@ -464,6 +464,20 @@ REFERENCE = TopicCodec(
     lambda transform, twist: (_pose_values(transform), _values6(twist, "velocities[0]")))
 """``(k, reference, reference_rate)``; encode the same."""
 
+def _wrench_values(wrench: Sequence[float]) -> list[float]:
+    """``U = [U1, U2, U3, U4]`` from a wrench ``(force x, y, z, torque x, y, z)`` (force z is U1), validated."""
+    w = _values6(wrench, "wrench")
+    return [w[2], w[3], w[4], w[5]]
+
+
+WRENCH = TopicCodec(
+    (topics.WRENCH_DEMANDED, topics.WRENCH_ACHIEVED),
+    (*HEADER, Doubles("wrench", 6)),  # Wrench: force (3), torque (3)
+    {**_header(BODY_FRAME), "wrench": SLOT},
+    lambda u: ([0.0, 0.0, float(u[0]), float(u[1]), float(u[2]), float(u[3])],),
+    lambda wrench: (_wrench_values(wrench),))
+"""``(k, U)`` with ``U = [U1, U2, U3, U4]`` (force z [N], torques [N m], body FLU); encode ``(k, period, U)``."""
+
 CLOCK = TopicCodec(
     (topics.CLOCK,),
     (Time("clock"),),
@@ -472,7 +486,8 @@ CLOCK = TopicCodec(
     lambda: ())
 """``(k,)``; encode ``(k, period)``."""
 
-CODECS: dict[topics.Topic, TopicCodec] = {t: c for c in (POSE, ODOMETRY, DISTURBANCE, ROTOR_SPEEDS, REFERENCE, CLOCK)
+CODECS: dict[topics.Topic, TopicCodec] = {t: c for c in (POSE, ODOMETRY, DISTURBANCE, ROTOR_SPEEDS, REFERENCE, WRENCH,
+                                                          CLOCK)
                                           for t in c.topics}
 """The table: every topic of the contract that carries numbers -> its codec (all but diagnostics)."""
 

@@ -20,17 +20,18 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import AccelStamped, PoseStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from quad_gpebo_control.control.allocation import squared_speeds
+from quad_gpebo_control.control.plausibility import AuthorityCheck, authority
 from quad_gpebo_control.control.trajectories import make_trajectory
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.kernels.stages import CompiledController as Cnftsm  # the compiled CNFTSM, one step per message
-from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.model import RigidBody, mixer
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import ControllerParams
 
@@ -51,8 +52,8 @@ class ControllerNode(LoopNode):
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ControllerParams, "commands"
     OWNED_INPUTS = (topics.ESTIMATE_ODOMETRY.name, topics.ESTIMATE_DISTURBANCE.name)
     COUNTS = ("commands", "duplicates", "fallback_steps", "stale_steps", "stale_estimates", "rejected",
-              "saturated_steps", "clamped")
-    WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps", "saturated_steps", "clamped")
+              "saturated_steps", "clamped", "implausible_estimates")
+    WARN_COUNTS = ("rejected", "fallback_steps", "stale_steps", "saturated_steps", "clamped", "implausible_estimates")
 
     def setup(self, p: ControllerParams) -> None:
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
@@ -64,6 +65,8 @@ class ControllerNode(LoopNode):
         a = p.actuator
         self.limits = (a.rotor_speed_min, a.rotor_speed_max) if a.mode == "limited" else None
         self.saturated_per_rotor = [0, 0, 0, 0]
+        # estimated disturbance torques beyond the rotors' authority: a wrong rotor order (control/plausibility.py)
+        self.authority = AuthorityCheck(authority(p.model, a.rotor_speed_max) if a.mode == "limited" else None)
         self.realtime = self.extra("timing") == "realtime"
         self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts, io=self,
                                     log=self.get_logger(), hover=self.hover, realtime=self.realtime)
@@ -71,6 +74,9 @@ class ControllerNode(LoopNode):
         self.cmd_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS.name, publisher_qos())
         self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE.name, publisher_qos())
         self.viz = controller_view(self, self.cfg)  # live reference path (ros/viz.py); None when off
+        self.wrench_pubs = ((self.create_publisher(WrenchStamped, topics.WRENCH_DEMANDED.name, publisher_qos()),
+                             self.create_publisher(WrenchStamped, topics.WRENCH_ACHIEVED.name, publisher_qos()))
+                            if self.extra("wrench") else None)
         self.gate = InputGate(self, self.extra("wait_for_subscribers"), (self.cmd_pub,), (self.ref_pub,),
                               self.open_inputs)
         # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
@@ -133,6 +139,10 @@ class ControllerNode(LoopNode):
 
     # ------------------------------------------------------------ core -> messages (sync.ControllerIO)
     def law(self, k: int, y, velocity, disturbance):
+        fault = self.authority.update(disturbance)
+        if fault is not None:
+            self.get_logger().error(f"step {k}: {fault}")
+        self.counts["implausible_estimates"] = self.authority.count
         return self.controller.update(k / self.rate, y, Estimate(velocity=velocity, disturbance=disturbance))
 
     def error(self, text: str) -> None:
@@ -174,9 +184,15 @@ class ControllerNode(LoopNode):
                 self.viz.add(k, out.reference[0:3], out.reference[3:6])
         else:
             self.ref_data = b""
+        if self.wrench_pubs is not None:  # demanded (the law's U) and achieved (the mixer of what was sent)
+            achieved = mixer(omega, self.body)
+            self.wrench_pubs[0].publish(codec.WRENCH.encode(k, self.pns, achieved if out is None else out.u))
+            self.wrench_pubs[1].publish(codec.WRENCH.encode(k, self.pns, achieved))
 
     # ------------------------------------------------------------ diagnostics, report
     def diagnostics_message(self) -> str:
+        if self.authority.tripped:
+            return "estimated disturbance beyond the rotors' authority: check the rotor order and spin directions"
         return "stale estimates: hovering" if self.sync.stale else f"last step {self.sync.last_k}"
 
     def report_fields(self) -> dict:

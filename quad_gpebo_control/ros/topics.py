@@ -46,8 +46,14 @@ GROUND_TRUTH_ODOMETRY = Topic("ground_truth/odometry", "nav_msgs/msg/Odometry", 
                               "true state, for evaluation only")
 GROUND_TRUTH_DISTURBANCE = Topic("ground_truth/disturbance", "geometry_msgs/msg/AccelStamped", "plant",
                                  (), "true lumped disturbances, for evaluation only")
+WRENCH_DEMANDED = Topic("wrench/demanded", "geometry_msgs/msg/WrenchStamped", "controller", (),
+                        "the law's demand: collective thrust U1 [N] as force z, torques U2..U4 [N m], frame "
+                        "base_link (FLU); for a stack with its own mixer (controller wrench:=true)")
+WRENCH_ACHIEVED = Topic("wrench/achieved", "geometry_msgs/msg/WrenchStamped", "controller", (),
+                        "the wrench the published rotor speeds give (the model's mixer): the demand as the "
+                        "rotor limits let it through (controller wrench:=true)")
 DIAGNOSTICS = Topic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "every node", (),
                     "counters of rejected messages, missed deadlines, watchdog events")
 
 ALL_TOPICS = (CLOCK, POSE, ROTOR_SPEEDS, ESTIMATE_ODOMETRY, ESTIMATE_DISTURBANCE, REFERENCE,
-              GROUND_TRUTH_ODOMETRY, GROUND_TRUTH_DISTURBANCE, DIAGNOSTICS)
+              GROUND_TRUTH_ODOMETRY, GROUND_TRUTH_DISTURBANCE, WRENCH_DEMANDED, WRENCH_ACHIEVED, DIAGNOSTICS)

@@ -44,7 +44,7 @@ def _rclpy_messages(k: int):
     """One rclpy message per contract topic, with values depending on k. -> {topic: (t_ns, msg)}"""
     from builtin_interfaces.msg import Duration
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist
+    from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist, WrenchStamped
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -105,6 +105,13 @@ def _rclpy_messages(k: int):
     r.points = [pt]
     out[topics.REFERENCE.name] = (t, r)
 
+    for topic in (topics.WRENCH_DEMANDED, topics.WRENCH_ACHIEVED):
+        w = WrenchStamped()
+        t = _stamp(w, k)
+        w.header.frame_id = topics.BODY_FRAME
+        w.wrench.force.z, w.wrench.torque.x, w.wrench.torque.z = 19.6 + k, 0.5, -0.25
+        out[topic.name] = (t, w)
+
     d = DiagnosticArray()
     t = _stamp(d, k)
     s = DiagnosticStatus(level=DiagnosticStatus.WARN, name="observer", message=f"k={k}",
@@ -143,6 +150,9 @@ def _check(name: str, msg, k: int) -> None:
         assert pt.transforms[0].translation.x == 5.0 + k and pt.transforms[0].rotation.w == 1.0
         assert pt.velocities[0].linear.x == 0.5
         assert (pt.time_from_start.sec, pt.time_from_start.nanosec) == (k, 5)
+    elif name in (topics.WRENCH_DEMANDED.name, topics.WRENCH_ACHIEVED.name):
+        assert msg.header.frame_id == "base_link"
+        assert (msg.wrench.force.z, msg.wrench.torque.x, msg.wrench.torque.z) == (19.6 + k, 0.5, -0.25)
     elif name == topics.DIAGNOSTICS.name:
         (s,) = msg.status
         level = s.level if isinstance(s.level, int) else ord(s.level)

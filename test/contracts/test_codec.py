@@ -15,7 +15,7 @@ from quad_gpebo_control.ros import codec, topics
 from quad_gpebo_control.ros.topics import BODY_FRAME, ROTOR_NAMES, WORLD_FRAME
 
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
-from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist  # noqa: E402
+from geometry_msgs.msg import AccelStamped, PoseStamped, Transform, Twist, WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -47,7 +47,8 @@ def quat_matrix(x, y, z, w):
 
 
 CLASSES = {codec.POSE: PoseStamped, codec.ODOMETRY: Odometry, codec.DISTURBANCE: AccelStamped,
-           codec.ROTOR_SPEEDS: JointState, codec.REFERENCE: MultiDOFJointTrajectory, codec.CLOCK: Clock}
+           codec.ROTOR_SPEEDS: JointState, codec.REFERENCE: MultiDOFJointTrajectory, codec.WRENCH: WrenchStamped,
+           codec.CLOCK: Clock}
 
 
 def message(entry, k, *values):
@@ -306,7 +307,8 @@ def test_stamp_reader_reads_every_contract_type_and_others_by_their_first_field(
     k = 123_456
     for entry in codec.BY_TYPE.values():
         args = {codec.POSE: ([0.0] * 6,), codec.ODOMETRY: ([0.0] * 6, [0.0] * 6), codec.DISTURBANCE: ([0.0] * 6,),
-                codec.ROTOR_SPEEDS: ([0.0] * 4,), codec.REFERENCE: ([0.0] * 6, [0.0] * 6), codec.CLOCK: ()}[entry]
+                codec.ROTOR_SPEEDS: ([0.0] * 4,), codec.REFERENCE: ([0.0] * 6, [0.0] * 6), codec.WRENCH: ([0.0] * 4,),
+                codec.CLOCK: ()}[entry]
         assert codec.stamp_reader(entry.type)(entry.encode(k, PERIOD, *args)) == k * PERIOD, entry.type
     path = store.types["nav_msgs/msg/Path"](header=store.types["std_msgs/msg/Header"](
         stamp=store.types["builtin_interfaces/msg/Time"](sec=3, nanosec=7), frame_id="world"), poses=[])
@@ -393,7 +395,7 @@ def _by_hand(entry, k, *values):
         msg.clock.sec, msg.clock.nanosec = sec, nanosec
         return msg
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-    msg.header.frame_id = "" if entry is codec.ROTOR_SPEEDS else WORLD_FRAME
+    msg.header.frame_id = {codec.ROTOR_SPEEDS: "", codec.WRENCH: BODY_FRAME}.get(entry, WORLD_FRAME)
 
     def pose_into(point, quat, pose):
         point.x, point.y, point.z = pose[:3]
@@ -414,6 +416,9 @@ def _by_hand(entry, k, *values):
         vec6_into(msg.accel, values[0])
     elif entry is codec.ROTOR_SPEEDS:
         msg.name, msg.velocity = list(ROTOR_NAMES), list(values[0])
+    elif entry is codec.WRENCH:  # U1 is the force along body z; U2..U4 the torques about body x, y, z
+        msg.wrench.force.z = values[0][0]
+        msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = values[0][1:]
     else:
         point, transform, twist = MultiDOFJointTrajectoryPoint(), Transform(), Twist()
         pose_into(transform.translation, transform.rotation, values[0])
@@ -431,7 +436,8 @@ def test_raw_bytes_equal_what_rclpy_serialises():
     ref, rate = random_pose(), random_vector(6)
     k = 123_456
     cases = [(codec.POSE, (pose,)), (codec.ODOMETRY, (pose, vel)), (codec.DISTURBANCE, (eta,)),
-             (codec.ROTOR_SPEEDS, (omega,)), (codec.REFERENCE, (ref, rate)), (codec.CLOCK, ())]
+             (codec.ROTOR_SPEEDS, (omega,)), (codec.REFERENCE, (ref, rate)), (codec.WRENCH, (random_vector(4),)),
+             (codec.CLOCK, ())]
     for entry, args in cases:
         name = entry.type
         msg = _by_hand(entry, k, *args)

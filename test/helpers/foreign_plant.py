@@ -1,9 +1,11 @@
 """A plant of another stack: plain rclpy + numpy, it imports nothing of quad_gpebo_control or quad_sim.
 
     python foreign_plant.py --namespace /quad --out result.json [--steps N] [--resend-at K] [--swap]
+        [--vehicle paper|hummingbird]
 
 It flies its own vehicle model (a rigid body on a unit quaternion, RK4, rotors at the corners of an X,
-thrust ``C_T w|w|`` and reaction torque ``dir C_m w|w|``; the paper's numbers) and meets the topic
+thrust ``C_T w|w|`` and reaction torque ``dir C_m w|w|``; the paper's or the Hummingbird's numbers) and
+meets the topic
 contract the README documents, as a user's bridge would from that text alone:
 
 * publishes ``geometry_msgs/PoseStamped`` on ``pose`` (frame ``world``, ENU, stamp ``k / rate``);
@@ -13,7 +15,8 @@ contract the README documents, as a user's bridge would from that text alone:
   reaction torque is +z); ``--swap`` maps ``rotor_1`` and ``rotor_2`` the wrong way round;
 * a pose unanswered for 1 s is published again (the contract's resend);
 * at step ``--resend-at`` it publishes the pose it was just answered for once more and records
-  whether the answer repeats the command.
+  whether the answer repeats the command;
+* it reads ``wrench/achieved`` (if published) and compares it with its own mixer of the commands.
 
 Writes ``--out`` (JSON): per step the command, the commands' stamps checked against the poses', the
 resends, the repeated answer, the largest position error against the paper's helix after 1 s, and the
@@ -27,16 +30,24 @@ import time
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-MASS, G, INERTIA, ARM, K_T, K_C, C_T, C_M = 2.0, 9.8, np.array([1.25, 1.25, 2.5]), 0.35, 0.035, 0.011, 1.105e-5, \
-    1.779e-7
-D = ARM / math.sqrt(2.0)
-# this stack's rotors: position (FLU body frame) and the sign of its reaction torque about +z
-ROTORS = {"front_left": ((D, D), 1.0), "front_right": ((D, -D), -1.0), "back_right": ((-D, -D), 1.0),
-          "back_left": ((-D, D), -1.0)}
+# this stack's vehicles: mass, g, inertia, arm, linear drag, rotational drag, C_T, C_m, largest rotor speed
+VEHICLES = {"paper": (2.0, 9.8, (1.25, 1.25, 2.5), 0.35, 0.035, 0.011, 1.105e-5, 1.779e-7, math.inf),
+            "hummingbird": (0.5, 9.81, (3.65e-3, 3.68e-3, 7.03e-3), 0.17, 0.2233, 0.0, 5.57e-6, 1.36e-7, 1500.0)}
+MASS = G = INERTIA = ARM = K_T = K_C = C_T = C_M = W_MAX = ROTORS = None
+
+
+def use_vehicle(name):
+    """Set this stack's vehicle; its rotors: position (FLU body frame) and the sign of the reaction torque on +z."""
+    global MASS, G, INERTIA, ARM, K_T, K_C, C_T, C_M, W_MAX, ROTORS
+    MASS, G, inertia, ARM, K_T, K_C, C_T, C_M, W_MAX = VEHICLES[name]
+    INERTIA = np.array(inertia)
+    d = ARM / math.sqrt(2.0)
+    ROTORS = {"front_left": ((d, d), 1.0), "front_right": ((d, -d), -1.0), "back_right": ((-d, -d), 1.0),
+              "back_left": ((-d, d), -1.0)}
 # the README's table: JointState name -> this stack's rotor
 README_LAYOUT = {"rotor_1": "back_right", "rotor_2": "front_left", "rotor_3": "back_left", "rotor_4": "front_right"}
 
@@ -70,6 +81,16 @@ def derivative(s, speeds):
     return np.concatenate([v, acc, q_dot, w_dot])
 
 
+def own_wrench(speeds):
+    """This stack's own mixer: collective thrust and body torques of rotor speeds (by rotor)."""
+    thrust, torque = 0.0, np.zeros(3)
+    for name, ((x, y), sense) in ROTORS.items():
+        f = C_T * speeds[name] * abs(speeds[name])
+        thrust += f
+        torque += np.array([y * f, -x * f, sense * C_M / C_T * f])
+    return [thrust, *torque.tolist()]
+
+
 def step(s, speeds, h):
     k1 = derivative(s, speeds)
     k2 = derivative(s + 0.5 * h * k1, speeds)
@@ -92,8 +113,10 @@ def main():
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--resend-at", type=int, default=-1)
     ap.add_argument("--swap", action="store_true")
+    ap.add_argument("--vehicle", choices=sorted(VEHICLES), default="paper")
     ap.add_argument("--wait", type=float, default=60.0, help="longest wait for the observer and controller [s]")
     a = ap.parse_args()
+    use_vehicle(a.vehicle)
     layout = dict(README_LAYOUT)
     if a.swap:
         layout["rotor_1"], layout["rotor_2"] = layout["rotor_2"], layout["rotor_1"]
@@ -102,8 +125,10 @@ def main():
     node = rclpy.create_node("foreign_plant")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
     pose_pub = node.create_publisher(PoseStamped, f"{ns}/pose", qos)
-    inbox = []
+    inbox, wrenches = [], {}
     node.create_subscription(JointState, f"{ns}/rotor_speeds", inbox.append, qos)
+    node.create_subscription(WrenchStamped, f"{ns}/wrench/achieved", lambda m: wrenches.__setitem__(
+        stamp_ns(m), [m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]), qos)
     deadline = time.monotonic() + a.wait
     while (pose_pub.get_subscription_count() < 1 or node.count_publishers(f"{ns}/rotor_speeds") < 1
            or node.count_subscribers(f"{ns}/estimate/odometry") < 1) and time.monotonic() < deadline:
@@ -147,8 +172,10 @@ def main():
         if msg is None:
             break
         out["names"] = list(msg.name)
-        speeds = {layout[n]: float(w) for n, w in zip(msg.name, msg.velocity)}
+        speeds = {layout[n]: min(float(w), W_MAX) for n, w in zip(msg.name, msg.velocity)}  # motors saturate
         out["commands"].append([float(w) for w in msg.velocity])
+        own = own_wrench({layout[n]: float(w) for n, w in zip(msg.name, msg.velocity)})
+        out.setdefault("own_wrench", {})[stamp_ns(msg)] = own
         if k == a.resend_at:
             again = answer(publish(k))
             out["repeat_equal"] = again is not None and list(again.velocity) == list(msg.velocity)
@@ -163,6 +190,13 @@ def main():
         out["steps"] = k + 1
         if not np.isfinite(s).all() or tilt > 90.0:
             break
+    for _ in range(20):  # the last wrench messages
+        rclpy.spin_once(node, timeout_sec=0.01)
+    own = out.pop("own_wrench", {})
+    common = sorted(set(own) & set(wrenches))
+    out["wrenches"] = len(common)
+    out["wrench_max_error"] = max((abs(a - b) / max(1.0, abs(a)) for t in common for a, b in zip(own[t], wrenches[t])),
+                                  default=None)
     with open(a.out, "w") as f:
         json.dump(out, f)
     node.destroy_node()
