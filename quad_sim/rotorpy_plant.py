@@ -165,6 +165,7 @@ class RotorpyPlant:
         self.vehicle.g = plant.model.gravity
         self.vehicle.weight = np.array([0.0, 0.0, -plant.model.mass * plant.model.gravity])
         self.disturbance = disturbance
+        self.vehicle.external = self._external if plant.rotorpy.external_disturbance else None
         self.wind = _wind(plant.rotorpy)
         self.period = 1.0 / plant.control_rate
         self.rk4 = plant.rotorpy.integrator == "rk4"
@@ -182,17 +183,10 @@ class RotorpyPlant:
         self.state = x0
         self._rp["wind"] = np.asarray(self.wind.update(0.0, self._rp["x"]), dtype=float)
 
-    @property
-    def disturbance(self):
-        return self._disturbance
-
-    @disturbance.setter
-    def disturbance(self, value) -> None:
-        self._disturbance = value
-        if self.params.rotorpy.external_disturbance:
-            self.vehicle.external = lambda t: np.asarray(value(t), dtype=float)
-        else:
-            self.vehicle.external = None
+    def _external(self, t: float) -> np.ndarray:
+        """The disturbance profiles at ``t`` (6), what RotorPy's derivative adds (``plant.disturbance`` may be
+        replaced while the node runs)."""
+        return np.asarray(self.disturbance(t), dtype=float)
 
     @property
     def rotor_speeds(self) -> list[float]:
