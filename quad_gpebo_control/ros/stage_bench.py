@@ -39,7 +39,7 @@ def stage_costs(config: str | Path, *, n: int = 2000, repeats: int = 5, executor
     from quad_gpebo_control.kernels.stages import CompiledController
     from quad_gpebo_control.model import RigidBody
     from quad_gpebo_control.observers import Estimate, make_observer
-    from quad_gpebo_control.observers.stage import ObserverStage
+    from quad_gpebo_control.kernels.stages import ObserverStage
     from quad_gpebo_control.params import load_scenario
 
     from . import codec, dds
