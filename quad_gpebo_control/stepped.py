@@ -23,12 +23,11 @@ the plant holds ``w_k`` over ``[t_k, t_{k+1}]``.
 
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import numpy as np
 
-from .frames import body_twist, euler_to_quaternion, quaternion_to_euler, unwrap, world_velocity
+from .frames import body_twist, quaternion_round_trip, unwrap, world_velocity
 from .kernels.core import REC_FIELDS
 from .kernels.stages import CompiledController, ObserverStage
 from .model import RigidBody
@@ -39,17 +38,9 @@ from .simulation import RunLog, build_plant
 
 __all__ = ["simulate_stepped", "pose_as_read", "odometry_as_read"]
 
-_QUAT_NORM_TOLERANCE = 1e-12  # as the pose decoder: |q|^2 this close to 1 is used as it is
-
-
 def pose_as_read(pose, previous_yaw: float | None) -> list[float]:
-    """The pose (6) as a node reads it from a pose message: Euler -> quaternion -> Euler, yaw unwrapped."""
-    q = euler_to_quaternion(pose[3], pose[4], pose[5])
-    n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
-    if abs(n2 - 1.0) > _QUAT_NORM_TOLERANCE:
-        n = math.sqrt(n2)
-        q = tuple(c / n for c in q)
-    phi, theta, psi = quaternion_to_euler(*q)
+    """The pose (6) as a node reads it from a pose message (:func:`~.frames.quaternion_round_trip`), yaw unwrapped."""
+    phi, theta, psi = quaternion_round_trip(pose[3], pose[4], pose[5])
     return [float(pose[0]), float(pose[1]), float(pose[2]), phi, theta, unwrap(psi, previous_yaw)]
 
 
