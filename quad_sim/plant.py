@@ -116,7 +116,7 @@ class Plant:
         self.rotor_speeds = self.apply_limits(omega)
         if self._kernel is not None:
             return self._step_compiled(omega)
-        u = mixer(self.apply_limits(omega), self.body)
+        u = mixer(self.rotor_speeds, self.body)
         h = self.period / self.substeps
         f = self.body.derivative
         x = self.state

@@ -169,7 +169,6 @@ class RotorpyPlant:
         self.wind = _wind(plant.rotorpy)
         self.period = 1.0 / plant.control_rate
         self.rk4 = plant.rotorpy.integrator == "rk4"
-        self.rotor_limits = (plant.actuator.rotor_speed_min, plant.actuator.rotor_speed_max)
         x0 = [float(v) for v in plant.initial_state]
         hover = min(float(self.body.hover_speed()), plant.actuator.rotor_speed_max)
         self._rp = {"x": np.array(x0[0:3]), "v": np.array(x0[6:9]),
@@ -192,10 +191,6 @@ class RotorpyPlant:
     def rotor_speeds(self) -> list[float]:
         """The motors' actual speeds [rad/s], our rotor order."""
         return self._rp["rotor_speeds"].tolist()
-
-    def apply_limits(self, omega) -> list[float]:
-        """The commanded speeds RotorPy's motors chase (it clips them to [0, rotor_speed_max])."""
-        return [min(max(float(w), self.rotor_limits[0]), self.rotor_limits[1]) for w in omega]
 
     def pose(self) -> list[float]:
         """The measurement: position and Euler angles (6). No velocity."""
