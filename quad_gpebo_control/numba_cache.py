@@ -79,8 +79,20 @@ def _module_files(root: Path, module: str) -> list[Path]:
     return files
 
 
-def _imports(path: Path, root: Path) -> set[Path]:
-    """Files under ``root`` that ``path`` imports (every ``import`` statement, lazy ones included)."""
+def _imports(path: Path, root: Path) -> frozenset[Path]:
+    """Files under ``root`` that ``path`` imports (every ``import`` statement, lazy ones included).
+
+    Parsed once per process and file version (memoised on the file's mtime and size): every kernel of a file
+    asks for the same closure, and a node's start would otherwise parse each file of the package once per
+    kernel (~2 s of CPU per node start, measured with cProfile).
+    """
+    stat = path.stat()
+    return _parsed_imports(path, root, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=None)
+def _parsed_imports(path: Path, root: Path, mtime_ns: int, size: int) -> frozenset[Path]:
+    """:func:`_imports` of one version of ``path`` (``mtime_ns`` and ``size`` are the memo's key only)."""
     parts = list(path.relative_to(root).with_suffix("").parts)
     package = parts[:-1]
     found: set[Path] = set()
@@ -97,7 +109,7 @@ def _imports(path: Path, root: Path) -> set[Path]:
             found.update(_module_files(root, target))
             for alias in node.names:  # "from pkg import module" runs pkg/module.py
                 found.update(_module_files(root, f"{target}.{alias.name}" if target else alias.name))
-    return found
+    return frozenset(found)
 
 
 @functools.lru_cache(maxsize=None)
@@ -120,8 +132,18 @@ def source_closure(py_file: str) -> tuple[Path, ...]:
 
 
 def closure_digest(py_file: str) -> str:
-    """SHA-256 (hex, 16 digits) of the paths (relative to the tree) and contents of :func:`source_closure`."""
+    """SHA-256 (hex, 16 digits) of the paths (relative to the tree) and contents of :func:`source_closure`.
+
+    Memoised per process on the closure's files' mtimes and sizes (each kernel of a file asks again)."""
     files = source_closure(py_file)
+    stamps = tuple((f, f.stat().st_mtime_ns, f.stat().st_size) for f in files)
+    return _digest(py_file, stamps)
+
+
+@functools.lru_cache(maxsize=None)
+def _digest(py_file: str, stamps: tuple) -> str:
+    """:func:`closure_digest` of one version of the closure (``stamps``: (path, mtime_ns, size) per file)."""
+    files = [f for f, _, _ in stamps]
     root = _tree_root(Path(py_file).resolve())
     h = hashlib.sha256()
     for f in files:

@@ -84,6 +84,19 @@ def test_the_closure_follows_imports_lazy_and_relative_and_stops_at_the_tree(tmp
         "tree/__init__.py", "tree/a.py", "tree/c.py", "tree/sub/__init__.py", "tree/sub/b.py"]
 
 
+def test_the_memoised_digest_follows_an_edit_in_the_same_process(tmp_path):
+    """The per-process memo (each kernel of a file asks for the same digest) is keyed on the files' versions."""
+    pkg = tmp_path / "tree"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from . import b\n")
+    (pkg / "b.py").write_text("x = 1\n")
+    first = numba_cache.closure_digest(str(pkg / "a.py"))
+    assert numba_cache.closure_digest(str(pkg / "a.py")) == first
+    (pkg / "b.py").write_text("x = 22\n")  # the callee's file only
+    assert numba_cache.closure_digest(str(pkg / "a.py")) != first
+
+
 def test_the_kernels_key_covers_the_core_files_they_compile():
     closure = {p.relative_to(REPO).as_posix() for p in numba_cache.source_closure(
         str(REPO / "quad_gpebo_control" / "kernels" / "core.py"))}
