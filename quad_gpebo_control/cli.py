@@ -91,7 +91,7 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eso-sweep", nargs="*", type=float, default=None, metavar="W",
                         help="also sweep the ESO bandwidth [rad/s] (no values: a default grid)")
     parser.add_argument("--actuator", choices=ACTUATOR_MODES, default=None,
-                        help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
+                        help="override actuator.mode (limited: real rotors, w in [rotor_speed_min, rotor_speed_max])")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
                         help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
                              "(the paper-style reference, quad_gpebo_control/continuous.py)")

@@ -78,7 +78,7 @@ from quad_sim.disturbances import external_disturbance
 from quad_gpebo_control.model import RigidBody
 
 from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
-from .control.allocation import rotor_speed, squared_speed_demands
+from .control.allocation import rotor_speeds
 from .control.cnftsm import GAIN_FIELDS, SlidingModeLoop, channel_law, desired_attitude
 from .control.command_filter import filter_acceleration, filter_step
 from .control.trajectories import make_trajectory
@@ -228,10 +228,11 @@ def _attitude_speeds(t_idx, x, vel, dist, ref, cg, cbody, ctrl, norm, att, rate,
                     dist[3 + i], ctrl[0])
         u[1 + i] = inertia[i] * b
         surf[3 + i] = s
-    w2 = squared_speed_demands(u[0], u[1], u[2], u[3], cbody[5], cbody[8], cbody[9])
+    ws = rotor_speeds(u[0], u[1], u[2], u[3], cbody[5], cbody[8], cbody[9], ctrl[4] > 0.0, ctrl[6] * ctrl[6],
+                      ctrl[5] * ctrl[5])
     w = np.empty(4)
     for k in range(4):
-        w[k] = rotor_speed(w2[k], ctrl[4] > 0.0, ctrl[5] * ctrl[5])
+        w[k] = ws[k]
     return u, w
 
 
@@ -469,7 +470,8 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
     cg = np.stack([_gains(SlidingModeLoop(c.position, c.boundary_layer, c.smoothing, 1.0 / rate)),
                    _gains(SlidingModeLoop(c.attitude, c.boundary_layer, c.smoothing, 1.0 / rate))])
     ctrl = np.array([c.boundary_layer, c.thrust_floor, c.command_filter.natural_frequency, c.command_filter.damping,
-                     1.0 if c.actuator.mode == "limited" else 0.0, c.actuator.rotor_speed_max], dtype=float)
+                     1.0 if c.actuator.mode == "limited" else 0.0, c.actuator.rotor_speed_max,
+                     c.actuator.rotor_speed_min], dtype=float)
     if filter_map is not None:
         phi, g0, g1 = (np.asarray(m, dtype=float) for m in filter_map)
         fmap = np.column_stack([phi, g0.reshape(2, 1), g1.reshape(2, 1)])

@@ -29,7 +29,7 @@ from .model import RigidBody
 from .params import PLANT_BACKENDS, SCHEMES, ModelParams, Scenario
 from .simulation import RunLog, simulate
 
-__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "check_offline", "simulate_loop",
+__all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "simulate_loop",
            "run_schemes", "metrics_of", "actuator_metrics", "format_actuator", "format_backends",
            "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
@@ -62,19 +62,6 @@ def with_loop(scenario: Scenario, loop: str | None) -> Scenario:
     return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, loop=loop))
 
 
-def check_offline(scenario: Scenario) -> None:
-    """Refuse what the offline kernels do not model yet (one ConfigError line naming the parameter).
-
-    ``actuator.rotor_speed_min > 0`` in ``limited`` mode: the controller node keeps its published
-    speeds at or above it, but the kernels' allocation clips ``w^2`` at 0 (the saturation-aware
-    allocation that honours the minimum is not written yet), so offline and nodes would differ.
-    """
-    for a in (scenario.plant.actuator, scenario.controller.actuator):
-        if a.mode == "limited" and a.rotor_speed_min > 0.0:
-            raise ConfigError("actuator.rotor_speed_min", f"got {a.rotor_speed_min!r} rad/s; allowed offline: 0 "
-                              "(the offline allocation clips at 0; the controller node honours a minimum)")
-
-
 def with_backend(scenario: Scenario, backend: str | None) -> Scenario:
     """The scenario with ``plant.backend`` replaced (``None``: unchanged)."""
     if backend is None:
@@ -86,9 +73,7 @@ def with_backend(scenario: Scenario, backend: str | None) -> Scenario:
 
 def simulate_loop(scenario: Scenario, duration: float | None = None,
                   progress: Callable[[int], None] | None = None) -> RunLog:
-    """One run of the scenario's loop (``plant.loop``) on its plant (``plant.backend``); :func:`check_offline`
-    first."""
-    check_offline(scenario)
+    """One run of the scenario's loop (``plant.loop``) on its plant (``plant.backend``)."""
     if scenario.plant.backend != "numba":
         if scenario.plant.loop != "sampled":
             raise ConfigError("loop", f"got {scenario.plant.loop!r} with plant.backend {scenario.plant.backend!r}; "

@@ -264,7 +264,8 @@ class Cnftsm:
             u.append(self.inertia[i] * b)
             surface.append(s)
 
-        omega = allocate(u, self.body, self.params.actuator.mode, self.params.actuator.rotor_speed_max)
+        act = self.params.actuator
+        omega = allocate(u, self.body, act.mode, act.rotor_speed_max, act.rotor_speed_min)
         return ControlOutput(omega=omega, u=u, reference=pos + att, reference_rate=vel + att_rate, surface=surface,
                              fallback=fallback)
 

@@ -8,13 +8,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..control.allocation import rotor_speed, squared_speed_demands
+from ..control.allocation import rotor_speeds
 from ..control.cnftsm import channel_law, desired_attitude
 from ..control.command_filter import filter_acceleration, filter_step
 from . import support  # noqa: F401  (libm bound, the core's equations registered: before any kernel)
 from .layout import (
     B_CM, B_CT, B_DRAG, B_G, B_IX, B_L, B_MASS, C_ALPHA, C_BETA, C_D, C_E2PQ, C_EMN, C_EMN1, C_EPQ, C_FILT, C_FLOOR,
-    C_K1, C_K2, C_LIMITED, C_MN, C_PERIOD, C_QP, C_SMOOTH, C_SWIDTH, C_WMAX2, ST_CPREV, ST_FILT, ST_FILT_ON,
+    C_K1, C_K2, C_LIMITED, C_MN, C_WMIN2, C_PERIOD, C_QP, C_SMOOTH, C_SWIDTH, C_WMAX2, ST_CPREV, ST_FILT, ST_FILT_ON,
     ST_HAS_LAST, ST_LAST_T, ST_LAST_Y,
     T_CENTER, T_CLIMB, T_KIND, T_R, T_STEP, T_STEP_TIME, T_W, T_YAWA, T_YAWW, W_ATT, W_ETA, W_REF, W_UPOS, W_X2)
 
@@ -112,12 +112,13 @@ def command_filter_step(cc, st, c_phi, c_theta, phi, theta, out, o):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def allocate(cc, body, out):
-    """Rotor speeds ``out[0, :4]`` for U ``out[1, :4]``: the paper's inverse mixer, then signed or limited
-    square roots."""
-    w2 = squared_speed_demands(out[1, 0], out[1, 1], out[1, 2], out[1, 3], body[B_L], body[B_CT], body[B_CM])
-    limited = cc[C_LIMITED] != 0.0
+    """Rotor speeds ``out[0, :4]`` for U ``out[1, :4]``
+    (:func:`quad_gpebo_control.control.allocation.rotor_speeds`: signed, or saturation-aware in
+    ``[w_min, w_max]``)."""
+    w = rotor_speeds(out[1, 0], out[1, 1], out[1, 2], out[1, 3], body[B_L], body[B_CT], body[B_CM],
+                     cc[C_LIMITED] != 0.0, cc[C_WMIN2], cc[C_WMAX2])
     for i in range(4):
-        out[0, i] = rotor_speed(w2[i], limited, cc[C_WMAX2])
+        out[0, i] = w[i]
 
 
 @njit(cache=True, error_model="numpy")

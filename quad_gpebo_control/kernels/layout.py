@@ -18,8 +18,8 @@ __all__ = [
     'W_UPOS', 'W_ATT', 'W_SIZE', 'O_KIND', 'O_PERIOD', 'O_LAM', 'O_H', 'O_SUBSTEPS', 'O_RHO', 'O_RESTARTING',
     'O_RESTART_SAMPLES', 'O_HANDOVER_SAMPLES', 'O_RPHI', 'O_RC0', 'O_RC1', 'O_NREG', 'O_GAMMA', 'O_REG_OF',
     'O_SIZE', 'C_ALPHA', 'C_BETA', 'C_K1', 'C_K2', 'C_MN', 'C_QP', 'C_EMN', 'C_EMN1', 'C_EPQ', 'C_E2PQ', 'C_D',
-    'C_FLOOR', 'C_LIMITED', 'C_WMAX2', 'C_FILT', 'C_SMOOTH', 'C_SWIDTH', 'C_PERIOD', 'C_SIZE', 'T_KIND', 'T_R',
-    'T_W', 'T_CLIMB', 'T_YAWA', 'T_YAWW',
+    'C_FLOOR', 'C_LIMITED', 'C_WMAX2', 'C_FILT', 'C_SMOOTH', 'C_SWIDTH', 'C_PERIOD', 'C_WMIN2', 'C_SIZE', 'T_KIND',
+    'T_R', 'T_W', 'T_CLIMB', 'T_YAWA', 'T_YAWW',
     'T_CENTER', 'T_STEP_TIME', 'T_STEP', 'T_SIZE', 'L_RATE', 'L_PERIOD', 'L_SUBSTEPS', 'L_PLANT_LIMITED', 'L_WMAX',
     'L_DELAYED', 'L_NOISY', 'L_QUANTISED', 'L_MONITOR', 'L_K_LATE', 'L_ATT_LIMIT', 'L_POS_LIMIT2', 'L_ROUNDTRIP',
     'L_SIZE', 'REC_FIELDS', 'REC_SIZE', 'M_SQ', 'M_AB', 'M_SQ_LATE', 'M_PEAK', 'M_N_LATE', 'M_ALIVE', 'M_REASON',
@@ -120,7 +120,8 @@ C_FILT = 64  # 11: command filter p00, p01, p10, p11, a0, a1, b0, b1, w_n^2, 2 z
 C_SMOOTH = 75  # the shaping term's remedy: 0 paper, 1 regularised, 2 implicit (control/smoothing.py)
 C_SWIDTH = 76  # 6: regularised widths per channel
 C_PERIOD = 82  # control period h (implicit)
-C_SIZE = 83
+C_WMIN2 = 83  # rotor_speed_min ** 2 (limited allocation)
+C_SIZE = 84
 
 # ---- trajectory configuration vector
 T_KIND = 0  # 0 helix, 1 hover, 2 step, 3 figure_eight

@@ -231,6 +231,7 @@ def controller_arrays(params) -> tuple[np.ndarray, np.ndarray]:
     cc[core.C_FLOOR] = params.thrust_floor
     cc[core.C_LIMITED] = 1.0 if params.actuator.mode == "limited" else 0.0
     cc[core.C_WMAX2] = params.actuator.rotor_speed_max ** 2
+    cc[core.C_WMIN2] = params.actuator.rotor_speed_min ** 2
     cc[core.C_FILT:core.C_FILT + 11] = command_filter_coefficients(params)
     p = params.trajectory
     tc = np.zeros(core.T_SIZE)

@@ -72,8 +72,6 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
 def _spec_of(args):
     from .spec import load_sweep
 
-    from ..experiment import check_offline
-
     spec = load_sweep(args.config or default_sweep_path())
     changes = {k: v for k, v in (("runs", args.runs), ("seed", args.seed), ("duration", args.duration),
                                  ("schemes", args.schemes), ("batch_size", args.batch_size)) if v is not None}
@@ -85,7 +83,6 @@ def _spec_of(args):
         changes.update(scenario=load_scenario([spec.scenario_path, vehicle]),
                        scenario_path=f"{spec.scenario_path} + {vehicle}", actuator=())
     spec = spec.replace(**changes) if changes else spec
-    check_offline(spec.scenario)
     return spec
 
 

@@ -110,9 +110,9 @@ class ActuatorParams:
     mode: str = param("limited", "'limited' (default, real rotors): w in [rotor_speed_min, rotor_speed_max]; "
                       "'signed': reversible rotors, thrust = C_T w|w|, only where declared (the paper's scenario "
                       "declares it to reproduce the paper)", choices=ACTUATOR_MODES, read_only=True)
-    rotor_speed_min: float = param(0.0, "smallest rotor speed in 'limited' mode (the controller node never "
-                                   "publishes less; the allocation clips w^2 at 0)", unit="rad/s", low=0.0,
-                                   read_only=True)
+    rotor_speed_min: float = param(0.0, "smallest rotor speed in 'limited' mode (the allocation keeps every "
+                                   "rotor in [rotor_speed_min, rotor_speed_max], giving up yaw first)", unit="rad/s",
+                                   low=0.0, read_only=True)
     rotor_speed_max: float = _positive("largest rotor speed in 'limited' mode", 1000.0, "rad/s", read_only=True)
 
     def __post_init__(self) -> None:

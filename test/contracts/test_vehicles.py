@@ -225,14 +225,17 @@ def test_experiment_vehicle_paper_is_the_paper_table(tmp_path):
         assert out[0]["schemes"][scheme]["IAE"] == out[1]["schemes"][scheme]["IAE"]
 
 
-def test_a_rotor_speed_minimum_is_refused_offline(tmp_path, capsys):
-    """The offline allocation clips at 0: a minimum > 0 would make offline and nodes differ, so it is refused."""
+def test_a_rotor_speed_minimum_is_honoured_offline(tmp_path):
+    """X500 with rotor_speed_min 600 rad/s (its ARGPEBO commands go down to ~526 in the first 2 s without it): the
+    saturation-aware allocation keeps every commanded speed in [600, 1000] offline, as the nodes do."""
     floor = tmp_path / "floor.yaml"
-    floor.write_text("/**:\n  ros__parameters: {actuator: {rotor_speed_min: 100.0}}\n")
-    assert main(["experiment", "--no-figures", "--no-progress", "--config", str(PAPER), str(vehicle_path("x500")),
-                 str(floor)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: parameter 'actuator.rotor_speed_min': got 100.0"), err
+    floor.write_text("/**:\n  ros__parameters: {actuator: {rotor_speed_min: 600.0}}\n")
+    out = tmp_path / "r.json"
+    assert main(["experiment", "--no-figures", "--no-progress", "--schemes", "gpebo", "--duration", "2", "--json",
+                 str(out), "--config", str(PAPER), str(vehicle_path("x500")), str(floor)]) == 0
+    m = yaml.safe_load(out.read_text())["schemes"]["gpebo"]
+    assert m["diverged_at"] is None and m["within_limits_fraction"] == 1.0
+    assert 600.0 <= m["rotor_speed_range"][0] and m["rotor_speed_range"][1] <= 1000.0
 
 
 def test_sweep_vehicle_perturbs_the_vehicle_with_its_own_rotors():

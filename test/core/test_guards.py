@@ -3,7 +3,7 @@
 * controller: ``u_z + g <= 0`` (thrust floor), the ``arcsin`` argument of
   ``phi_d``, finite rotor speeds for any finite input, refusal of non-finite
   estimates (NFTSM fallback);
-* allocation: ``w^2 < 0`` in 'limited' mode, ``sign(v) sqrt|v|`` in 'signed' mode;
+* allocation: ``w^2 < 0`` never reaches ``sqrt`` in 'limited' mode, ``sign(v) sqrt|v|`` in 'signed' mode;
 * GPEBO: ``Delta -> 0`` and overflow in the update law, overflow in the
   regressor (``A > 0``) and in one run of a batch.
 """
@@ -19,7 +19,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from quad_gpebo_control.control.allocation import allocate, signed_sqrt, squared_speeds
+from quad_gpebo_control.control.allocation import allocate, signed_sqrt
 from quad_gpebo_control.control.cnftsm import Cnftsm, desired_attitude
 from quad_gpebo_control.observers import Estimate, Gpebo, RestartingGpebo
 from quad_gpebo_control.observers.gpebo import adaptation_step
@@ -133,31 +133,25 @@ def test_the_fallback_is_per_run_in_a_batch():
 
 # ---------------------------------------------------------------- allocation
 
-# (U, what each rotor gets in 'limited' mode with rotor_speed_max = 1000 rad/s, read off the inverse mixer's
-# signs: "0" for a negative demanded square, "max" for a square beyond 1000^2, "=" for the speed whose
-# square is the one demanded)
+# demands far outside the rotor box (paper model, rotor_speed_max 1000 rad/s): negative squares, squares beyond
+# 1000^2; the allocation (control/allocation.py, tested in test_allocation.py) keeps every rotor in range, so
+# no negative square reaches the square root
 LIMITED = [
-    ([0.0, 300.0, 0.0, 0.0], ("0", "max", "max", "0")),  # roll torque alone: -U2 rows negative
-    ([19.6, 0.0, -200.0, 50.0], ("max", "max", "0", "0")),
-    ([-5.0, 0.0, 0.0, 0.0], ("0", "0", "0", "0")),  # negative thrust: every square negative
-    ([19.6, 1.0, 1.0, 1.0], ("max", "max", "0", "0")),  # 1 N m of yaw is 1.4e6 (rad/s)^2 per rotor
-    ([19.6, 0.0, 0.0, 0.35], ("=", "=", "0", "0")),  # hover +- 4.9e5 (rad/s)^2 of yaw
-    ([19.6, 0.002, -0.001, 0.0005], ("=",) * 4),  # near hover (666 rad/s): every rotor in range
+    [0.0, 300.0, 0.0, 0.0],  # roll torque alone: -U2 rows negative
+    [19.6, 0.0, -200.0, 50.0],
+    [-5.0, 0.0, 0.0, 0.0],  # negative thrust: every square negative
+    [19.6, 1.0, 1.0, 1.0],  # 1 N m of yaw is 1.4e6 (rad/s)^2 per rotor
+    [19.6, 0.0, 0.0, 0.35],  # hover +- 4.9e5 (rad/s)^2 of yaw
+    [19.6, 0.002, -0.001, 0.0005],  # near hover (666 rad/s): every rotor in range
 ]
 
 
-@pytest.mark.parametrize("u, expected", LIMITED)
-def test_limited_mode_clips_each_rotor_to_its_range(u, expected):
-    w2 = squared_speeds(u, BODY)
+@pytest.mark.parametrize("u", LIMITED)
+def test_limited_mode_keeps_every_rotor_in_its_range(u):
     w = allocate(u, BODY, "limited", 1000.0)
-    assert tuple("0" if speed == 0.0 else "max" if speed == 1000.0 else "=" for speed in w) == expected
-    for square, speed, kind in zip(w2, w, expected, strict=True):
-        if kind == "=":
-            assert 0.0 < speed < 1000.0 and speed * speed == pytest.approx(square, rel=1e-12)
-    if all(kind == "=" for kind in expected):
-        assert mixer(w, BODY) == pytest.approx(u, rel=1e-9, abs=1e-12)  # a demand within range is realised
+    assert all(math.isfinite(v) and 0.0 <= v <= 1000.0 for v in w)
     wb = allocate([np.array([v, v]) for v in u], BODY, "limited", 1000.0)
-    assert [b[0] for b in wb] == pytest.approx(w)
+    assert [b[0] for b in wb] == w and [b[1] for b in wb] == w  # a batch: the same bits
 
 
 @pytest.mark.parametrize("v, expected", [(-4.0, -2.0), (-1e-300, -1e-150), (0.0, 0.0), (1e-300, 1e-150),

@@ -106,7 +106,8 @@ def test_a_vehicle_through_the_nodes_equals_offline_and_counts_its_saturated_ste
 @pytest.mark.integration
 def test_a_limited_controller_never_publishes_below_rotor_speed_min(ros_env, tmp_path):
     """X500 with rotor_speed_min 600 rad/s (its ARGPEBO commands go down to ~526 in the first 2 s): every speed
-    the plant received is in [600, 1000] and the controller counted the clamped steps."""
+    the plant received is in [600, 1000]: the allocation keeps them there (nothing left to clamp) and the
+    controller counted the saturated steps."""
     floor = tmp_path / "floor.yaml"
     floor.write_text("/**:\n  ros__parameters: {actuator: {rotor_speed_min: 600.0}}\n")
     files = [PAPER, vehicle_path("x500"), floor]
@@ -119,4 +120,4 @@ def test_a_limited_controller_never_publishes_below_rotor_speed_min(ros_env, tmp
     omega = np.load(trace)["omega"]
     assert len(omega) >= 1999 and omega.min() >= 600.0 and omega.max() <= 1000.0
     counts = result.reports["controller"]["counts"]
-    assert counts["clamped"] > 0 and counts["saturated_steps"] >= counts["clamped"]
+    assert counts["clamped"] == 0 and counts["saturated_steps"] > 0
