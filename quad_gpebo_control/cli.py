@@ -199,9 +199,9 @@ def _with_smoothing(scenario, kind: str | None, width: float | None, via_nodes: 
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
-        format_actuator, format_backends, format_discretisation, format_ranges, format_smoothness, format_sweep, \
-        format_table, metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
+    from .experiment import LOOPS, PAPER_TABLE, discretisation_study, eso_sweep, format_actuator, \
+        format_backends, format_discretisation, format_health, format_ranges, format_smoothness, format_sweep, \
+        format_table, ordering_holds, ranges, run_schemes, scheme_metrics, with_backend, with_loop, write_json
 
     scenario = with_backend(with_loop(with_actuator(_load(args), args.actuator), args.loop), args.plant)
     if scenario.plant.backend == "rotorpy":
@@ -234,15 +234,13 @@ def run_experiment(args) -> int:
         steps = int(round(duration * scenario.plant.control_rate)) * len(args.schemes)
         with tqdm(total=steps, unit="step", disable=args.no_progress, desc="simulating") as bar:
             logs = run_schemes(scenario, args.schemes, duration, progress=bar.update)
-        results = {s: {**metrics_of(log, model=scenario.plant.model), **actuator_metrics(log, scenario)}
-                   for s, log in logs.items()}
+        results = {s: scheme_metrics(scenario, s, log) for s, log in logs.items()}
         payload = {"schemes": results}
         if scenario.plant.backend != "numba":  # the same vehicle on our own plant, for the side-by-side table
             own = with_backend(scenario, "numba")
             with tqdm(total=steps, unit="step", disable=args.no_progress, desc="numba plant") as bar:
                 own_logs = run_schemes(own, args.schemes, duration, progress=bar.update)
-            payload["numba"] = {s: {**metrics_of(log, model=own.plant.model), **actuator_metrics(log, own)}
-                                for s, log in own_logs.items()}
+            payload["numba"] = {s: scheme_metrics(own, s, log) for s, log in own_logs.items()}
     payload.update(plant=scenario.plant.backend)
     payload.update(paper=PAPER_TABLE, config=str(scenario.source), vehicle=args.vehicle, duration=duration,
                    mode="nodes" if args.via_nodes else "offline", loop=scenario.plant.loop,
@@ -254,6 +252,8 @@ def run_experiment(args) -> int:
     print(format_smoothness(results))
     if any("rotor_speed_range" in m for m in results.values()):
         print(format_actuator(results))
+    if any("adaptation_health" in m for m in results.values()):
+        print(format_health(results))
     if "numba" in payload:
         print(f"the same vehicle on plant {scenario.plant.backend!r} and on our own ('numba'):")
         print(format_backends({scenario.plant.backend: results, "numba": payload["numba"]}))

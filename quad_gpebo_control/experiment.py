@@ -26,11 +26,13 @@ import numpy as np
 from .errors import ConfigError
 from .metrics import AXES, INPUTS, ROTORS, divergence_time, smoothness_metrics, tracking_metrics
 from .model import RigidBody
+from .observers.gpebo import AdaptationHealth
 from .params import PLANT_BACKENDS, SCHEMES, ModelParams, Scenario
 from .simulation import RunLog, simulate
 
 __all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "simulate_loop",
-           "run_schemes", "metrics_of", "actuator_metrics", "format_actuator", "format_backends",
+           "run_schemes", "metrics_of", "actuator_metrics", "replay_observer",
+           "adaptation_health", "scheme_metrics", "format_health", "format_actuator", "format_backends",
            "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
 
@@ -114,10 +116,15 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
     ``w_i^2`` (:func:`~quad_gpebo_control.control.allocation.squared_speeds` of the demanded U, the
     controller's nominal model) is outside ``[w_min^2, w_max^2]`` for some rotor -- in ``limited``
     mode the steps the rotors saturate on, in ``signed`` mode the steps limited rotors could not
-    follow; ``saturated_fraction_per_rotor`` the same per core rotor (1..4).
+    follow; ``saturated_fraction_per_rotor`` the same per core rotor (1..4);
+    ``saturated_steps`` and ``saturated_steps_per_rotor`` the counts; ``beyond_limits_steps``: steps
+    with a commanded speed outside the limits (whole run; 0 in ``limited`` mode, the allocation keeps
+    them in); the demanded U against the achieved one (the mixer of the commanded speeds) after
+    ``after`` seconds: ``wrench_deficit_mean``, ``wrench_deficit_max`` per U1..U4 of
+    ``|U_demanded - U_achieved|`` [N, N m].
     """
     from .control.allocation import squared_speeds
-    from .model import RigidBody
+    from .model import mixer
 
     a = scenario.controller.actuator
     omega = np.asarray(log.omega[:, run])
@@ -129,11 +136,83 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
     late = np.asarray(log.t) >= after
     beyond = ((w2 < lo * lo) | (w2 > hi * hi))[late]
     n = max(int(late.sum()), 1)
+    body = RigidBody.from_params(scenario.controller.model)
+    achieved = np.stack(mixer([omega[:, i] for i in range(4)], body), axis=1)
+    deficit = np.abs(u - achieved)[late]
     return {"rotor_speed_range": [float(omega.min()), float(omega.max())],
             "within_limits_fraction": float(within.mean()),
             "saturated_fraction": float(np.any(beyond, axis=1).sum() / n),
             "saturated_fraction_per_rotor": [float(v) / n for v in beyond.sum(axis=0)],
+            "saturated_steps": int(np.any(beyond, axis=1).sum()),
+            "saturated_steps_per_rotor": [int(v) for v in beyond.sum(axis=0)],
+            "beyond_limits_steps": int((~within).sum()),
+            "wrench_deficit_mean": [float(v) for v in (deficit.mean(axis=0) if len(deficit) else np.zeros(4))],
+            "wrench_deficit_max": [float(v) for v in (deficit.max(axis=0) if len(deficit) else np.zeros(4))],
             "limits": [lo, hi], "actuator_mode": a.mode}
+
+
+def replay_observer(scenario: Scenario, log: RunLog, speeds=None, run: int = 0,
+                    health: AdaptationHealth | None = None) -> np.ndarray:
+    """The estimates (steps, 12) of a fresh observer stage (the observer node's) fed the run's poses, as a
+    node reads them, and ``speeds[k - 1]`` (default: the commanded speeds ``log.omega``); ``health`` counts
+    its ``gamma Delta^2`` at every step."""
+    from .kernels.stages import ObserverStage
+    from .observers import make_observer
+    from .stepped import pose_as_read
+
+    speeds = np.asarray(log.omega[:, run] if speeds is None else speeds)
+    body = RigidBody.from_params(scenario.observer.model)
+    stage = ObserverStage(make_observer(scenario.observer, body.drag), body)
+    out, yaw = np.empty((len(log.t), 12)), None
+    for k in range(len(log.t)):
+        y = pose_as_read(log.state[k, run, :6].tolist(), yaw)
+        yaw = y[5]
+        est = stage.step(y, None if k == 0 else speeds[k - 1].tolist())
+        out[k, :6], out[k, 6:] = est.velocity, est.disturbance
+        if health is not None:
+            health.update(stage.adaptation_rates())
+    return out
+
+
+def adaptation_health(scenario: Scenario, log: RunLog, run: int = 0) -> dict | None:
+    """The ARGPEBO's adaptation health over one run: :meth:`AdaptationHealth.report
+    <quad_gpebo_control.observers.gpebo.AdaptationHealth.report>` (threshold ``gpebo.health_threshold``)
+    of a replay of its observer (:func:`replay_observer`), plus ``first_below`` [s] (None: never) and
+    ``fraction_below`` (steps on which some channel was below / steps); ``None`` for the other observers."""
+    if scenario.observer.kind != "gpebo":
+        return None
+    health = AdaptationHealth(scenario.observer.gpebo.health_threshold)
+    replay_observer(scenario, log, run=run, health=health)
+    out = health.report()
+    first = out["first_below_step"]
+    out.update(first_below=None if first is None else float(log.t[first]),
+               fraction_below=out["steps_any_below"] / max(health.count, 1))
+    return out
+
+
+def scheme_metrics(scenario: Scenario, scheme: str, log: RunLog) -> dict:
+    """Everything the experiment reports of one scheme's run: :func:`metrics_of`, :func:`actuator_metrics`
+    and, for the ARGPEBO, ``adaptation_health`` (:func:`adaptation_health`)."""
+    out = {**metrics_of(log, model=scenario.plant.model), **actuator_metrics(log, scenario)}
+    health = adaptation_health(scenario_for(scenario, scheme), log)
+    if health is not None:
+        out["adaptation_health"] = health
+    return out
+
+
+def format_health(results: dict[str, dict]) -> str:
+    """One line per scheme with an adaptation-health record: below the threshold since when, how often."""
+    lines = []
+    for s in SCHEMES:
+        h = results.get(s, {}).get("adaptation_health")
+        if h is None:
+            continue
+        state = ("adapting on every step (gamma Delta^2 >= {:g} 1/s once reached)".format(h["threshold"])
+                 if h["first_below"] is None else
+                 f"WARNING: stopped adapting at t = {h['first_below']:.3f} s (gamma Delta^2 < {h['threshold']:g} 1/s "
+                 f"on {100 * h['fraction_below']:.3g} % of steps; per channel {h['steps_below']})")
+        lines.append(f"{LABELS[s]:>15s}: {state}")
+    return "\n".join(lines)
 
 
 def format_actuator(results: dict[str, dict]) -> str:
@@ -147,7 +226,9 @@ def format_actuator(results: dict[str, dict]) -> str:
         lines.append(f"{LABELS[s]:>15s}: rotor speeds [{lo:.5g}, {hi:.5g}] rad/s ({m['actuator_mode']}, limits "
                      f"[{m['limits'][0]:g}, {m['limits'][1]:g}]), within the limits on "
                      f"{100 * m['within_limits_fraction']:.4g} % of steps, demand beyond them on "
-                     f"{100 * m['saturated_fraction']:.3g} % after 1 s")
+                     f"{100 * m['saturated_fraction']:.3g} % after 1 s"
+                     + (f"; WARNING: {m['beyond_limits_steps']} steps commanded beyond the limits"
+                        if m.get("beyond_limits_steps") and m["actuator_mode"] == "limited" else ""))
     return "\n".join(lines)
 
 

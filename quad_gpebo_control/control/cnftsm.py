@@ -42,6 +42,26 @@ Position to attitude
 :class:`~quad_gpebo_control.control.command_filter.CommandFilter` that provides their
 first two derivatives.
 
+Wind-up (rotor saturation)
+--------------------------
+The states of the law and what a saturating allocation
+(:func:`~quad_gpebo_control.control.allocation.desaturated_squares`) does to them:
+
+* The sliding surfaces and the law are static in ``e``, ``e_hat'``, ``eta_hat``: no integral action,
+  nothing accumulates while the rotors cannot deliver.
+* The command filter's states (``phi_d``, ``phi_d'``, ``theta_d``, ``theta_d'``) integrate
+  ``phi_d'' = w_n^2 (phi_c - phi_d) - 2 zeta w_n phi_d'``: a stable linear prefilter of the position
+  loop's command. No tracking error and no actuator signal enters it, so its state is bounded by
+  its input whatever the rotors do, and it holds no surplus to release when saturation ends: there is
+  nothing to wind up (conditional integration would only delay the reference).
+* The composite part: the observer integrates the wrench it is told was applied (GPEBO ``eps``, LRE,
+  DREM and update law; ESO ``z``). Fed the demanded U during saturation it would take the unrealised
+  part for a disturbance and compensate it afterwards: the wind-up of a disturbance-observer loop.
+  Every loop feeds it the achieved wrench instead, the mixer of the rotor speeds sent
+  (back-calculation with the actuator's own output: the observer's model sees the saturated input).
+  ``scripts/windup_replay.py`` measures what that prevents (docs/vehicles.md).
+* The fallback's last pose is a memory for one backward difference, not an integrator.
+
 Numerical guards
 ----------------
 * ``u_z + g <= 0`` (the position loop asks for downward thrust): ``u_z + g`` is

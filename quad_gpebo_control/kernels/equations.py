@@ -44,7 +44,7 @@ SHARED = (
     allocation.desaturated_squares, allocation.rotor_speeds,
     smoothing.shaping_power, cnftsm.channel_law, cnftsm.desired_attitude, command_filter.filter_step,
     command_filter.filter_acceleration,
-    gpebo.adaptation_step, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
+    gpebo.adaptation_step, gpebo.adaptation_rate, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
 )
 """The equations the kernels and the continuous loop compile (each defined once, in its core module)."""
 

@@ -7,7 +7,7 @@ import math
 
 from numba import njit
 
-from ..observers.gpebo import drem_step, lre_update
+from ..observers.gpebo import adaptation_rate, drem_step, lre_update
 from ..observers.restarting import smootherstep
 from . import support  # noqa: F401  (libm bound, the core's equations registered: before any kernel)
 from .layout import (
@@ -20,7 +20,7 @@ from .plant import attitude_trig, channel_inputs, mixer
 
 __all__ = [
     'gpebo_output', 'gpebo_reset', 'regressor_step', 'gpebo_update', 'restarting_reset', 'restarting_update',
-    'eso_reset', 'eso_update', 'fd_reset', 'fd_update', 'observer_stage']
+    'eso_reset', 'eso_update', 'fd_reset', 'fd_update', 'observer_stage', 'adaptation_rates']
 
 
 # ---------------------------------------------------------------- observers
@@ -270,3 +270,18 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est
         st[ST_TRIG + i] = ws[W_TR + i]
 
 
+@njit(cache=True, error_model="numpy")
+def adaptation_rates(oc, st, out):
+    """``gamma_i Delta_i^2`` [1/s] of the serving ARGPEBO instance into ``out[:6]``
+    (:func:`quad_gpebo_control.observers.gpebo.adaptation_rate`; the health counter's input); 0 for the
+    other observer kinds."""
+    if oc[O_KIND] != GPEBO:
+        for i in range(6):
+            out[i] = 0.0
+        return
+    base = ST_OBS + R_SLOTS
+    if oc[O_RESTARTING] != 0.0:
+        base = _slot(oc, int(st[ST_OBS + R_SERVING]))
+    for i in range(6):
+        reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
+        out[i] = adaptation_rate(oc[O_GAMMA + i], st[reg + 14])

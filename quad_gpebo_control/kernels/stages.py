@@ -66,6 +66,13 @@ class CompiledObserverStage:
         e = self._est.tolist()
         return Estimate(velocity=e[:6], disturbance=e[6:])
 
+    def adaptation_rates(self) -> list[float]:
+        """``gamma Delta^2`` [1/s] per channel of the serving ARGPEBO (0 for the other kinds): the
+        adaptation-health counter's input (:class:`~quad_gpebo_control.observers.gpebo.AdaptationHealth`)."""
+        out = np.zeros(6)
+        core.adaptation_rates(self._arrays[0], self.state, out)
+        return out.tolist()
+
 
 class CompiledController:
     """:class:`~..control.cnftsm.Cnftsm` compiled: the same constructor (params, nominal body, period) and

@@ -96,7 +96,8 @@ import numpy as np
 from ..numerics import all_finite, expm, foh_discretise, scalar_foh_weights
 from .base import Estimate, LinearStep
 
-__all__ = ["Gpebo", "DremRegressor", "adaptation_step", "drem_step", "lre_update"]
+__all__ = ["Gpebo", "DremRegressor", "adaptation_step", "drem_step", "lre_update", "adaptation_rate",
+           "AdaptationHealth", "HEALTH_THRESHOLD"]
 
 _TINY_DELTA = 1e-150
 
@@ -340,6 +341,11 @@ class Gpebo:
         return [reg.det for reg in self.regressors]
 
     @property
+    def adaptation_rates(self) -> list[float]:
+        """``gamma Delta^2`` [1/s] per channel at the current sample (:func:`adaptation_rate`)."""
+        return [adaptation_rate(g, reg.det) for g, reg in zip(self.gamma, self.regressors)]
+
+    @property
     def overflowed(self) -> list[bool]:
         """Per channel: has the regressor left the float range (estimates frozen)?"""
         return [reg.overflowed for reg in self.regressors]
@@ -358,3 +364,85 @@ class Gpebo:
             velocity.append(reg.z[0] * xi1 + reg.z[1] * xi2 + self.s[i][0])
             disturbance.append(xi2)
         return Estimate(velocity=velocity, disturbance=disturbance)
+
+
+# ---------------------------------------------------------------- adaptation health
+
+HEALTH_THRESHOLD = 10.0
+"""Default ``gpebo.health_threshold`` [1/s]: a decade above the fastest component of the paper's
+disturbance schedule (``3 + 3 sin(t)``, 1 rad/s). See :class:`AdaptationHealth`."""
+
+
+def adaptation_rate(gamma: float, det: float) -> float:
+    """``gamma Delta^2`` [1/s]: the rate of the update law ``eta_hat' = -gamma Delta (Delta eta_hat - Y)``.
+
+    With ``Delta`` and ``Y`` held, ``eta_hat`` approaches ``Y / Delta`` like ``exp(-gamma Delta^2 t)``
+    (and ``nu' = -gamma Delta^2 nu``): the estimate follows a change of the disturbance within about
+    ``1 / (gamma Delta^2)`` seconds.
+    """
+    return gamma * det * det
+
+
+class AdaptationHealth:
+    """Adaptation-health counter of an ARGPEBO: the steps on which ``gamma Delta^2`` is below a threshold.
+
+    ``Delta = det(delta)`` decays like ``exp(2 A t)`` once the dynamic extension's excitation has passed
+    (``chi = exp(A t)``, ``A = -k_t / m``): ``gamma Delta^2`` falls like ``exp(4 A t)``, from ~1e12 1/s a
+    second after a start. Below the threshold the estimate takes longer than ``1 / threshold`` seconds to
+    follow the disturbance: the observer has stopped adapting (a restart, ``gpebo.restart_period``,
+    starts a fresh extension). The default :data:`HEALTH_THRESHOLD` (10 1/s, a time constant of 0.1 s) is a
+    decade above the paper's fastest disturbance component (1 rad/s). With the paper's drag
+    (``A = -0.0175 1/s``) the rate stays above 1e10 1/s over its 50 s; with the Hummingbird's
+    (``A = -0.447 1/s``, no restarts) it crosses 10 1/s about 15 s after the start.
+
+    A channel is counted from the step its rate first reached the threshold (``reached``): the first
+    milliseconds after a start, while ``Delta`` grows from 0, are not a loss of adaptation.
+
+    Parameters
+    ----------
+    threshold : float
+        [1/s], > 0.
+    """
+
+    def __init__(self, threshold: float = HEALTH_THRESHOLD):
+        if not threshold > 0.0:
+            raise ValueError(f"health_threshold: got {threshold!r} 1/s; allowed: > 0")
+        self.threshold = float(threshold)
+        self.reached = [False] * 6
+        self.low = [False] * 6
+        self.steps_below = [0] * 6
+        self.lowest = [math.inf] * 6  # smallest rate since reached [1/s]
+        self.count = 0  # steps counted
+        self.any_below = 0  # steps on which some channel was below
+        self.first_below: int | None = None  # index of the first such step
+
+    def update(self, rates) -> list[int]:
+        """Count one step of the six channels' ``gamma Delta^2`` (``rates``); returns the channels that
+        have just fallen below the threshold (to warn once per episode)."""
+        fallen = []
+        for i, rate in enumerate(rates):
+            rate = float(rate)
+            ok = rate >= self.threshold  # NaN (an overflowed regressor) counts as below
+            if ok:
+                self.reached[i] = True
+            if not self.reached[i]:
+                continue
+            self.lowest[i] = min(self.lowest[i], rate) if rate == rate else self.lowest[i]
+            if not ok:
+                self.steps_below[i] += 1
+                if not self.low[i]:
+                    fallen.append(i)
+            self.low[i] = not ok
+        if any(self.low):
+            self.any_below += 1
+            if self.first_below is None:
+                self.first_below = self.count
+        self.count += 1
+        return fallen
+
+    def report(self) -> dict:
+        """Threshold [1/s], steps below per channel, whether each channel reached the threshold, the lowest
+        rate since [1/s], the steps on which some channel was below and the first of them (None: never)."""
+        return {"threshold": self.threshold, "steps_below": list(self.steps_below), "reached": list(self.reached),
+                "lowest_rate": [v if math.isfinite(v) else None for v in self.lowest],
+                "steps_any_below": self.any_below, "first_below_step": self.first_below}

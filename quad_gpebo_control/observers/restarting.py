@@ -162,5 +162,10 @@ class RestartingGpebo:
         return self.slots[self.serving].delta_det
 
     @property
+    def adaptation_rates(self) -> list[float]:
+        """``gamma Delta^2`` [1/s] of the serving instance (:func:`~.gpebo.adaptation_rate`)."""
+        return self.slots[self.serving].adaptation_rates
+
+    @property
     def overflowed(self) -> list[bool]:
         return self.slots[self.serving].overflowed

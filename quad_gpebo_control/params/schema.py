@@ -286,6 +286,9 @@ class GpeboParams:
     handover: float = param(1.0, "length of the smooth blend from the old to the restarted instance "
                             "(used when restart_period > 0; 0 = switch at once)", unit="s", low=0.0,
                             read_only=True)
+    health_threshold: float = _positive("adaptation health: the observer node warns and counts the steps on which "
+                                        "gamma Delta^2 of a channel is below this (it has stopped adapting; default: "
+                                        "a decade above the paper's fastest disturbance, 1 rad/s)", 10.0, "1/s")
 
     def __post_init__(self) -> None:
         if isinstance(self.restart_period, str):

@@ -30,6 +30,12 @@ Rejected, never reaching the observer (throttled warning + counter on
 ``diagnostics``): unreadable or non-finite messages, wrong frames, stamps
 that are not a step, out-of-order poses. A repeated pose stamp that was
 already processed is answered with the cached estimate (idempotent).
+
+Adaptation health (``kind: gpebo``): after every estimate the serving ARGPEBO's ``gamma Delta^2`` per
+channel goes to :class:`~quad_gpebo_control.observers.gpebo.AdaptationHealth` (threshold
+``gpebo.health_threshold``, writable); the steps on which some channel is below it are counted
+(``adaptation_lost_steps``, diagnostics WARN), each fall below is warned, and the report carries the
+per-channel record (``adaptation_health``).
 """
 
 from __future__ import annotations
@@ -44,8 +50,9 @@ from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
+from quad_gpebo_control.observers.gpebo import AdaptationHealth
 from quad_gpebo_control.kernels.stages import ObserverStage
-from quad_gpebo_control.params import ObserverParams
+from quad_gpebo_control.params import CHANNELS, ObserverParams
 
 from . import codec, topics
 from .codec import period_ns
@@ -64,8 +71,8 @@ class ObserverNode(LoopNode):
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ObserverParams, "estimates"
     OWNED_INPUTS = (topics.POSE.name, topics.ROTOR_SPEEDS.name)
-    COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected")
-    WARN_COUNTS = ("rejected", "held_commands")
+    COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected", "adaptation_lost_steps")
+    WARN_COUNTS = ("rejected", "held_commands", "adaptation_lost_steps")
     COMMANDS_FROM_DDS = True  # False in the fused process (estimator_controller_node): its own controller's
 
     def setup(self, p: ObserverParams) -> None:
@@ -75,6 +82,8 @@ class ObserverNode(LoopNode):
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
+        # adaptation health (ARGPEBO): steps on which gamma Delta^2 of a channel is below gpebo.health_threshold
+        self.health = AdaptationHealth(p.gpebo.health_threshold) if p.kind == "gpebo" else None
         self.pns = period_ns(p.control_rate)
         self.odom_data, self.dist_data = b"", b""
         self.prev_psi: float | None = None
@@ -104,6 +113,8 @@ class ObserverNode(LoopNode):
         observer's tunable gains (:func:`~quad_gpebo_control.observers.gains_of`); another kind's gains are
         kept for the record only."""
         self.stage.observer.set_gains(*gains_of(new))
+        if self.health is not None:
+            self.health.threshold = new.gpebo.health_threshold
 
     # ------------------------------------------------------------ messages -> core
     def _on_pose(self, msg) -> None:
@@ -128,6 +139,18 @@ class ObserverNode(LoopNode):
         self.dist_data = codec.DISTURBANCE.encode(k, self.pns, est.disturbance)
         self.dist_pub.publish(self.dist_data)
         self.count_step()
+        if self.health is not None:
+            self._check_health(k)
+
+    def _check_health(self, k: int) -> None:
+        """Count (``adaptation_lost_steps``) and warn when a channel's ``gamma Delta^2`` is below the threshold."""
+        h = self.health
+        fallen = h.update(self.stage.adaptation_rates())
+        self.counts["adaptation_lost_steps"] = h.any_below
+        if fallen:
+            names = ", ".join(CHANNELS[i] for i in fallen)
+            self.get_logger().warning(f"step {k}: the ARGPEBO stopped adapting on {names}: gamma Delta^2 below "
+                                      f"gpebo.health_threshold {h.threshold:g} 1/s (set gpebo.restart_period)")
 
     def _repeat(self) -> None:  # a repeated pose: the cached estimate again
         self.odom_pub.publish(self.odom_data)
@@ -135,10 +158,15 @@ class ObserverNode(LoopNode):
 
     # ------------------------------------------------------------ diagnostics, report
     def diagnostics_message(self) -> str:
+        if self.health is not None and any(self.health.low):
+            return "ARGPEBO not adapting (gamma Delta^2 below gpebo.health_threshold): set gpebo.restart_period"
         return f"kind {self.params.kind}, last step {self.pairing.last_k}"
 
     def report_fields(self) -> dict:
-        return dict(kind=self.params.kind, timing=self.extra("timing"), last_step=self.pairing.last_k)
+        fields = dict(kind=self.params.kind, timing=self.extra("timing"), last_step=self.pairing.last_k)
+        if self.health is not None:
+            fields["adaptation_health"] = self.health.report()
+        return fields
 
 
 def main(args=None) -> int:

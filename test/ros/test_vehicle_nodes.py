@@ -121,3 +121,28 @@ def test_a_limited_controller_never_publishes_below_rotor_speed_min(ros_env, tmp
     assert len(omega) >= 1999 and omega.min() >= 600.0 and omega.max() <= 1000.0
     counts = result.reports["controller"]["counts"]
     assert counts["clamped"] == 0 and counts["saturated_steps"] > 0
+
+
+@pytest.mark.integration
+def test_the_observer_node_warns_and_counts_when_adaptation_dies(ros_env, tmp_path):
+    """Hummingbird without restarts, health_threshold 1e11 1/s: gamma Delta^2 of x, y, z peaks near 1e12 1/s
+    and falls below 1e11 about 2.2 s after the start (the 10 1/s default: 15 s); the observer node counts
+    the steps (``adaptation_lost_steps``) as the offline replay does, and reports the record."""
+    extra = tmp_path / "health.yaml"
+    extra.write_text("/**/observer:\n  ros__parameters:\n    gpebo: {restart_period: 0.0, health_threshold: 1.0e+11}\n")
+    files = [PAPER, vehicle_path("hummingbird"), extra]
+    result = launch(one_params_file(files, tmp_path), "gpebo", domain_id=ros_env.domain_id, duration=3.0,
+                    quiet=True)
+    assert result.returncode == 0, result.summary
+    report = result.reports["observer"]
+    from quad_gpebo_control.experiment import adaptation_health, scenario_for
+
+    sc = scenario_for(load_scenario(files), "gpebo")
+    offline = adaptation_health(sc, simulate(sc, 3.0))
+    assert 2.0 < offline["first_below"] < 2.5
+    assert offline["steps_any_below"] > 400
+    # the same steps, up to the last pose or two that the launch may stop before or after
+    assert abs(report["counts"]["adaptation_lost_steps"] - offline["steps_any_below"]) <= 2
+    assert report["adaptation_health"]["steps_below"][3:] == [0, 0, 0]
+    for node, ref in zip(report["adaptation_health"]["steps_below"][:3], offline["steps_below"][:3]):
+        assert abs(node - ref) <= 2
