@@ -170,7 +170,7 @@ def replay_observer(scenario: Scenario, log: RunLog, speeds=None, run: int = 0,
         est = stage.step(y, None if k == 0 else speeds[k - 1].tolist())
         out[k, :6], out[k, 6:] = est.velocity, est.disturbance
         if health is not None:
-            health.update(stage.adaptation_rates())
+            health.update(stage.adaptation_rates(), stage.lowest_rate)
     return out
 
 

@@ -274,14 +274,18 @@ def observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, obs_body, st, y, est
 def adaptation_rates(oc, st, out):
     """``gamma_i Delta_i^2`` [1/s] of the serving ARGPEBO instance into ``out[:6]``
     (:func:`quad_gpebo_control.observers.gpebo.adaptation_rate`; the health counter's input); 0 for the
-    other observer kinds."""
+    other observer kinds. Returns the smallest of the six (NaN if one is NaN)."""
     if oc[O_KIND] != GPEBO:
         for i in range(6):
             out[i] = 0.0
-        return
+        return 0.0
     base = ST_OBS + R_SLOTS
     if oc[O_RESTARTING] != 0.0:
         base = _slot(oc, int(st[ST_OBS + R_SERVING]))
+    lowest = math.inf
     for i in range(6):
         reg = base + G_REG + REG_SIZE * int(oc[O_REG_OF + i])
         out[i] = adaptation_rate(oc[O_GAMMA + i], st[reg + 14])
+        if not out[i] >= lowest:
+            lowest = out[i]
+    return lowest

@@ -66,12 +66,14 @@ class CompiledObserverStage:
         e = self._est.tolist()
         return Estimate(velocity=e[:6], disturbance=e[6:])
 
-    def adaptation_rates(self) -> list[float]:
-        """``gamma Delta^2`` [1/s] per channel of the serving ARGPEBO (0 for the other kinds): the
-        adaptation-health counter's input (:class:`~quad_gpebo_control.observers.gpebo.AdaptationHealth`)."""
-        out = np.zeros(6)
-        core.adaptation_rates(self._arrays[0], self.state, out)
-        return out.tolist()
+    def adaptation_rates(self) -> np.ndarray:
+        """``gamma Delta^2`` [1/s] per channel (6) of the serving ARGPEBO (0 for the other kinds): the
+        adaptation-health counter's input (:class:`~quad_gpebo_control.observers.gpebo.AdaptationHealth`).
+        One array, overwritten by the next call; :attr:`lowest_rate` is the smallest of them (NaN if one is)."""
+        if not hasattr(self, "_rates"):
+            self._rates = np.zeros(6)
+        self.lowest_rate = core.adaptation_rates(self._arrays[0], self.state, self._rates)
+        return self._rates
 
 
 class CompiledController:

@@ -411,23 +411,33 @@ class AdaptationHealth:
         self.reached = [False] * 6
         self.low = [False] * 6
         self.steps_below = [0] * 6
-        self.lowest = [math.inf] * 6  # smallest rate since reached [1/s]
+        self.lowest = math.inf  # smallest rate of a counted channel [1/s]
         self.count = 0  # steps counted
         self.any_below = 0  # steps on which some channel was below
         self.first_below: int | None = None  # index of the first such step
+        self._calm = False  # every channel reached, none below: the fast path
 
-    def update(self, rates) -> list[int]:
-        """Count one step of the six channels' ``gamma Delta^2`` (``rates``); returns the channels that
-        have just fallen below the threshold (to warn once per episode)."""
+    def update(self, rates, lowest: float | None = None) -> list[int]:
+        """Count one step of the six channels' ``gamma Delta^2`` (``rates``, 6; ``lowest``: their smallest,
+        if the caller has it); returns the channels that have just fallen below the threshold (to warn
+        once per episode)."""
+        if lowest is None:
+            lowest = min(float(v) for v in rates) if all(v == v for v in rates) else math.nan
+        if self._calm and lowest >= self.threshold:  # (NaN: not >=) the usual step, under a microsecond
+            if lowest < self.lowest:
+                self.lowest = lowest
+            self.count += 1
+            return []
         fallen = []
-        for i, rate in enumerate(rates):
-            rate = float(rate)
+        for i in range(6):
+            rate = float(rates[i])
             ok = rate >= self.threshold  # NaN (an overflowed regressor) counts as below
             if ok:
                 self.reached[i] = True
             if not self.reached[i]:
                 continue
-            self.lowest[i] = min(self.lowest[i], rate) if rate == rate else self.lowest[i]
+            if rate < self.lowest:
+                self.lowest = rate
             if not ok:
                 self.steps_below[i] += 1
                 if not self.low[i]:
@@ -438,11 +448,13 @@ class AdaptationHealth:
             if self.first_below is None:
                 self.first_below = self.count
         self.count += 1
+        self._calm = all(self.reached) and not any(self.low)
         return fallen
 
     def report(self) -> dict:
         """Threshold [1/s], steps below per channel, whether each channel reached the threshold, the lowest
-        rate since [1/s], the steps on which some channel was below and the first of them (None: never)."""
+        rate of a channel since it reached it [1/s], the steps on which some channel was below and the
+        first of them (None: never)."""
         return {"threshold": self.threshold, "steps_below": list(self.steps_below), "reached": list(self.reached),
-                "lowest_rate": [v if math.isfinite(v) else None for v in self.lowest],
+                "lowest_rate": self.lowest if math.isfinite(self.lowest) else None,
                 "steps_any_below": self.any_below, "first_below_step": self.first_below}

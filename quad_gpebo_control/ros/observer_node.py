@@ -145,7 +145,7 @@ class ObserverNode(LoopNode):
     def _check_health(self, k: int) -> None:
         """Count (``adaptation_lost_steps``) and warn when a channel's ``gamma Delta^2`` is below the threshold."""
         h = self.health
-        fallen = h.update(self.stage.adaptation_rates())
+        fallen = h.update(self.stage.adaptation_rates(), self.stage.lowest_rate)
         self.counts["adaptation_lost_steps"] = h.any_below
         if fallen:
             names = ", ".join(CHANNELS[i] for i in fallen)

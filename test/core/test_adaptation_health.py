@@ -37,7 +37,7 @@ def test_a_channel_is_counted_only_after_it_reached_the_threshold():
     assert h.steps_below == [0, 3, 0, 0, 2, 0]
     report = h.report()
     assert report["steps_any_below"] == 3 and report["first_below_step"] == 3
-    assert report["lowest_rate"][1] == 1.0 and report["threshold"] == 10.0
+    assert report["lowest_rate"] == 1.0 and report["threshold"] == 10.0
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan])
@@ -71,7 +71,7 @@ def test_the_compiled_stage_reports_the_readable_observers_rates(restart_period)
         stage.step(y, w)
         # Delta depends on time only (observers/gpebo.py): the readable observer needs no real inputs
         readable.update(y, [0.0] * 6, [0.0] * 6)
-        rates = stage.adaptation_rates()
+        rates = stage.adaptation_rates().tolist()
         assert rates == readable.adaptation_rates
     assert rates == [adaptation_rate(g, d) for g, d in zip(params.gamma, readable.delta_det)]
     assert min(rates) > HEALTH_THRESHOLD
