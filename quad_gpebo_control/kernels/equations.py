@@ -40,10 +40,11 @@ SHARED = (
     frames._rates_to_euler,
     model.drag_coefficients, model.coupling_coefficients, model.rotor_mix, model.channel_inputs,
     model.lumped_disturbance, model.accelerations,
-    allocation.squared_speed_demands, allocation.rotor_speed,
+    allocation.squared_speed_demands, allocation._lower, allocation._clamp, allocation._yaw_kept,
+    allocation.desaturated_squares, allocation.rotor_speeds,
     smoothing.shaping_power, cnftsm.channel_law, cnftsm.desired_attitude, command_filter.filter_step,
     command_filter.filter_acceleration,
-    gpebo.adaptation_step, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
+    gpebo.adaptation_step, gpebo.adaptation_rate, gpebo.drem_step, gpebo.lre_update, restarting.smootherstep,
 )
 """The equations the kernels and the continuous loop compile (each defined once, in its core module)."""
 

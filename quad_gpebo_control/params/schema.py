@@ -110,9 +110,9 @@ class ActuatorParams:
     mode: str = param("limited", "'limited' (default, real rotors): w in [rotor_speed_min, rotor_speed_max]; "
                       "'signed': reversible rotors, thrust = C_T w|w|, only where declared (the paper's scenario "
                       "declares it to reproduce the paper)", choices=ACTUATOR_MODES, read_only=True)
-    rotor_speed_min: float = param(0.0, "smallest rotor speed in 'limited' mode (the controller node never "
-                                   "publishes less; the allocation clips w^2 at 0)", unit="rad/s", low=0.0,
-                                   read_only=True)
+    rotor_speed_min: float = param(0.0, "smallest rotor speed in 'limited' mode (the allocation keeps every "
+                                   "rotor in [rotor_speed_min, rotor_speed_max], giving up yaw first)", unit="rad/s",
+                                   low=0.0, read_only=True)
     rotor_speed_max: float = _positive("largest rotor speed in 'limited' mode", 1000.0, "rad/s", read_only=True)
 
     def __post_init__(self) -> None:
@@ -286,6 +286,9 @@ class GpeboParams:
     handover: float = param(1.0, "length of the smooth blend from the old to the restarted instance "
                             "(used when restart_period > 0; 0 = switch at once)", unit="s", low=0.0,
                             read_only=True)
+    health_threshold: float = _positive("adaptation health: the observer node warns and counts the steps on which "
+                                        "gamma Delta^2 of a channel is below this (it has stopped adapting; default: "
+                                        "a decade above the paper's fastest disturbance, 1 rad/s)", 10.0, "1/s")
 
     def __post_init__(self) -> None:
         if isinstance(self.restart_period, str):
