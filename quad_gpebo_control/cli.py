@@ -388,12 +388,17 @@ def run_bench(args) -> int:
 
         import tempfile
 
-        from .ros.stage_bench import format_stage_costs, stage_costs
+        from .ros.stage_bench import callback_costs, format_ring_costs, format_stage_costs, ring_costs, stage_costs
 
         with tempfile.TemporaryDirectory(prefix="quad_gpebo_config_") as tmp:
             config = one_params_file(config_files(args), tmp)
             print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
             print(format_stage_costs(stage_costs(config)))
+            print("\nthe nodes' own callbacks per pose, fed in this process, no DDS delivery (CPU us, median):")
+            print(format_stage_costs(callback_costs(config)))
+            print("\na bare rclpy ring of 3 processes (raw pose bytes, reliable; the floor of rclpy + Fast DDS; "
+                  "CPU per message per process):")
+            print(format_ring_costs(ring_costs()))
             reports: dict = {}
             try:
                 for loop in args.loops:
