@@ -315,6 +315,8 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of each real-time node run (default 10)")
     parser.add_argument("--loops", nargs="+", choices=("separate", "fused"), default=["separate", "fused"],
                         help="node loops to time, side by side (default: both)")
+    parser.add_argument("--realtime-runs", type=int, default=1,
+                        help="real-time runs at each rate and loop (default 1; the targets ask for 5)")
 
 
 _WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.warm import warm; "
@@ -356,6 +358,8 @@ def run_bench(args) -> int:
     from .experiment import scenario_for
     from .simulation import simulate
 
+    if args.realtime_runs < 1:
+        raise ConfigError("--realtime-runs", f"must be at least 1, got {args.realtime_runs}")
     scenario = _load(args)
     duration = scenario.plant.duration if args.duration is None else args.duration
     c = bench_compile(args.skip_compile)
@@ -403,7 +407,7 @@ def run_bench(args) -> int:
             try:
                 for loop in args.loops:
                     reports[loop] = bench_nodes(config, duration=duration, realtime_duration=args.realtime_duration,
-                                                fused=loop == "fused")
+                                                fused=loop == "fused", realtime_runs=args.realtime_runs)
                 reports[args.loops[0]]["lockstep_recording"] = bench_recording(config, duration)
             except KeyboardInterrupt as err:  # the nodes are stopped: the node figures measured so far
                 if getattr(err, "partial", None):
@@ -429,6 +433,13 @@ def bench_recording(config, duration: float) -> dict:
     report = result.report or {}
     return {"cycles_per_s": report.get("cycles_per_s"), "latency_ms": report.get("latency_ms"),
             "bag_MB": size / 1e6, "bytes_per_s": size / duration, "returncode": result.returncode}
+
+
+def _late_percent(run: dict) -> str:
+    """One real-time run's late + missing commands in % of its steps (``x`` for a run that failed)."""
+    if "error" in run:
+        return "x"
+    return f"{(run['late'] + run['missing']) / max(1, run['steps']) * 100:.2f}"
 
 
 def print_node_bench(reports: dict, partial: bool = False) -> None:
@@ -466,6 +477,8 @@ def print_node_bench(reports: dict, partial: bool = False) -> None:
             lambda r, rt=rt: "{p99:.3f} / {max:.3f}".format(**rt(r, "lateness_ms")) if rt(r, "lateness_ms") else "-")
         row(f"real time {rate} Hz: CPU us/message per node",
             lambda r, rt=rt: ", ".join(f"{k} {v}" for k, v in rt(r, "node_cpu_us").items()))
+        row(f"real time {rate} Hz: late+missing % per run",
+            lambda r, rt=rt: " ".join(_late_percent(run) for run in rt(r, "runs")))
     width = max(len(name) for name, _ in rows) + 2
     cols = [max(len(str(v)) for _, vals in rows for v in [vals[i]]) + 2 for i in range(len(loops))]
     cols = [max(c, len(loop) + 2) for c, loop in zip(cols, loops)]

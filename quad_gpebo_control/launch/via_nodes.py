@@ -99,13 +99,13 @@ def node_cpu_us(output: list[str]) -> dict[str, str]:
 
 def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_duration: float = 10.0,
                 realtime_rates=(500.0, 1000.0), scheme: str = "gpebo", domain_id: int | None = None,
-                quiet: bool = True, executor: str | None = None, fused: bool = False) -> dict:
-    """Lockstep throughput and latency, and real-time runs at each rate (controller: :data:`RT_START`; a
-    real-time run that fails is ``{"error": ...}``, the others still run).
+                quiet: bool = True, executor: str | None = None, fused: bool = False, realtime_runs: int = 1) -> dict:
+    """Lockstep throughput and latency, and ``realtime_runs`` real-time runs at each rate (controller:
+    :data:`RT_START`; a real-time run that fails is ``{"error": ...}``, the others still run).
 
     Returns ``{"lockstep": {"cycles_per_s", "latency_ms": {p50, p99, max}, "steps", "wall_s"},
     "realtime": {"500": {"missed_deadlines", "late", "missing", "stale_ticks", "watchdog_ticks",
-    "latency_ms", "lateness_ms"}, ...}}``.
+    "latency_ms", "lateness_ms", "runs": [the same, one per run]}, ...}}`` (the top level of a rate: its first run).
     """
     node_params = {"all": {"executor": executor}} if executor else None
 
@@ -126,14 +126,17 @@ def bench_nodes(config_path: str | Path, duration: float = 50.0, *, realtime_dur
     out["lockstep"]["counts"] = {k: rep["counts"][k] for k in ("republished", "rejected")}
     out["realtime"] = {}
     for rate in realtime_rates:
-        try:
-            r = run("realtime", realtime_duration, rate)
-        except RuntimeError as err:  # (a vehicle that diverged on a starved machine): the other figures stand
-            out["realtime"][f"{rate:g}"] = {"error": str(err).splitlines()[0]}
-            continue
-        c = r["counts"]
-        out["realtime"][f"{rate:g}"] = dict(steps=r["steps"], **{k: c[k] for k in (
-            "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},
-            latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"), node_cpu_us=r["node_cpu_us"])
+        runs = []
+        for _ in range(max(1, int(realtime_runs))):
+            try:
+                r = run("realtime", realtime_duration, rate)
+            except RuntimeError as err:  # (a vehicle that diverged on a starved machine): the other figures stand
+                runs.append({"error": str(err).splitlines()[0]})
+                continue
+            c = r["counts"]
+            runs.append(dict(steps=r["steps"], **{k: c[k] for k in (
+                "missed_deadlines", "late", "missing", "stale_ticks", "out_of_order", "watchdog_ticks")},
+                latency_ms=r["latency_ms"], lateness_ms=r.get("lateness_ms"), node_cpu_us=r["node_cpu_us"]))
+        out["realtime"][f"{rate:g}"] = dict(runs[0], runs=runs)
     return out
 

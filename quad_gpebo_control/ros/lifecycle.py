@@ -20,8 +20,8 @@ from quad_gpebo_control.errors import ConfigError, DivergedError, QuadGpeboError
 from . import dds
 from .spin import catch_stop_signals, restore_signals, stop_error, stop_signal
 
-__all__ = ["run_node", "print_report", "count_publications", "log_cpu", "thread_cpu", "flush_publishers",
-           "die_with_supervisor",
+__all__ = ["run_node", "print_report", "count_publications", "fast_publish", "log_cpu", "thread_cpu",
+           "flush_publishers", "die_with_supervisor",
            "REPORT_PREFIX", "SUPERVISOR_VARIABLE"]
 
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
@@ -113,7 +113,8 @@ def print_report(report: dict, mark_stop: bool = True) -> None:
 
 
 def count_publications(node) -> dict[str, int]:
-    """Count every message ``node``'s publishers send, per resolved topic name (for the end-of-run report).
+    """Count every message ``node``'s publishers send, per resolved topic name (for the end-of-run report),
+    and give each publisher the hot path's ``publish`` (:func:`fast_publish`).
 
     The launcher compares these with what the recorder wrote: the difference is
     what the recorder missed. Costs ~0.2 us per message.
@@ -122,13 +123,44 @@ def count_publications(node) -> dict[str, int]:
     for pub in node.publishers:
         name = pub.topic_name
         counts.setdefault(name, 0)
-
-        def publish(msg, _raw=pub.publish, _name=name):
-            _raw(msg)
-            counts[_name] += 1
-
-        pub.publish = publish
+        pub.publish = fast_publish(pub, counts, name)
     return counts
+
+
+def fast_publish(pub, counts: dict[str, int], name: str) -> Callable[[Any], None]:
+    """``pub.publish`` for the loop: CDR ``bytes`` straight to rclpy's C++ publisher, and only if a reader is
+    matched (on a volatile topic; other durabilities always write); every message counted in ``counts[name]``
+    (offered on the topic, read or not).
+
+    rclpy's ``Publisher.publish`` (a ``with handle`` and type checks around ``publish_raw``) and its
+    counting wrapper cost ~3 us of Python per message; a raw sample with no matched reader on a volatile
+    topic reaches nobody, now or later, so not writing it changes nothing on the wire (a reader matched
+    later gets the samples written after it matched, as before). Message objects (diagnostics) take
+    rclpy's path. Without rclpy's private ``_Publisher__publisher`` (another rclpy), rclpy's path for all.
+    """
+    handle = getattr(pub, "_Publisher__publisher", None)
+    slow = pub.publish
+    if handle is None or not hasattr(handle, "publish_raw") or not hasattr(handle, "get_subscription_count"):
+        def publish(msg) -> None:
+            slow(msg)
+            counts[name] += 1
+        return publish
+    publish_raw, matched = handle.publish_raw, handle.get_subscription_count
+    from rclpy.qos import DurabilityPolicy
+
+    if pub.qos_profile.durability != DurabilityPolicy.VOLATILE:  # a late reader may get what is written now
+        def matched() -> bool:
+            return True
+
+    def publish(msg) -> None:
+        if type(msg) is bytes:
+            if matched():
+                publish_raw(msg)
+        else:
+            slow(msg)
+        counts[name] += 1
+
+    return publish
 
 
 def flush_publishers(node, budget: float = 0.2) -> None:

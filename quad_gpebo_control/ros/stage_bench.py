@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -157,6 +158,12 @@ def format_stage_costs(costs: dict) -> str:
 
 # ------------------------------------------------------------------ the nodes' callbacks, in this process
 
+def _low_median(seconds: list[float], blocks: int = 5) -> float:
+    """Microseconds: the lowest of the medians of ``blocks`` consecutive blocks (the least disturbed by other load)."""
+    size = max(1, len(seconds) // blocks)
+    return min(statistics.median(seconds[i:i + size]) for i in range(0, len(seconds) - size + 1, size)) * 1e6
+
+
 def _feed(node_calls, plant, command, n: int, pns: int, k0: int = 0) -> list[float]:
     """Thread CPU seconds of ``node_calls(pose_bytes)`` for ``n`` poses of ``plant`` flown by ``command()``."""
     from . import codec
@@ -172,12 +179,13 @@ def _feed(node_calls, plant, command, n: int, pns: int, k0: int = 0) -> list[flo
 
 
 def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
-    """CPU microseconds per pose (median) of the nodes' callbacks, fed in this process (module docstring).
+    """CPU us per pose of the nodes' callbacks (lowest median of 5 blocks), fed in this process (module docstring).
 
     ``{"observer callbacks": us, "controller callbacks": us, "fused callback": us, "fused callback, publish
     stubbed": us}``: the separate observer's pose and command callbacks, the separate controller's two estimate
     callbacks, the fused process's one pose callback (which does both), and that again with every ``publish``
-    a no-op. Nodes in a namespace of their own (``/stage_bench_<pid>``), never spun (their inputs never open).
+    a no-op. Nodes in a namespace of their own (``/stage_bench_<pid>``), never spun (their inputs never open), with
+    the run's publish (:func:`~.lifecycle.count_publications`; no reader is matched, so nothing is written).
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -189,6 +197,7 @@ def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
     from . import codec, dds
     from .controller_node import ControllerNode
     from .estimator_controller_node import EstimatorController
+    from .lifecycle import count_publications
     from .observer_node import ObserverNode
 
     args = ["stage_bench", "--ros-args", "--params-file", str(config), "-r", f"__ns:=/stage_bench_{os.getpid()}"]
@@ -199,8 +208,9 @@ def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
     try:
         plant = build_plant(SimpleNamespace(plant=sc.plant))
         obs, ctl = ObserverNode(), ControllerNode()
-        obs.configure(args)
-        ctl.configure(args)
+        for node in (obs, ctl):
+            node.configure(args)
+            count_publications(node)  # the publish of the run (LoopNode.start_executor)
         pns = obs.pns
         pending: list = []
 
@@ -230,25 +240,27 @@ def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
             spent_obs[-1] += time.thread_time() - start
             plant.step(omega)
             k += 1
-        out["observer callbacks"] = statistics.median(spent_obs) * 1e6
-        out["controller callbacks"] = statistics.median(spent_ctl) * 1e6
+        out["observer callbacks"] = _low_median(spent_obs)
+        out["controller callbacks"] = _low_median(spent_ctl)
         for node in (obs, ctl):
             node.destroy_node()
 
         fused = EstimatorController()
         fused.configure(args)
+        for node in (fused.observer, fused.controller):
+            count_publications(node)
         plant = build_plant(SimpleNamespace(plant=sc.plant))
         f_obs, f_ctl = fused.observer, fused.controller
 
         def fused_command():
             return codec.ROTOR_SPEEDS.decode(f_ctl.cmd_data, pns)[1]
 
-        out["fused callback"] = statistics.median(_feed(f_obs._on_pose, plant, fused_command, n, pns)) * 1e6
+        out["fused callback"] = _low_median(_feed(f_obs._on_pose, plant, fused_command, n, pns))
         publishers = [f_obs.odom_pub, f_obs.dist_pub, f_ctl.cmd_pub, f_ctl.ref_pub]
         for pub in publishers:
             pub.publish = _no_publish
-        out["fused callback, publish stubbed"] = statistics.median(
-            _feed(f_obs._on_pose, plant, fused_command, n, pns, k0=n)) * 1e6
+        out["fused callback, publish stubbed"] = _low_median(_feed(f_obs._on_pose, plant, fused_command, n, pns,
+                                                                   k0=n))
         fused.destroy_node()
     finally:
         rclpy.try_shutdown()
@@ -270,8 +282,10 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
     from . import codec, dds
     from .lifecycle import thread_cpu
     from .qos import loop_qos, publisher_qos
+    from .spin import catch_stop_signals, running
 
     dds.apply_dds_defaults()
+    catch_stop_signals()  # SIGINT / SIGTERM end the ring between messages; the context then goes cleanly
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(f"ring_{role}")
@@ -285,7 +299,8 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
 
         sub = node.create_subscription(PoseStamped, f"ring/r{role}", forward, loop_qos(1000), raw=True)
         deadline = time.monotonic() + 20
-        while (pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1) and time.monotonic() < deadline:
+        while ((pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1) and time.monotonic() < deadline
+               and running()):
             time.sleep(0.01)
         time.sleep(0.5)  # every member matched both ways
         start, cpu, threads = time.monotonic(), time.process_time(), thread_cpu()
@@ -297,7 +312,7 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
 
             wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
             handle = sub.handle
-            while seen[0] < n and time.monotonic() < give_up:
+            while seen[0] < n and time.monotonic() < give_up and running():
                 wait_set.clear_entities()
                 wait_set.add_subscription(handle)
                 wait_set.wait(100_000_000)
@@ -308,7 +323,7 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
 
             ex = make_executor(executor)
             ex.add_node(node)
-            while seen[0] < n and time.monotonic() < give_up:
+            while seen[0] < n and time.monotonic() < give_up and running():
                 spin_for(ex, 0.05)
         wall, cpu = time.monotonic() - start, time.process_time() - cpu
         after = thread_cpu()
@@ -348,9 +363,14 @@ def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain
                     if proc.returncode != 0:
                         raise RuntimeError(f"ring member failed ({executor}): {stderr.strip().splitlines()[-1:]}")
                     members.append(json.loads(stdout.strip().splitlines()[-1]))
-            finally:
+            finally:  # (interrupted) each member stops on SIGINT and removes its shared memory; else it is killed
                 for proc in procs:
                     if proc.poll() is None:
+                        proc.send_signal(signal.SIGINT)
+                for proc in procs:
+                    try:
+                        proc.wait(timeout=5)
+                    except subprocess.TimeoutExpired:
                         proc.kill()
                         proc.wait()
             kinds = sorted({k for m in members for k in m["threads_us"]})

@@ -97,7 +97,8 @@ def _wait_for(proc: subprocess.Popen, ready, timeout: float = 90.0) -> dict[int,
 def _nodes_up(count: int):
     """``count`` node processes, each with its DDS participant (it owns shared-memory segments)."""
     def ready(tree: dict[int, str]) -> bool:
-        nodes = [pid for pid, cmd in tree.items() if NODE_MARK in cmd or "bag.recorder_node" in cmd]
+        nodes = [pid for pid, cmd in tree.items()
+                 if (NODE_MARK in cmd and "stage_bench" not in cmd) or "bag.recorder_node" in cmd]  # (bench's ring)
         return len(nodes) >= count and all(shm.owned_segments(pid) for pid in nodes)
     return ready
 
