@@ -310,19 +310,22 @@ class Template:
 
     def _encoder(self):
         """``encode(sec, nanosec, *groups) -> bytes``: the message bytes for a stamp and the value groups in
-        slot order (after the stamp); written out for up to two groups (the nodes' hot path)."""
-        data, (s_off, s_st), rest = self.data, self._stamp, self._rest
+        slot order (after the stamp); written out for up to two groups (the nodes' hot path).
+
+        The numbers are packed into one buffer kept by the template (only the slots change: the constant
+        bytes stay as serialised), so a message costs one ``bytes`` copy and no other allocation; an encoder
+        is therefore not for concurrent use by several threads (the nodes encode in their one callback thread).
+        """
+        buf, (s_off, s_st), rest = bytearray(self.data), self._stamp, self._rest
         stamp = s_st.pack_into
         if len(rest) == 0:
             def encode(sec: int, nanosec: int) -> bytes:
-                buf = bytearray(data)
                 stamp(buf, s_off, sec, nanosec)
                 return bytes(buf)
         elif len(rest) == 1:
             (o0, p0), = [(o, st.pack_into) for o, st in rest]
 
             def encode(sec: int, nanosec: int, g0: Sequence[float]) -> bytes:
-                buf = bytearray(data)
                 stamp(buf, s_off, sec, nanosec)
                 p0(buf, o0, *g0)
                 return bytes(buf)
@@ -330,14 +333,12 @@ class Template:
             (o0, p0), (o1, p1) = [(o, st.pack_into) for o, st in rest]
 
             def encode(sec: int, nanosec: int, g0: Sequence[float], g1: Sequence[float]) -> bytes:
-                buf = bytearray(data)
                 stamp(buf, s_off, sec, nanosec)
                 p0(buf, o0, *g0)
                 p1(buf, o1, *g1)
                 return bytes(buf)
         else:
             def encode(sec: int, nanosec: int, *groups: Sequence[float]) -> bytes:
-                buf = bytearray(data)
                 stamp(buf, s_off, sec, nanosec)
                 for (off, st), values in zip(rest, groups):
                     st.pack_into(buf, off, *values)
