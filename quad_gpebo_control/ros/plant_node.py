@@ -33,7 +33,7 @@ from .codec import period_ns
 from .lifecycle import REPORT_PREFIX, print_report
 from .loop_node import LoopNode
 from .qos import PUBLISHER_DEPTH, clock_qos, loop_qos, publisher_qos
-from .spin import Spinner, running, stop_signal
+from .spin import Spinner, running, stop_signal, tight_timer_slack
 from .viz import plant_views
 
 NODE_NAME = "plant"
@@ -145,6 +145,8 @@ class PlantNode(LoopNode):
     def run(self) -> int:
         loop = self.loop
         loop.spinner = Spinner(self.start_executor())
+        if not self.lockstep:
+            tight_timer_slack()  # the ticks' waits end at their deadline, not up to 50 us later
         if loop.wait_for_graph(self._graph_ready):
             loop.run()
         if not running():

@@ -15,7 +15,7 @@ from typing import Callable
 from quad_gpebo_control.params import EXECUTORS
 
 __all__ = ["EXECUTORS", "STOP_POLL", "make_executor", "spin_for", "spin_until", "Spinner", "running", "signal_count",
-           "stop_signal", "stop_error", "fail", "catch_stop_signals", "restore_signals"]
+           "stop_signal", "stop_error", "fail", "catch_stop_signals", "restore_signals", "tight_timer_slack"]
 
 STOP_POLL = 0.1  # s: the longest a spin slice lasts, i.e. how late a node notices SIGINT / SIGTERM when idle
 
@@ -101,6 +101,29 @@ class Spinner:
     @staticmethod
     def running() -> bool:
         return running()
+
+
+_PR_SET_TIMERSLACK = 29  # <linux/prctl.h>
+
+
+def tight_timer_slack(ns: int = 1000) -> bool:
+    """Let this thread's timed waits end within ``ns`` of their deadline (Linux ``PR_SET_TIMERSLACK``).
+
+    The kernel may defer a normal thread's timed wake-up by its timer slack, 50 us by default, to batch
+    wake-ups; the plant's real-time ticks wait in the executor until an absolute deadline, so that slack was
+    lateness on every tick. (Threads of a real-time policy, e.g. under ``chrt -f``, have no slack anyway.)
+    True when set; False off Linux or if refused.
+    """
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, int(ns), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 _STOP: dict = {"signal": 0, "count": 0, "error": None}
