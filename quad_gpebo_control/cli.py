@@ -398,7 +398,8 @@ def run_bench(args) -> int:
             config = one_params_file(config_files(args), tmp)
             print("\none loop message, stage by stage, in this process (rclpy, loopback DDS; us):")
             print(format_stage_costs(stage_costs(config)))
-            print("\nthe nodes' own callbacks per pose, fed in this process, no DDS delivery (CPU us, median):")
+            print("\nthe nodes' own callbacks per pose, fed in this process, no DDS delivery (CPU us, lowest "
+                  "median of 5 blocks):")
             print(format_stage_costs(callback_costs(config)))
             print("\na bare rclpy ring of 3 processes (raw pose bytes, reliable; the floor of rclpy + Fast DDS; "
                   "CPU per message per process):")
@@ -479,6 +480,9 @@ def print_node_bench(reports: dict, partial: bool = False) -> None:
             lambda r, rt=rt: ", ".join(f"{k} {v}" for k, v in rt(r, "node_cpu_us").items()))
         row(f"real time {rate} Hz: late+missing % per run",
             lambda r, rt=rt: " ".join(_late_percent(run) for run in rt(r, "runs")))
+        row(f"real time {rate} Hz: pose->command p99 ms per run",
+            lambda r, rt=rt: " ".join("x" if "error" in run else f"{run['latency_ms']['p99']:.2f}"
+                                      for run in rt(r, "runs")))
     width = max(len(name) for name, _ in rows) + 2
     cols = [max(len(str(v)) for _, vals in rows for v in [vals[i]]) + 2 for i in range(len(loops))]
     cols = [max(c, len(loop) + 2) for c, loop in zip(cols, loops)]

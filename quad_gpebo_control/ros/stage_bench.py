@@ -188,6 +188,7 @@ def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
     the run's publish (:func:`~.lifecycle.count_publications`; no reader is matched, so nothing is written).
     """
     import rclpy
+    from rclpy.logging import LoggingSeverity, set_logger_level
     from rclpy.signals import SignalHandlerOptions
 
     from quad_gpebo_control.params import load_scenario
@@ -200,10 +201,13 @@ def callback_costs(config: str | Path, *, n: int = 2000) -> dict:
     from .lifecycle import count_publications
     from .observer_node import ObserverNode
 
-    args = ["stage_bench", "--ros-args", "--params-file", str(config), "-r", f"__ns:=/stage_bench_{os.getpid()}"]
+    namespace = f"stage_bench_{os.getpid()}"
+    args = ["stage_bench", "--ros-args", "--params-file", str(config), "-r", f"__ns:=/{namespace}"]
     sc = load_scenario(config)
     dds.apply_dds_defaults()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for name in ("observer", "controller"):  # (their "ready" lines would land in the bench's table)
+        set_logger_level(f"{namespace}.{name}", LoggingSeverity.WARN)
     out: dict[str, float] = {}
     try:
         plant = build_plant(SimpleNamespace(plant=sc.plant))
