@@ -26,8 +26,13 @@ State of the ODE (one run)
     ``x2_hat = w_f (x1 - z)``, ``z(0) = x1(0)``, with ``w_f = 2 control_rate``
     (see below).
 
-``b`` is the known channel input from the *current* rotor speeds and the
-measured angles (observer's nominal model).
+* motors (8): the plant's rotors ``w' = (w_cmd - w) / tau_m`` (:func:`~quad_gpebo_control.model.motor_rate`,
+  ``tau_m`` = the plant's ``model.motor_time_constant``, from the hover speed) and the observer's motor model
+  of the same commands (its own ``tau_m``, ``observer.rotor_speeds: modelled``), integrated with the rest;
+  with ``tau_m = 0`` a branch skips them (instant rotors, derivative 0).
+
+``b`` is the known channel input from the *current* rotor speeds (``observer.rotor_speeds``: the command, the
+observer's motor model of it, or the plant's motors) and the measured angles (observer's nominal model).
 
 The update law ``eta_hat' = -gamma Delta (Delta eta_hat - Y)``,
 ``nu' = -gamma Delta^2 nu`` is stiff (``gamma Delta^2`` reaches ~1e12 1/s), so,
@@ -85,7 +90,8 @@ from .control.trajectories import make_trajectory
 from .frames import attitude_trig
 from .kernels import equations  # noqa: F401  (the core's equations, compiled: before the kernels below compile)
 from .kernels.libm import bind_math
-from .model import accelerations, channel_inputs, coupling_coefficients, drag_coefficients, rotor_mix
+from .errors import ConfigError
+from .model import accelerations, channel_inputs, coupling_coefficients, drag_coefficients, motor_rate, rotor_mix
 from .numerics import clip
 from .observers import OBSERVER_CODES
 from .observers.gpebo import adaptation_step
@@ -97,6 +103,7 @@ __all__ = ["simulate_continuous"]
 
 _GPEBO, _ESO = OBSERVER_CODES["gpebo"], OBSERVER_CODES["eso"]  # (the third, "none": the dirty derivative)
 _NSTATE = {OBSERVER_CODES["none"]: 1, _ESO: 3, _GPEBO: 17}  # observer ODE states per channel
+_SOURCES = {"command": 0.0, "modelled": 1.0, "measured": 2.0}  # observer.rotor_speeds
 
 
 # ------------------------------------------------------------------ the core's equations, on packed arrays
@@ -274,8 +281,9 @@ def _work_arrays():
 
 @njit(cache=True)
 def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf,
-                hold, w_held, c_held, filt_ode, out):
-    """Right-hand side of the whole loop at stage time index ``t_idx`` (half steps)."""
+                hold, w_held, c_held, filt_ode, source, out):
+    """Right-hand side of the whole loop at stage time index ``t_idx`` (half steps); ``source``: the observer's
+    rotor speeds (0 command, 1 modelled, 2 measured); the motors are the last 8 states."""
     u, w, r6, r6b, vel, dist, surf = _work_arrays()
     filt = x[12:16]
     if hold:
@@ -289,7 +297,16 @@ def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, p
     if ctrl[4] > 0.0:
         for k in range(4):
             wlim[k] = clip(w[k], 0.0, ctrl[5])
-    _plant_derivative(x, _mixer(wlim, pbody), ext[t_idx], pbody, out)
+    mo = len(x) - 8  # the motors: plant (4), the observer's model (4)
+    wplant = wlim
+    if pbody[10] > 0.0:
+        wplant = x[mo:mo + 4].copy()
+        for k in range(4):
+            out[mo + k] = motor_rate(x[mo + k], wlim[k], pbody[10])
+    else:
+        for k in range(4):
+            out[mo + k] = 0.0
+    _plant_derivative(x, _mixer(wplant, pbody), ext[t_idx], pbody, out)
     wn, zeta = ctrl[2], ctrl[3]
     if filt_ode:
         w2, zw = wn * wn, 2.0 * zeta * wn
@@ -300,13 +317,23 @@ def _derivative(t_idx, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, p
     else:
         for k in range(12, 16):
             out[k] = 0.0
-    b = _channel_inputs(_mixer(w, obody), x[3], x[4], x[5], obody)
+    wobs = w
+    if source == 2.0:
+        wobs = wplant
+    elif source == 1.0 and obody[10] > 0.0:
+        wobs = x[mo + 4:mo + 8].copy()
+        for k in range(4):
+            out[mo + 4 + k] = motor_rate(x[mo + 4 + k], w[k], obody[10])
+    if not (source == 1.0 and obody[10] > 0.0):
+        for k in range(4):
+            out[mo + 4 + k] = 0.0
+    b = _channel_inputs(_mixer(wobs, obody), x[3], x[4], x[5], obody)
     _observer_derivative(kind, x, off, b, _drag(obody), obs, out)
 
 
 @njit(cache=True)
 def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, obs, gamma, rho, wf, hold,
-         fmap, use_fmap, start_attitude):
+         fmap, use_fmap, start_attitude, source):
     """The loop; returns the series at the control samples (every ``every`` steps)."""
     n_rec = n_steps // every
     states = np.empty((n_rec, 12))
@@ -376,19 +403,19 @@ def _run(n_steps, every, h, x0, kind, cg, cbody, ctrl, ref, ext, pbody, obody, o
                 surfs[rec] = surf
         filt_ode = not use_fmap
         _derivative(j, x, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
-                    c_held, filt_ode, k1)
+                    c_held, filt_ode, source, k1)
         for m in range(n):
             xs[m] = x[m] + 0.5 * h * k1[m]
         _derivative(j + 1, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
-                    c_held, filt_ode, k2)
+                    c_held, filt_ode, source, k2)
         for m in range(n):
             xs[m] = x[m] + 0.5 * h * k2[m]
         _derivative(j + 1, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
-                    c_held, filt_ode, k3)
+                    c_held, filt_ode, source, k3)
         for m in range(n):
             xs[m] = x[m] + h * k3[m]
         _derivative(j + 2, xs, eta_hat, gain, kind, off, cg, cbody, ctrl, ref, ext, pbody, obody, obs, wf, hold, w,
-                    c_held, filt_ode, k4)
+                    c_held, filt_ode, source, k4)
         for m in range(n):
             x[m] = x[m] + (h / 6.0) * (k1[m] + 2.0 * (k2[m] + k3[m]) + k4[m])
         if kind == _GPEBO:  # the update law, by its exact step (module docstring)
@@ -419,7 +446,8 @@ def _gains(loop: SlidingModeLoop) -> np.ndarray:
 
 def _body(p) -> np.ndarray:
     b = RigidBody.from_params(p)
-    return np.array([b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m], dtype=float)
+    return np.array([b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m,
+                     b.motor_time_constant], dtype=float)
 
 
 def simulate_continuous(scenario, duration: float | None = None, *, hold: bool = False,
@@ -454,8 +482,19 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
     else:
         obs = np.array([wf])
         gamma, rho = np.zeros(6), 0.5
-    x0 = np.zeros(16 + 6 * _NSTATE[kind])
+    h_min = h / 2.785  # RK4's stability limit on the motor's real pole -1/tau_m
+    for where, model in (("plant", p.model), ("observer", o.model)):
+        if 0.0 < model.motor_time_constant < h_min:
+            raise ConfigError("model.motor_time_constant", f"got {model.motor_time_constant!r} s ({where}): the "
+                              f"continuous loop integrates the motors by RK4 of step {h:g} s; allowed: 0 or "
+                              f">= {h_min:.3g} s (the sampled loop steps them exactly)")
+    x0 = np.zeros(16 + 6 * _NSTATE[kind] + 8)
     x0[:12] = p.initial_state
+    if p.model.motor_time_constant > 0.0:  # the plant's motors start at hover (quad_sim.plant.Plant)
+        hover = RigidBody.from_params(p.model).hover_speed()
+        x0[-8:-4] = clip(hover, 0.0, p.actuator.rotor_speed_max) if p.actuator.mode == "limited" else hover
+    if o.model.motor_time_constant > 0.0:
+        x0[-4:] = RigidBody.from_params(o.model).hover_speed()
     y0 = x0[:6].copy()
     off = 16
     for i in range(6):
@@ -477,7 +516,7 @@ def simulate_continuous(scenario, duration: float | None = None, *, hold: bool =
         fmap = np.zeros((2, 4))
     series = _run(n_steps, every, h, x0, kind, cg, _body(c.model), ctrl, ref, ext, _body(p.model), _body(o.model),
                   obs, gamma, rho, wf, bool(hold or filter_map is not None), fmap, filter_map is not None,
-                  c.command_filter.start == "attitude")
+                  c.command_filter.start == "attitude", _SOURCES[o.rotor_speeds])
     states, refs, rates, vels, dists, us, ws, surfs = series
     t = np.arange(len(states)) / rate
     body = RigidBody.from_params(p.model)

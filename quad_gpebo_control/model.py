@@ -16,7 +16,18 @@ Attitude loop::
     theta'' = (U3 + (I_z - I_x) phi' psi')   / I_y - k_c l / I_y theta' + tau_dtheta
     psi''   = (U4 + (I_x - I_y) phi' theta') / I_z - k_c / I_z psi'     + tau_dpsi
 
-F_d and tau_d enter as accelerations, exactly as printed. Rotor mixing
+F_d and tau_d enter as accelerations, exactly as printed.
+
+Motors (not in the paper, whose rotors are instant): each rotor speed follows its command
+``w_cmd`` through a first-order lag of time constant ``tau_m`` (``model.motor_time_constant``)::
+
+    w_i' = (w_cmd,i - w_i) / tau_m
+
+With the command held over a step of length ``h`` (zero-order hold) its exact solution is
+:func:`motor_step`, ``w(t + s) = w_cmd + (w(t) - w_cmd) exp(-s / tau_m)`` (:func:`motor_decay`);
+``tau_m = 0`` is the paper's instant rotors, ``w = w_cmd``, by an explicit branch.
+
+Rotor mixing
 (:func:`mixer`) maps rotor speeds w_i to U1..U4 with thrust ``C_T w|w|``:
 for non-negative speeds this is the paper's ``C_T w^2``; negative speeds
 model reversible propellers (see :mod:`quad_gpebo_control.control.allocation`).
@@ -35,8 +46,9 @@ from functools import cached_property
 from .frames import thrust_axis
 from .numerics import Value, cos, sin
 
-__all__ = ["RigidBody", "mixer", "rotor_mix", "drag_coefficients", "coupling_coefficients", "channel_inputs",
-           "lumped_disturbance", "accelerations", "SQRT2_2"]
+__all__ = ["RigidBody", "mixer", "rotor_mix", "motor_decay", "motor_rate", "motor_step", "hover_speed",
+           "drag_coefficients", "coupling_coefficients", "channel_inputs", "lumped_disturbance", "accelerations",
+           "SQRT2_2"]
 
 SQRT2_2 = math.sqrt(2.0) / 2.0
 
@@ -59,12 +71,14 @@ class RigidBody:
     k_c: Value
     c_t: Value
     c_m: Value
+    motor_time_constant: float = 0.0  # tau_m [s]; 0: instant rotors (the paper)
 
     @classmethod
     def from_params(cls, p) -> "RigidBody":
         """From a ModelParams (or any object with its fields; ``inertia`` is (I_x, I_y, I_z))."""
         ix, iy, iz = p.inertia
-        return cls(p.mass, p.gravity, ix, iy, iz, p.arm_length, p.k_t, p.k_c, p.c_t, p.c_m)
+        return cls(p.mass, p.gravity, ix, iy, iz, p.arm_length, p.k_t, p.k_c, p.c_t, p.c_m,
+                   float(getattr(p, "motor_time_constant", 0.0)))
 
     @cached_property
     def drag(self) -> tuple[Value, ...]:
@@ -101,8 +115,8 @@ class RigidBody:
                                                     self.coupling, self.gravity, external)]
 
     def hover_speed(self) -> Value:
-        """Rotor speed that holds the vehicle still: ``4 C_T w^2 = m g``."""
-        return (self.mass * self.gravity / (4.0 * self.c_t)) ** 0.5
+        """Rotor speed that holds the vehicle still (:func:`hover_speed`)."""
+        return hover_speed(self.mass, self.gravity, self.c_t)
 
 
 def drag_coefficients(mass: Value, ix: Value, iy: Value, iz: Value, arm_length: Value, k_t: Value,
@@ -175,3 +189,34 @@ def rotor_mix(w1: Value, w2: Value, w3: Value, w4: Value, arm_length: Value, c_t
 def mixer(omega, body: RigidBody) -> list[Value]:
     """Rotor speeds w (4) [rad/s] -> U = [U1, U2, U3, U4] (:func:`rotor_mix`)."""
     return list(rotor_mix(omega[0], omega[1], omega[2], omega[3], body.arm_length, body.c_t, body.c_m))
+
+
+def hover_speed(mass: Value, gravity: Value, c_t: Value) -> Value:
+    """Rotor speed that holds the vehicle still: ``4 C_T w^2 = m g``, ``w = (m g / (4 C_T))^(1/2)``."""
+    return (mass * gravity / (4.0 * c_t)) ** 0.5
+
+
+def motor_decay(h: float, tau_m: float) -> float:
+    """``exp(-h / tau_m)``: what is left after ``h`` seconds of a rotor speed's distance to its command.
+
+    ``tau_m = 0`` (instant rotors) gives 0 by an explicit branch (no division).
+    """
+    if tau_m == 0.0:
+        return 0.0
+    return math.exp(-h / tau_m)
+
+
+def motor_rate(w: Value, w_cmd: Value, tau_m: float) -> Value:
+    """``w' = (w_cmd - w) / tau_m``, the motor model itself (for a loop that integrates it with the body, as the
+    continuous loop does); ``tau_m > 0`` (the caller branches on instant rotors)."""
+    return (w_cmd - w) / tau_m
+
+
+def motor_step(w: Value, w_cmd: Value, decay: float) -> Value:
+    """The motor ``w' = (w_cmd - w) / tau_m`` stepped exactly over ``h`` with ``w_cmd`` held (module docstring).
+
+    ``w(t + h) = w_cmd + (w(t) - w_cmd) decay``, ``decay`` = :func:`motor_decay` ``(h, tau_m)``. The exact
+    zero-order-hold step for any ``h / tau_m`` (RK4 of the same ODE is unstable beyond ``h / tau_m = 2.79``),
+    and equal to ``w_cmd`` for ``decay = 0``. Operators only: floats, (B,) arrays, and compiled by the kernels.
+    """
+    return w_cmd + (w - w_cmd) * decay

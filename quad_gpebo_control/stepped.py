@@ -14,8 +14,9 @@ back). For the paper's own plant this loop gives :func:`~.simulation.simulate`'s
 numbers bit for bit (tested), so a run here is what the nodes would fly.
 
 At ``t_k = k h``: the pose ``y_k`` is read, the observer steps with the rotor
-speeds held over ``[t_{k-1}, t_k]`` (``observer.rotor_speeds: measured``: the
-plant's ``rotor_speeds``, what its motors report at ``t_k``), the controller
+speeds over ``[t_{k-1}, t_k]`` (``observer.rotor_speeds``: ``command`` the command held,
+``modelled`` the observer's motor model of it, ``measured`` the plant's ``rotor_speeds``,
+what its motors report at ``t_k``: the topic ``rotor_speeds/measured`` of the nodes), the controller
 computes ``w_k``, the log
 records the state, the true lumped disturbance and the outputs at ``t_k``, and
 the plant holds ``w_k`` over ``[t_k, t_{k+1}]``.
@@ -67,22 +68,21 @@ def simulate_stepped(scenario: Scenario, duration: float | None = None, plant=No
     rate = scenario.plant.control_rate
     steps = int(round((scenario.plant.duration if duration is None else duration) * rate))
     obs_body = RigidBody.from_params(scenario.observer.model)
-    stage = ObserverStage(make_observer(scenario.observer, obs_body.drag), obs_body)
+    stage = ObserverStage(make_observer(scenario.observer, obs_body.drag), obs_body, scenario.observer.rotor_speeds)
     controller = CompiledController(scenario.controller, RigidBody.from_params(scenario.controller.model))
     rec = np.zeros((steps, 1, sum(width for _, width in REC_FIELDS)))
-    measured = scenario.observer.rotor_speeds == "measured"  # the rotors' own speeds at t_k (motor dynamics)
     omega_prev, obs_yaw, ctl_yaw = None, None, None
     for k in range(steps):
         y = pose_as_read(plant.pose(), obs_yaw)
         obs_yaw = y[5]
-        est = stage.step(y, omega_prev)
+        est = stage.step(y, omega_prev, plant.rotor_speeds)
         yc, vel = odometry_as_read(y, est.velocity, ctl_yaw)
         ctl_yaw = yc[5]
         out = controller.update(k / rate, yc, Estimate(velocity=vel, disturbance=list(est.disturbance)))
         rec[k, 0] = [*plant.state, *plant.lumped_disturbance(), *est.velocity, *est.disturbance, *out.reference,
                      *out.reference_rate, *out.u, *out.omega, *out.surface]
         plant.step(out.omega)  # raises DivergedError when the state leaves the float range
-        omega_prev = plant.rotor_speeds if measured else out.omega
+        omega_prev = out.omega
         if progress is not None and (k + 1) % 1000 == 0:
             progress(1000)
     series, col = {}, 0

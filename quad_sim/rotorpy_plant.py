@@ -16,7 +16,9 @@ The vehicle (:func:`quad_params`)
     rotor positions and spin directions are *our* rotors 1..4 (:func:`rotor_layout`,
     read off the mixer), so RotorPy's rotor i is our ``rotor_i`` and no
     reordering is needed; RotorPy's own coefficients (drag, rotor drag,
-    inflow, lift, flapping, motor time constant) from ``plant.rotorpy``.
+    inflow, lift, flapping) from ``plant.rotorpy``; the motor time constant ``tau_m`` is
+    ``model.motor_time_constant``, the one our own plant and the observers use (> 0 here: RotorPy has no
+    instant rotors).
     RotorPy's gravity is set to ``model.gravity``.
 
 The disturbances
@@ -92,6 +94,9 @@ def quad_params(plant) -> dict:
     if plant.actuator.mode != "limited":
         raise ConfigError("actuator.mode", f"got {plant.actuator.mode!r}: RotorPy's rotors cannot reverse; "
                           "allowed with plant.backend 'rotorpy': 'limited'")
+    if plant.model.motor_time_constant <= 0.0:
+        raise ConfigError("model.motor_time_constant", f"got {plant.model.motor_time_constant!r} s: RotorPy's "
+                          "motors divide by tau_m (no instant rotors); allowed with plant.backend 'rotorpy': > 0")
     m, r = plant.model, plant.rotorpy
     pos, direction = rotor_layout(RigidBody.from_params(m))
     ix, iy, iz = m.inertia
@@ -101,7 +106,7 @@ def quad_params(plant) -> dict:
         "rotor_directions": direction, "rI": np.zeros(3),
         "c_Dx": r.c_d[0], "c_Dy": r.c_d[1], "c_Dz": r.c_d[2],
         "k_eta": m.c_t, "k_m": m.c_m, "k_d": r.k_d, "k_z": r.k_z, "k_h": r.k_h, "k_flap": r.k_flap,
-        "tau_m": r.motor_time_constant, "rotor_speed_min": plant.actuator.rotor_speed_min,
+        "tau_m": m.motor_time_constant, "rotor_speed_min": plant.actuator.rotor_speed_min,
         "rotor_speed_max": plant.actuator.rotor_speed_max,
         "motor_noise_std": 0.0,
     }

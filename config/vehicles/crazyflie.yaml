@@ -22,6 +22,7 @@
       k_c: 0.0                  # no rotational damping in RotorPy ('k_flap' 0) [N m/(rad/s)]
       c_t: 2.3e-8               # 'k_eta' [N/(rad/s)^2]
       c_m: 7.8e-10              # 'k_m' [N m/(rad/s)^2]
+      motor_time_constant: 0.072  # 'tau_m' [s]
     actuator:
       mode: limited             # one-directional rotors (RotorPy clips speeds at rotor_speed_min)
       rotor_speed_min: 0.0      # 'rotor_speed_min' [rad/s]
@@ -29,8 +30,6 @@
     rotors:
       # RotorPy's numbering and spin directions, as hummingbird.yaml: r1..r4 = the paper's 2, 4, 1, 3.
       order: [2, 4, 1, 3]
-    # Motor time constant 'tau_m' 0.072 s: used by plant.backend rotorpy (below); our own plant's rotors are
-    # instant until the motor model.
 
 /**/plant:
   ros__parameters:
@@ -40,7 +39,6 @@
       k_z: 7.553e-7             # 'k_z' induced inflow [kg/rad]
       k_h: 0.0                  # 'k_h' [kg/m]
       k_flap: 0.0               # 'k_flap' [kg m/rad]
-      motor_time_constant: 0.072  # 'tau_m' [s]
     disturbance:
       # The paper's schedule scaled to this vehicle's authority (params/vehicles.py disturbance_gains):
       # collective headroom at hover 9.36 m/s^2 -> force gain 0.49 * 9.36 / 6 = 0.7607; torque headroom

@@ -27,6 +27,7 @@
       k_c: 0.0                  # RotorPy has no rotational damping ('k_flap' 0) [N m/(rad/s)]
       c_t: 5.57e-6              # 'k_eta' [N/(rad/s)^2]
       c_m: 1.36e-7              # 'k_m' [N m/(rad/s)^2]
+      motor_time_constant: 0.005  # 'tau_m' [s] (RotorPy 3.0.0's 'motor_noise_std' is 0)
     actuator:
       mode: limited             # one-directional rotors
       rotor_speed_min: 0.0      # 'rotor_speed_min' [rad/s]
@@ -37,8 +38,6 @@
       # the paper's rotors 2, 4, 1, 3 with the paper's spin directions. So the topic's rotor_1..rotor_4
       # are RotorPy's r1..r4 and a bridge maps rotor_i to RotorPy's rotor i.
       order: [2, 4, 1, 3]
-    # Motor time constant 'tau_m' 0.005 s: used by plant.backend rotorpy (below); our own plant's rotors are
-    # instant until the motor model. RotorPy 3.0.0's 'motor_noise_std' is 0.
 
 /**/plant:
   ros__parameters:
@@ -48,7 +47,6 @@
       k_z: 2.32e-4              # 'k_z' induced inflow [kg/rad]
       k_h: 3.39e-3              # 'k_h' translational lift [kg/m]
       k_flap: 0.0               # 'k_flap' flapping moment [kg m/rad]
-      motor_time_constant: 0.005  # 'tau_m' [s]
     disturbance:
       # The paper's schedule scaled to this vehicle's authority (params/vehicles.py disturbance_gains:
       # min(1, 0.49 headroom / peak)): headroom at hover 90.5 m/s^2 collective, 162 / 160 / 17.0 rad/s^2

@@ -6,7 +6,7 @@
 # A vehicle file is a ROS 2 params file layered over a scenario (config/paper.yaml): a later file wins
 # (docs/vehicles.md). Every key sits in the section config/paper.yaml has it in.
 #
-# Numbers no code uses yet (marked NOT USED): they wait for the motor model (issue 18 item 2).
+# Every number here is used.
 
 /**:
   ros__parameters:
@@ -19,6 +19,7 @@
       k_c: 0.011                # rotational drag [N m/(rad/s)]
       c_t: 1.105e-5             # C_T [N/(rad/s)^2]
       c_m: 1.779e-7             # C_m [N m/(rad/s)^2]
+      motor_time_constant: 0.0  # the paper's rotors are instant [s]
     actuator:
       # The paper's torques need negative squared speeds (control/allocation.py): reversible rotors,
       # declared here as the fail-safe default is 'limited'.
@@ -30,4 +31,3 @@
       # clockwise seen from above, 3, 4 counter-clockwise (U4 = C_m (w1^2 + w2^2 - w3^2 - w4^2) > 0 turns
       # the vehicle counter-clockwise). On the topic as numbered here.
       order: [1, 2, 3, 4]
-    # NOT USED: motor time constant: the paper's rotors are instant (0 s).

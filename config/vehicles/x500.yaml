@@ -23,6 +23,9 @@
       k_c: 0.0                  # no rotational damping in the SDF (<velocity_decay/> empty) [N m/(rad/s)]
       c_t: 8.54858e-6           # 'motorConstant' [N/(rad/s)^2]
       c_m: 1.36777e-7           # 'momentConstant' 0.016 m x motorConstant [N m/(rad/s)^2]
+      # 'timeConstantUp' 0.0125 s, 'timeConstantDown' 0.025 s: our motor model has one time constant, the
+      # mean of the two [s]
+      motor_time_constant: 0.01875
     actuator:
       mode: limited             # one-directional rotors (the SDF clamps at maxRotVelocity)
       rotor_speed_min: 0.0      # the SDF sets no minimum (PX4's idle speed is a PX4 parameter) [rad/s]
@@ -32,8 +35,6 @@
       # back-left, front-left, back-right, 'turningDirection' ccw, ccw, cw, cw: the paper's rotors 4, 3, 2, 1
       # with the paper's spin directions. The topic's rotor_1..rotor_4 are PX4's motors 1..4.
       order: [4, 3, 2, 1]
-    # NOT USED: motor time constants 'timeConstantUp' 0.0125 s, 'timeConstantDown' 0.025 s (instant rotors
-    # here until the motor model).
 
 /**/plant:
   ros__parameters:

@@ -62,15 +62,15 @@ from numba import njit, prange
 from ..frames import nearest_turn
 from . import support  # noqa: F401  (libm bound, the core's equations registered: before any kernel)
 from .layout import (
-    L_ATT_LIMIT, L_K_LATE, L_MONITOR, L_PERIOD, L_PLANT_LIMITED, L_POS_LIMIT2, L_RATE, L_ROUNDTRIP, L_SUBSTEPS,
-    L_WMAX, M_AB, M_ALIVE, M_N_LATE, M_PEAK, M_REASON, M_REF, M_SQ, M_SQ_LATE, M_T_DIVERGED, ST_CPSI_PREV,
-    ST_HAS_CPSI, ST_HAS_PSI, ST_OMEGA, ST_PSI_PREV, ST_TRIG, ST_X, W_REF, W_SIZE)
+    L_ATT_LIMIT, L_K_LATE, L_MONITOR, L_PERIOD, L_PLANT_LIMITED, L_POS_LIMIT2, L_RATE, L_ROTOR_SOURCE, L_ROUNDTRIP,
+    L_SUBSTEPS, L_WMAX, M_AB, M_ALIVE, M_N_LATE, M_PEAK, M_REASON, M_REF, M_SQ, M_SQ_LATE, M_T_DIVERGED,
+    ST_CPSI_PREV, ST_HAS_CPSI, ST_HAS_PSI, ST_PSI_PREV, ST_ROTORS, ST_TRIG, ST_X, W_REF, W_SIZE)
 from .support import borrowed
 from .plant import (
     body_twist, core_velocity, lumped_disturbance, measure, plant_step, profile_table, quaternion_round_trip,
     scaled_values)
 from .controller import control_law, trajectory
-from .observer import observer_stage
+from .observer import observer_stage, rotor_input
 # every kernel and layout name, as core.NAME (program, stages, tests)
 from .layout import *  # noqa: E402,F401,F403
 from .support import *  # noqa: E402,F401,F403
@@ -99,7 +99,9 @@ def run_one(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m_c
        make: the observer reads the attitude through the quaternion round trip
        (yaw unwrapped), the controller reads the observer's odometry (pose round
        trip again, velocity through the body twist and back, its own unwrap);
-    2. the observer updates with ``y_k`` and the rotor speeds held since ``t_{k-1}``;
+    2. the observer updates with ``y_k`` and the rotor speeds since ``t_{k-1}`` (``observer.rotor_speeds``,
+       ``lo[L_ROTOR_SOURCE]``: the command, the observer's motor model of it, or the plant's rotors at ``t_k``:
+       :func:`rotor_input`);
     3. the controller computes rotor speeds;
     4. the metric accumulators and (after the step) the divergence checks of a
        monitored run; the plant holds the speeds over ``[t_k, t_{k+1}]``.
@@ -151,6 +153,8 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m
         borrowed(twist), borrowed(est_c)
     rate, period, substeps = lo[L_RATE], lo[L_PERIOD], int(lo[L_SUBSTEPS])
     x = st[ST_X:ST_X + 12]
+    rotors = st[ST_ROTORS:ST_ROTORS + 4]
+    source = lo[L_ROTOR_SOURCE]
     monitor = lo[L_MONITOR] != 0.0
     nrec = rec.shape[0]
     nrec_omega = rec_omega.shape[0]
@@ -221,10 +225,9 @@ def run_steps(b, k0, k1, lo, plant_body, family, fscale, tscale, fam_gain, oc, m
                 metrics[M_N_LATE] += 1.0
             for i in range(12):
                 xsave[i] = x[i]
-        for i in range(4):
-            st[ST_OMEGA + i] = omega[i]
-        plant_step(plant_body, x, omega, period, substeps, lo[L_PLANT_LIMITED] != 0.0, lo[L_WMAX], prof, k - k0,
-                   fam_gain, family, fscale, tscale, pws)
+        plant_step(plant_body, x, rotors, omega, period, substeps, lo[L_PLANT_LIMITED] != 0.0, lo[L_WMAX], prof,
+                   k - k0, fam_gain, family, fscale, tscale, pws)
+        rotor_input(source, obs_body, period, st, omega, rotors)  # what the observer uses up to t_{k+1}
         if monitor:
             t1 = (k + 1) / rate
             total = 0.0

@@ -9,7 +9,8 @@ from __future__ import annotations
 from ..observers import OBSERVER_CODES
 
 __all__ = [
-    'B_MASS', 'B_G', 'B_IX', 'B_IY', 'B_IZ', 'B_L', 'B_KT', 'B_KC', 'B_CT', 'B_CM', 'B_DRAG', 'B_COUP', 'B_SIZE',
+    'B_MASS', 'B_G', 'B_IX', 'B_IY', 'B_IZ', 'B_L', 'B_KT', 'B_KC', 'B_CT', 'B_CM', 'B_DRAG', 'B_COUP', 'B_TAU',
+    'B_SIZE', 'ST_ROTORS', 'ST_MODELLED', 'ST_HAS_MODELLED',
     'GPEBO', 'ESO', 'ST_X', 'ST_STARTED', 'ST_YPREV', 'ST_OMEGA', 'ST_FILT_ON', 'ST_FILT', 'ST_HAS_LAST',
     'ST_LAST_T', 'ST_LAST_Y', 'ST_PSI_PREV', 'ST_HAS_PSI', 'ST_CPSI_PREV', 'ST_HAS_CPSI', 'ST_CPREV', 'ST_TRIG',
     'ST_OBS', 'R_K', 'R_SERVING', 'R_FRESH', 'R_READY', 'R_NEXT', 'R_RESTARTS', 'R_WEIGHT', 'R_SLOTS', 'G_S', 'G_R',
@@ -22,6 +23,7 @@ __all__ = [
     'T_W', 'T_CLIMB', 'T_YAWA', 'T_YAWW',
     'T_CENTER', 'T_STEP_TIME', 'T_STEP', 'T_SIZE', 'L_RATE', 'L_PERIOD', 'L_SUBSTEPS', 'L_PLANT_LIMITED', 'L_WMAX',
     'L_DELAYED', 'L_NOISY', 'L_QUANTISED', 'L_MONITOR', 'L_K_LATE', 'L_ATT_LIMIT', 'L_POS_LIMIT2', 'L_ROUNDTRIP',
+    'L_ROTOR_SOURCE', 'ROTOR_SOURCE_CODES',
     'L_SIZE', 'REC_FIELDS', 'REC_SIZE', 'M_SQ', 'M_AB', 'M_SQ_LATE', 'M_PEAK', 'M_N_LATE', 'M_ALIVE', 'M_REASON',
     'M_T_DIVERGED', 'M_REF', 'M_SIZE']
 
@@ -30,9 +32,11 @@ __all__ = [
 B_MASS, B_G, B_IX, B_IY, B_IZ, B_L, B_KT, B_KC, B_CT, B_CM = range(10)
 B_DRAG = 10  # 6: A_i per channel
 B_COUP = 16  # 3: (I_y - I_z)/I_x, (I_z - I_x)/I_y, (I_x - I_y)/I_z
-B_SIZE = 19
+B_TAU = 19  # motor time constant tau_m [s] (0: instant rotors)
+B_SIZE = 20
 
 GPEBO, ESO = OBSERVER_CODES["gpebo"], OBSERVER_CODES["eso"]  # (the third, "none": the finite difference)
+ROTOR_SOURCE_CODES = {"command": 0.0, "modelled": 1.0, "measured": 2.0}  # observer.rotor_speeds
 
 # ---- per-run state row
 ST_X = 0  # 12 plant state
@@ -66,7 +70,10 @@ G_REG = 84  # up to 6 regressors x 15: z (8), delta (3), products (3), det
 REG_SIZE = 15
 G_SIZE = G_REG + 6 * REG_SIZE
 # ESO at ST_OBS: z (6 x 3), y (6); finite difference at ST_OBS: y (6)
-STATE_SIZE = ST_OBS + R_SLOTS + 2 * G_SIZE
+ST_ROTORS = ST_OBS + R_SLOTS + 2 * G_SIZE  # 4: the plant's rotor speeds (its motors' state)
+ST_MODELLED = ST_ROTORS + 4  # 4: the observer's motor model of the commands (observer.rotor_speeds: modelled)
+ST_HAS_MODELLED = ST_MODELLED + 4  # the motor model has started (from the observer's nominal hover)
+STATE_SIZE = ST_HAS_MODELLED + 1
 
 # ---- plant work rows (plant_step's ws, (>= 6, 12))
 P_X, P_K1, P_K2, P_K3, P_K4, P_TMP = range(6)
@@ -142,7 +149,8 @@ L_K_LATE = 9
 L_ATT_LIMIT = 10
 L_POS_LIMIT2 = 11
 L_ROUNDTRIP = 12  # measured attitude through the quaternion round trip, as the nodes see it
-L_SIZE = 13
+L_ROTOR_SOURCE = 13  # the observer's rotor speeds: 0 command, 1 modelled, 2 measured (ROTOR_SOURCE_CODES)
+L_SIZE = 14
 
 REC_FIELDS = (("state", 12), ("disturbance", 6), ("velocity_hat", 6), ("disturbance_hat", 6), ("reference", 6),
               ("reference_rate", 6), ("u", 4), ("omega", 4), ("surface", 6))

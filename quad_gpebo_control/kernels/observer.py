@@ -13,14 +13,16 @@ from . import support  # noqa: F401  (libm bound, the core's equations registere
 from .layout import (
     ESO, G_ETA, G_LAST, G_NU, G_PR, G_R, G_REG, G_S, G_SIZE, G_Y, GPEBO, O_GAMMA, O_H, O_HANDOVER_SAMPLES, O_KIND,
     O_LAM, O_NREG, O_PERIOD, O_RC0, O_RC1, O_REG_OF, O_RESTART_SAMPLES, O_RESTARTING, O_RHO, O_RPHI, O_SUBSTEPS,
-    R_FRESH, R_K, R_NEXT, R_READY, R_RESTARTS, R_SERVING, R_SLOTS, R_WEIGHT, REG_SIZE, ST_OBS, ST_OMEGA, ST_STARTED,
+    B_CT, B_G, B_MASS, B_TAU, ST_HAS_MODELLED, ST_MODELLED, R_FRESH, R_K, R_NEXT, R_READY, R_RESTARTS, R_SERVING,
+    R_SLOTS, R_WEIGHT, REG_SIZE, ST_OBS, ST_OMEGA, ST_STARTED,
     ST_TRIG, ST_YPREV, W_NEW, W_OLD_ETA, W_RESET, W_TR, W_V, W_Z)
 from .support import inlined_into_the_loop, linear_step, LS_CHAN, LS_ESO, LS_REG
 from .plant import attitude_trig, channel_inputs, mixer
+from ..model import hover_speed, motor_decay, motor_step
 
 __all__ = [
     'gpebo_output', 'gpebo_reset', 'regressor_step', 'gpebo_update', 'restarting_reset', 'restarting_update',
-    'eso_reset', 'eso_update', 'fd_reset', 'fd_update', 'observer_stage']
+    'eso_reset', 'eso_update', 'fd_reset', 'fd_update', 'observer_stage', 'rotor_input']
 
 
 # ---------------------------------------------------------------- observers
@@ -228,6 +230,37 @@ def fd_update(oc, st, y, est):
         est[i] = (y[i] - st[ST_OBS + i]) / oc[O_PERIOD]
         est[6 + i] = 0.0 * y[i]
         st[ST_OBS + i] = y[i]
+
+
+@njit(cache=True, error_model="numpy")
+def rotor_input(source, obs_body, period, st, command, measured):
+    """The rotor speeds the observer's model is fed over the next period, into ``st[ST_OMEGA:]`` (4).
+
+    ``source`` (``observer.rotor_speeds``, :data:`ROTOR_SOURCE_CODES`): 0 ``command`` (the command held,
+    instant rotors: the paper); 1 ``modelled``: the command through the motor model of the observer's nominal
+    ``tau_m`` (``obs_body[B_TAU]``), ``w_k = motor_step(w_{k-1}, command, exp(-period / tau_m))`` from the nominal
+    hover speed, the command itself when ``tau_m = 0``; 2 ``measured``: what the rotors report (``measured``,
+    4). Called once a period with the command just sent (the loop, :mod:`.stages` with the previous pose's
+    command): what the observer then uses for the interval up to the next pose.
+    """
+    if source == 2.0:
+        for i in range(4):
+            st[ST_OMEGA + i] = measured[i]
+        return
+    tau = obs_body[B_TAU]
+    if source == 0.0 or tau == 0.0:
+        for i in range(4):
+            st[ST_OMEGA + i] = command[i]
+        return
+    if st[ST_HAS_MODELLED] == 0.0:
+        hover = hover_speed(obs_body[B_MASS], obs_body[B_G], obs_body[B_CT])
+        for i in range(4):
+            st[ST_MODELLED + i] = hover
+        st[ST_HAS_MODELLED] = 1.0
+    decay = motor_decay(period, tau)
+    for i in range(4):
+        st[ST_MODELLED + i] = motor_step(st[ST_MODELLED + i], command[i], decay)
+        st[ST_OMEGA + i] = st[ST_MODELLED + i]
 
 
 @njit(cache=True, error_model="numpy", inline="always")

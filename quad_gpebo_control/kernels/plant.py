@@ -12,11 +12,11 @@ from ..frames import (
     world_to_body)
 from ..model import (
     accelerations, channel_inputs as channel_inputs_of, coupling_coefficients, drag_coefficients, lumped_disturbance
-    as lumped_of, rotor_mix)
+    as lumped_of, motor_decay, motor_step, rotor_mix)
 from ..numerics import clip
 from . import support  # noqa: F401  (libm bound, the core's equations registered: before any kernel)
 from .layout import (
-    B_CM, B_COUP, B_CT, B_DRAG, B_G, B_IX, B_IY, B_IZ, B_KC, B_KT, B_L, B_MASS, L_DELAYED, L_NOISY, L_QUANTISED,
+    B_CM, B_COUP, B_CT, B_DRAG, B_G, B_IX, B_IY, B_IZ, B_KC, B_KT, B_L, B_MASS, B_TAU, L_DELAYED, L_NOISY, L_QUANTISED,
     P_K1, P_K2, P_K3, P_K4, P_TMP, P_X)
 
 __all__ = [
@@ -28,8 +28,10 @@ __all__ = [
 # ---------------------------------------------------------------- plant
 
 @njit(cache=True, error_model="numpy")
-def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, out):
-    """Model coefficients and ``A_i``, the gyroscopic coupling (:class:`quad_gpebo_control.model.RigidBody`)."""
+def body_row(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, tau_m, out):
+    """Model coefficients and ``A_i``, the gyroscopic coupling, the motor time constant
+    (:class:`quad_gpebo_control.model.RigidBody`)."""
+    out[B_TAU] = tau_m
     out[B_MASS], out[B_G], out[B_IX], out[B_IY], out[B_IZ] = mass, gravity, ix, iy, iz
     out[B_L], out[B_KT], out[B_KC], out[B_CT], out[B_CM] = arm, k_t, k_c, c_t, c_m
     drag = drag_coefficients(mass, ix, iy, iz, arm, k_t, k_c)
@@ -131,23 +133,44 @@ def coupling_of(body):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def plant_step(body, x, omega, period, substeps, limited, wmax, prof, kk, fam_gain, family, fscale, tscale, ws):
+def _inputs(body, w0, w1, w2, w3):
+    """``(U1/m, U2/I_x, U3/I_y, U4/I_z)`` of rotor speeds w0..w3 (what :func:`derivative` takes)."""
+    u = mixer(w0, w1, w2, w3, body)
+    return u[0] / body[B_MASS], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _motor_inputs(body, w, c, decay):
+    """:func:`_inputs` at the motors' speeds ``motor_step(w_i, c_i, decay)`` (4-tuples ``w``, ``c``)."""
+    return _inputs(body, motor_step(w[0], c[0], decay), motor_step(w[1], c[1], decay),
+                   motor_step(w[2], c[2], decay), motor_step(w[3], c[3], decay))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def plant_step(body, x, rotors, omega, period, substeps, limited, wmax, prof, kk, fam_gain, family, fscale, tscale,
+               ws):
     """Hold ``omega`` over ``[t_k, t_{k+1}]``: ``substeps`` classical RK4 steps of x in place.
 
     The disturbance is evaluated at the RK4 stage times: ``prof[family, kk]``
     holds the profile values there (:func:`profile_table` of step k), scaled
     per run (:func:`scaled_values`). In limited mode the rotor speeds are
-    clipped to ``[0, w_max]`` first. ``ws`` is a (>= 6, 12) work array: rows
-    ``P_X`` (the state being integrated), ``P_K1 .. P_K4`` (slopes), ``P_TMP``
-    (stage state).
+    clipped to ``[0, w_max]`` first. ``rotors`` (4, in place): the rotors' speeds; with a motor time
+    constant (``body[B_TAU] > 0``) the motors' state, stepped exactly under the held command and seen by the
+    RK4 stages at their times (:class:`quad_sim.plant.Plant`); instant rotors (0): the command.
+    ``ws`` is a (>= 6, 12) work array: rows ``P_X`` (the state being integrated), ``P_K1 .. P_K4`` (slopes),
+    ``P_TMP`` (stage state).
     """
     if limited:
-        u = mixer(clip(omega[0], 0.0, wmax), clip(omega[1], 0.0, wmax), clip(omega[2], 0.0, wmax),
-                  clip(omega[3], 0.0, wmax), body)
+        c = (clip(omega[0], 0.0, wmax), clip(omega[1], 0.0, wmax), clip(omega[2], 0.0, wmax),
+             clip(omega[3], 0.0, wmax))
     else:
-        u = mixer(omega[0], omega[1], omega[2], omega[3], body)
-    a = (u[0] / body[B_MASS], u[1] / body[B_IX], u[2] / body[B_IY], u[3] / body[B_IZ])
+        c = (omega[0], omega[1], omega[2], omega[3])
+    tau = body[B_TAU]
     h = period / substeps
+    instant = tau == 0.0
+    a0 = am = a1 = _inputs(body, c[0], c[1], c[2], c[3]) if instant else (0.0, 0.0, 0.0, 0.0)
+    half = motor_decay(0.5 * h, tau)
+    full = motor_decay(h, tau)
     row = prof[family, kk]
     for j in range(12):
         ws[P_X, j] = x[j]
@@ -156,20 +179,30 @@ def plant_step(body, x, omega, period, substeps, limited, wmax, prof, kk, fam_ga
         d0 = d1
         dm = scaled_values(fam_gain, family, fscale, tscale, row[2 * i + 1, 0], row[2 * i + 1, 1])
         d1 = scaled_values(fam_gain, family, fscale, tscale, row[2 * i + 2, 0], row[2 * i + 2, 1])
-        derivative(body, ws, P_X, a, d0, ws, P_K1)
+        if not instant:  # the motors' exact speeds at the stage times (quad_sim.plant.Plant._motor_inputs)
+            w = (rotors[0], rotors[1], rotors[2], rotors[3])
+            a0 = _inputs(body, w[0], w[1], w[2], w[3])
+            am = _motor_inputs(body, w, c, half)
+            a1 = _motor_inputs(body, w, c, full)
+            for j in range(4):
+                rotors[j] = motor_step(w[j], c[j], full)
+        derivative(body, ws, P_X, a0, d0, ws, P_K1)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K1, j]
-        derivative(body, ws, P_TMP, a, dm, ws, P_K2)
+        derivative(body, ws, P_TMP, am, dm, ws, P_K2)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + 0.5 * h * ws[P_K2, j]
-        derivative(body, ws, P_TMP, a, dm, ws, P_K3)
+        derivative(body, ws, P_TMP, am, dm, ws, P_K3)
         for j in range(12):
             ws[P_TMP, j] = ws[P_X, j] + h * ws[P_K3, j]
-        derivative(body, ws, P_TMP, a, d1, ws, P_K4)
+        derivative(body, ws, P_TMP, a1, d1, ws, P_K4)
         for j in range(12):
             ws[P_X, j] = ws[P_X, j] + (h / 6.0) * (ws[P_K1, j] + 2.0 * (ws[P_K2, j] + ws[P_K3, j]) + ws[P_K4, j])
     for j in range(12):
         x[j] = ws[P_X, j]
+    if instant:
+        for j in range(4):
+            rotors[j] = c[j]
 
 
 @njit(cache=True, error_model="numpy")

@@ -17,7 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
-from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.model import RigidBody, hover_speed
+from quad_gpebo_control.numerics import clip
 from quad_gpebo_control.profiles import Constant, Ramp, Sine, Step, parse_piece
 
 from ..control.command_filter import CommandFilter
@@ -30,11 +31,11 @@ __all__ = ["Program", "Runs", "body_array", "family_table", "runs_of_scenario"]
 _TRAJECTORIES = {"helix": 0.0, "hover": 1.0, "step": 2.0, "figure_eight": 3.0}
 
 
-def body_array(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m) -> np.ndarray:
-    """A model row (:data:`core.B_SIZE`) from its coefficients (floats)."""
+def body_array(mass, gravity, ix, iy, iz, arm, k_t, k_c, c_t, c_m, tau_m=0.0) -> np.ndarray:
+    """A model row (:data:`core.B_SIZE`) from its coefficients (floats; ``tau_m`` the motor time constant)."""
     out = np.zeros(core.B_SIZE)
     core.body_row(float(mass), float(gravity), float(ix), float(iy), float(iz), float(arm), float(k_t), float(k_c),
-                  float(c_t), float(c_m), out)
+                  float(c_t), float(c_m), float(tau_m), out)
     return out
 
 
@@ -42,10 +43,11 @@ def body_of(model) -> np.ndarray:
     """Model row of a :class:`~quad_gpebo_control.params.ModelParams` (or a RigidBody of floats)."""
     if isinstance(model, RigidBody):
         b = model
-        return body_array(b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m)
+        return body_array(b.mass, b.gravity, b.ix, b.iy, b.iz, b.arm_length, b.k_t, b.k_c, b.c_t, b.c_m,
+                          b.motor_time_constant)
     ix, iy, iz = model.inertia
     return body_array(model.mass, model.gravity, ix, iy, iz, model.arm_length, model.k_t, model.k_c, model.c_t,
-                      model.c_m)
+                      model.c_m, model.motor_time_constant)
 
 
 def _piece_row(start: float, piece) -> list[float]:
@@ -263,6 +265,15 @@ def command_filter_coefficients(params) -> list[float]:
     return [p00, p01, p10, p11, a0, a1, b0, b1, f.wn ** 2, 2.0 * f.zeta * f.wn, start]
 
 
+def initial_rotor_speeds(body: np.ndarray, lo: np.ndarray) -> float:
+    """The plant's rotor speed at t = 0 of a model row: instant rotors 0 (nothing has been commanded); motors
+    (``B_TAU > 0``) the hover speed, clipped to ``[0, w_max]`` in limited mode (:class:`quad_sim.plant.Plant`)."""
+    if body[core.B_TAU] == 0.0:
+        return 0.0
+    hover = hover_speed(float(body[core.B_MASS]), float(body[core.B_G]), float(body[core.B_CT]))
+    return clip(hover, 0.0, float(lo[core.L_WMAX])) if lo[core.L_PLANT_LIMITED] != 0.0 else hover
+
+
 class Program:
     """A scenario's closed loop, compiled: observer, controller and plant set-up for :mod:`.core`.
 
@@ -285,6 +296,7 @@ class Program:
         lo[core.L_PLANT_LIMITED] = 1.0 if p.actuator.mode == "limited" else 0.0
         lo[core.L_WMAX] = p.actuator.rotor_speed_max
         lo[core.L_ROUNDTRIP] = 1.0 if roundtrip else 0.0
+        lo[core.L_ROTOR_SOURCE] = core.ROTOR_SOURCE_CODES[scenario.observer.rotor_speeds]
         self.lo = lo
         self.obs_body = body_of(scenario.observer.model)
         self.ctl_body = body_of(scenario.controller.model)
@@ -300,6 +312,8 @@ class Program:
     def new_state(self, runs: Runs) -> np.ndarray:
         state = np.zeros((runs.size, core.STATE_SIZE))
         state[:, core.ST_X:core.ST_X + 12] = runs.initial_state
+        for b, row in enumerate(runs.body):
+            state[b, core.ST_ROTORS:core.ST_ROTORS + 4] = initial_rotor_speeds(row, self.lo)
         return state
 
     def reference_position(self, t: float) -> np.ndarray:

@@ -39,26 +39,35 @@ class CompiledObserverStage:
     """An observer fed with pose and rotor speeds, as the observer node feeds it (compiled).
 
     ``observer`` (from :func:`~quad_gpebo_control.observers.make_observer`)
-    supplies the set-up; ``body`` is the observer's nominal model.
+    supplies the set-up; ``body`` is the observer's nominal model (its ``motor_time_constant`` the motor
+    model of ``rotor_speeds: 'modelled'``); ``rotor_speeds`` is ``observer.rotor_speeds``
+    (:func:`.core.rotor_input`).
     """
 
-    def __init__(self, observer, body):
+    def __init__(self, observer, body, rotor_speeds: str = "command"):
         self.observer = _Observed(observer, self)
         self.body = body
         self._arrays = arrays_of_observer(observer)
         self._body = body_of(body)
+        self.rotor_speeds = rotor_speeds
+        self._source = core.ROTOR_SOURCE_CODES[rotor_speeds]
+        self._period = float(observer.period)
         self.state = np.zeros(core.STATE_SIZE)
         self._est = np.zeros(12)
         self._ws = np.zeros(core.W_SIZE)
         self.y_prev = None
 
-    def step(self, y, omega_prev) -> Estimate:
-        """Estimate at pose ``y`` (6); ``omega_prev`` (4) was held since the previous pose (None: reset)."""
+    def step(self, y, omega_prev, measured=None) -> Estimate:
+        """Estimate at pose ``y`` (6); ``omega_prev`` (4) is the command sent at the previous pose (None: reset),
+        ``measured`` (4) the rotors' speeds at this pose (``rotor_speeds: 'measured'`` only)."""
         st = self.state
         if self.y_prev is None or omega_prev is None:
             st[core.ST_STARTED] = 0.0
         else:
-            st[core.ST_OMEGA:core.ST_OMEGA + 4] = omega_prev
+            if self._source == core.ROTOR_SOURCE_CODES["measured"] and measured is None:
+                raise ValueError("observer.rotor_speeds 'measured': step() needs the rotors' measured speeds")
+            core.rotor_input(self._source, self._body, self._period, st, np.asarray(omega_prev, dtype=float),
+                             np.asarray(omega_prev if measured is None else measured, dtype=float))
         oc, m_chan, m_reg, reg_w, m_eso, m_cols = self._arrays
         core.observer_stage(oc, m_chan, m_reg, reg_w, m_eso, m_cols, self._body, st, np.array(y, dtype=float),
                             self._est, self._ws)

@@ -156,7 +156,8 @@ def build_batch(job: Job) -> Batch:
     nominal = p.model
     b = len(variants)
     body = np.array([body_array(v.mass, nominal.gravity, v.inertia[0], v.inertia[1], v.inertia[2],
-                                nominal.arm_length, v.k_t, v.k_c, v.c_t, v.c_m) for v in variants])
+                                nominal.arm_length, v.k_t, v.k_c, v.c_t, v.c_m, nominal.motor_time_constant)
+                     for v in variants])
     names = [n for n in spec.disturbance.profiles if any(v.profile == n for v in variants)]
     tab, n, gain = family_table(_families(spec, scenario, names))
     m = spec.measurement

@@ -25,7 +25,8 @@ from ..profiles import parse_piece
 
 __all__ = [
     "NODE_NAMES", "CHANNELS", "SCHEMES", "OBSERVER_KINDS", "ACTUATOR_MODES", "WATCHDOG_ACTIONS", "TIMINGS", "LOOPS",
-    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "ROTOR_SPEED_SOURCES", "TRAJECTORY_KINDS", "FILTER_STARTS",
+    "PLANT_BACKENDS", "WIND_KINDS", "ROTORPY_INTEGRATORS", "ROTOR_SPEED_SOURCES", "MOVED_PARAMETERS",
+    "TRAJECTORY_KINDS", "FILTER_STARTS",
     "FILTER_SCHEMES", "SMOOTHING_KINDS", "EXECUTORS", "STORAGES", "TIME_SOURCES", "param",
     "section", "ModelParams", "ActuatorParams", "RotorParams", "ROTOR_COUNT", "ProfileParams", "DisturbanceParams",
     "WatchdogParams", "RotorpyParams", "PlantParams", "GpeboParams", "EsoParams", "ObserverParams", "SmcGains",
@@ -46,7 +47,9 @@ LOOPS = ("sampled", "continuous")
 PLANT_BACKENDS = ("numba", "rotorpy")
 WIND_KINDS = ("none", "constant", "sinusoid")
 ROTORPY_INTEGRATORS = ("rk45", "rk4")
-ROTOR_SPEED_SOURCES = ("command", "measured")
+ROTOR_SPEED_SOURCES = ("command", "modelled", "measured")
+# parameters that moved: old dotted name (its tail) -> where it is now
+MOVED_PARAMETERS = {"rotorpy.motor_time_constant": "model.motor_time_constant"}
 TRAJECTORY_KINDS = ("helix", "hover", "step", "figure_eight")
 FILTER_STARTS = ("command", "attitude")
 FILTER_SCHEMES = ("zoh", "foh", "implicit")
@@ -101,6 +104,9 @@ class ModelParams:
     c_t: float = _positive("C_T, rotor thrust coefficient (thrust = C_T w|w|)", 1.105e-5, "N/(rad/s)^2",
                            read_only=True)
     c_m: float = _positive("C_m, rotor drag-moment coefficient", 1.779e-7, "N m/(rad/s)^2", read_only=True)
+    motor_time_constant: float = param(0.0, "tau_m, first-order motor lag w' = (w_cmd - w)/tau_m of every rotor "
+                                       "(quad_gpebo_control/model.py); 0 = instant rotors (the paper)", unit="s",
+                                       low=0.0, read_only=True)
 
 
 @dataclass(frozen=True)
@@ -203,8 +209,8 @@ class RotorpyParams:
     """RotorPy's own vehicle coefficients and wind (``plant.backend: rotorpy``; quad_sim/rotorpy_plant.py).
 
     Named as in RotorPy's ``quad_params``; mass, inertia, arm length, C_T
-    (``k_eta``), C_m (``k_m``) and the rotor speed range come from ``model``
-    and ``actuator``. Defaults: no aerodynamics beyond the rotors' thrust.
+    (``k_eta``), C_m (``k_m``), the motor time constant (``tau_m``) and the rotor speed range come from
+    ``model`` and ``actuator``. Defaults: no aerodynamics beyond the rotors' thrust.
     """
 
     c_d: tuple[float, float, float] = param((0.0, 0.0, 0.0), "c_Dx, c_Dy, c_Dz: parasitic (quadratic) drag "
@@ -213,8 +219,6 @@ class RotorpyParams:
     k_z: float = param(0.0, "induced inflow coefficient", unit="kg/rad", low=0.0, read_only=True)
     k_h: float = param(0.0, "translational lift coefficient", unit="kg/m", low=0.0, read_only=True)
     k_flap: float = param(0.0, "flapping moment coefficient", unit="kg m/rad", low=0.0, read_only=True)
-    motor_time_constant: float = _positive("tau_m, first-order motor response time (RotorPy's motor model)",
-                                           0.005, "s", read_only=True)
     aero: bool = param(True, "RotorPy's aerodynamic wrenches (parasitic drag, rotor drag, lift) on",
                        read_only=True)
     integrator: str = param("rk45", "'rk45': RotorPy's own step (scipy solve_ivp, adaptive); 'rk4': one "
@@ -313,10 +317,11 @@ class ObserverParams:
                       "no disturbance estimate)", choices=OBSERVER_KINDS, read_only=True)
     gpebo: GpeboParams = section(GpeboParams)
     eso: EsoParams = section(EsoParams)
-    rotor_speeds: str = param("command", "the rotor speeds the observer's model is fed: 'command' (what the "
-                              "controller sent, held over the period: the paper, instant rotors) or 'measured' "
-                              "(what the rotors report at the pose's time: a plant with motor dynamics, e.g. "
-                              "plant.backend 'rotorpy'); 'measured' is for the offline runner for now",
+    rotor_speeds: str = param("modelled", "the rotor speeds the observer's model is fed at each pose: 'command' "
+                              "(what the controller sent, held over the period: instant rotors, the paper), "
+                              "'modelled' (default: the command through the motor model of "
+                              "model.motor_time_constant; equal to 'command' when it is 0) or 'measured' (what the "
+                              "rotors report at the pose's stamp, topic rotor_speeds/measured of the plant)",
                               choices=ROTOR_SPEED_SOURCES, read_only=True)
 
     def __post_init__(self) -> None:

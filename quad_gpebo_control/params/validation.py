@@ -89,8 +89,13 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
 
 def unknown_parameter(name: str, known: Iterator[str] | set[str], where: str) -> ConfigError:
     """The error for a name that is no parameter: say if it is a group, suggest a close name."""
+    from .schema import MOVED_PARAMETERS
+
     known = sorted(known)
     name = clean(name)
+    moved = next((new for old, new in MOVED_PARAMETERS.items() if name == old or name.endswith("." + old)), None)
+    if moved is not None:
+        return ConfigError(name, f"has moved to '{moved}' ({where}); set it there")
     if any(k.startswith(name + ".") for k in known):
         return ConfigError(name, f"is a group of parameters, not a value ({where}); give its members, "
                            f"e.g. '{next(k for k in known if k.startswith(name + '.'))}'")

@@ -69,12 +69,12 @@ class ObserverNode(LoopNode):
     COMMANDS_FROM_DDS = True  # False in the fused process (estimator_controller_node): its own controller's
 
     def setup(self, p: ObserverParams) -> None:
-        if p.rotor_speeds != "command":
+        if p.rotor_speeds == "measured":
             raise ConfigError("rotor_speeds", f"got {p.rotor_speeds!r}: the observer node pairs each pose with "
-                              "the command held before it; allowed here: 'command' ('measured' is offline only)")
+                              "the command held before it; allowed here: 'command', 'modelled'")
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
-        self.stage = ObserverStage(make_observer(p, nominal.drag), nominal)
+        self.stage = ObserverStage(make_observer(p, nominal.drag), nominal, p.rotor_speeds)
         self.pns = period_ns(p.control_rate)
         self.odom_data, self.dist_data = b"", b""
         self.prev_psi: float | None = None

@@ -13,14 +13,13 @@ HUMMINGBIRD = """
 /**:
   ros__parameters:
     model: {mass: 0.5, gravity: 9.81, inertia: [3.65e-3, 3.68e-3, 7.03e-3], arm_length: 0.17, k_t: 0.2233,
-            k_c: 0.0, c_t: 5.57e-6, c_m: 1.36e-7}
+            k_c: 0.0, c_t: 5.57e-6, c_m: 1.36e-7, motor_time_constant: 0.005}
     actuator: {mode: limited, rotor_speed_max: 1500.0}
 /**/plant:
   ros__parameters:
     initial_state: [1.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     backend: rotorpy
-    rotorpy: {c_d: [0.005, 0.005, 0.01], k_d: 1.19e-4, k_z: 2.32e-4, k_h: 3.39e-3, motor_time_constant: 0.005,
-              integrator: rk4}
+    rotorpy: {c_d: [0.005, 0.005, 0.01], k_d: 1.19e-4, k_z: 2.32e-4, k_h: 3.39e-3, integrator: rk4}
 /**/controller:
   ros__parameters:
     command_filter: {start: command}
