@@ -414,12 +414,13 @@ DISTURBANCE = TopicCodec(
 """``(k, eta_2)``; encode ``(k, period, eta_2)``."""
 
 ROTOR_SPEEDS = TopicCodec(
-    (topics.ROTOR_SPEEDS,),
+    (topics.ROTOR_SPEEDS, topics.ROTOR_SPEEDS_MEASURED),
     (*HEADER, Strings("name"), DoubleSeq("position"), DoubleSeq("velocity"), DoubleSeq("effort")),
     {**_header(Free("")), "name": Passed(ROTOR_NAMES), "position": Free(0), "velocity": 4, "effort": Free(0)},
     lambda omega: ([float(w) for w in omega[:4]],),
     _rotor_values)
-"""``(k, omega)`` in ROTOR_NAMES order; encode ``(k, period, omega)``."""
+"""``(k, omega)`` in ROTOR_NAMES order; encode ``(k, period, omega)``. The commands (``rotor_speeds``) and the
+rotors' measured speeds (``rotor_speeds/measured``): the same message, numbering and codec."""
 
 
 

@@ -8,8 +8,9 @@ Two nodes in one process and one executor: ``observer`` and ``controller``, the 
 params files, their sections, run-time parameter changes, diagnostics and reports are those of the
 separate nodes). What changes is the wiring:
 
-* the observer subscribes ``pose`` only (not ``rotor_speeds``): the command held before pose ``k`` is
-  the one this process computed, handed over in-process;
+* the observer subscribes ``pose`` only (not ``rotor_speeds``; and ``rotor_speeds/measured`` from the plant
+  with ``rotor_speeds: measured``): the command held before pose ``k`` is the one this process computed,
+  handed over in-process;
 * the controller subscribes nothing: the observer's estimate of pose ``k`` -- the ``estimate/odometry``
   and ``estimate/disturbance`` bytes it publishes for other stacks -- goes straight to the
   controller's handlers, in the same callback (no DDS hop, no executor wake-up). With ``timing:
@@ -83,8 +84,8 @@ class FusedObserver(ObserverNode):
         """The controller's command bytes, as the separate observer receives them from ``rotor_speeds``."""
         self._on_command(data)
 
-    def _estimate(self, k: int, y: list, omega) -> None:
-        super()._estimate(k, y, omega)
+    def _estimate(self, k: int, y: list, omega, measured=None) -> None:
+        super()._estimate(k, y, omega, measured)
         if self.controller is not None:
             self.controller.on_estimate(self.odom_data, self.dist_data)
 

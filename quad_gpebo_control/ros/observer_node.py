@@ -3,7 +3,8 @@
     python -m quad_gpebo_control.ros.observer_node --ros-args --params-file config/paper.yaml \\
         -r __ns:=/quad -p kind:=gpebo
 
-Subscribes ``pose`` and ``rotor_speeds``; publishes ``estimate/odometry``
+Subscribes ``pose`` and ``rotor_speeds`` (and ``rotor_speeds/measured`` with ``rotor_speeds:
+measured``); publishes ``estimate/odometry``
 (the measured pose + estimated twist, body frame) and
 ``estimate/disturbance`` (estimated eta_2), both stamped with the stamp of
 the pose they were computed from, and ``diagnostics``. Parameters:
@@ -26,6 +27,12 @@ the plant resends after 1 s) while one is waiting means the command was
 lost: the waiting pose is processed with the newest older command
 (``held_commands`` counter). The pairing is :class:`.sync.PoseCommandPairing`.
 
+The rotor speeds the observer's model is fed (``rotor_speeds``): the command (``command``), the motor
+model of it (``modelled``, default; the command itself for ``model.motor_time_constant: 0``), or the
+rotors' own speeds the plant reports at pose ``k``'s stamp (``measured``, topic
+``rotor_speeds/measured``): then pose ``k`` waits for those as well, paired by stamp like the command
+(``held_measured`` counts the ones that were lost and replaced by the newest older report).
+
 Rejected, never reaching the observer (throttled warning + counter on
 ``diagnostics``): unreadable or non-finite messages, wrong frames, stamps
 that are not a step, out-of-order poses. A repeated pose stamp that was
@@ -40,7 +47,6 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import gains_of, make_observer
@@ -64,14 +70,11 @@ class ObserverNode(LoopNode):
 
     NODE_NAME, SCHEMA, STEP_COUNT = NODE_NAME, ObserverParams, "estimates"
     OWNED_INPUTS = (topics.POSE.name, topics.ROTOR_SPEEDS.name)
-    COUNTS = ("estimates", "duplicates", "held_commands", "gaps", "rejected")
+    COUNTS = ("estimates", "duplicates", "held_commands", "held_measured", "gaps", "rejected")
     WARN_COUNTS = ("rejected", "held_commands")
     COMMANDS_FROM_DDS = True  # False in the fused process (estimator_controller_node): its own controller's
 
     def setup(self, p: ObserverParams) -> None:
-        if p.rotor_speeds == "measured":
-            raise ConfigError("rotor_speeds", f"got {p.rotor_speeds!r}: the observer node pairs each pose with "
-                              "the command held before it; allowed here: 'command', 'modelled'")
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal, p.rotor_speeds)
@@ -80,7 +83,7 @@ class ObserverNode(LoopNode):
         self.prev_psi: float | None = None
         self.pairing = PoseCommandPairing(self.extra("timing") == "lockstep", self._estimate, self._repeat,
                                           self.reject, self.warn, self.counts, command_memory=COMMAND_MEMORY,
-                                          max_pending=MAX_PENDING)
+                                          max_pending=MAX_PENDING, measured=p.rotor_speeds == "measured")
         self.odom_pub = self.create_publisher(Odometry, topics.ESTIMATE_ODOMETRY.name, publisher_qos())
         self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, publisher_qos())
         # every pose and command is needed (the filters integrate them): a deep queue, so that a
@@ -88,6 +91,9 @@ class ObserverNode(LoopNode):
         inputs = loop_qos(1000)
         if self.COMMANDS_FROM_DDS:
             self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
+        if p.rotor_speeds == "measured":  # the plant's report of its rotors, at each pose's stamp
+            self.create_subscription(JointState, topics.ROTOR_SPEEDS_MEASURED.name, self._on_measured, inputs,
+                                     raw=True)
         # the pose (the trigger) once our answers reach their readers (gate.InputGate)
         self.gate = InputGate(self, self.extra("wait_for_subscribers"), *self.gated_outputs(),
                               lambda: self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose,
@@ -120,9 +126,14 @@ class ObserverNode(LoopNode):
         if decoded is not None:
             self.pairing.on_command(*decoded)
 
+    def _on_measured(self, msg) -> None:
+        decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds/measured message")
+        if decoded is not None:
+            self.pairing.on_measured(*decoded)
+
     # ------------------------------------------------------------ core -> messages
-    def _estimate(self, k: int, y: list, omega) -> None:
-        est = self.stage.step(y, omega)
+    def _estimate(self, k: int, y: list, omega, measured=None) -> None:
+        est = self.stage.step(y, omega, measured)
         self.odom_data = codec.ODOMETRY.encode(k, self.pns, y, est.velocity)
         self.odom_pub.publish(self.odom_data)
         self.dist_data = codec.DISTURBANCE.encode(k, self.pns, est.disturbance)

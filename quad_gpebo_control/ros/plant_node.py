@@ -2,8 +2,9 @@
 
     python -m quad_gpebo_control.ros.plant_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
-Publishes the pose y_k, takes the rotor speeds stamped t_k and holds them over [t_k, t_{k+1}] (RK4);
-also publishes ``ground_truth/odometry``, ``ground_truth/disturbance`` (the true lumped eta_2),
+Publishes the pose y_k (just before it ``rotor_speeds/measured``: the rotors' own speeds at t_k, the motors'
+state of :class:`~quad_sim.plant.Plant` or RotorPy's), takes the rotor speeds stamped t_k and holds them over
+[t_k, t_{k+1}] (RK4); also publishes ``ground_truth/odometry``, ``ground_truth/disturbance`` (the true lumped eta_2),
 ``/clock`` and ``diagnostics`` (README, Topic contract). Parameters:
 :class:`~quad_gpebo_control.params.PlantParams` plus the node-local ones. It starts once the loop's
 topics are matched (``_graph_ready``); the run itself -- lockstep or real time, watchdog, recorder
@@ -53,8 +54,9 @@ class PlantNode(LoopNode):
         self.lockstep = self.extra("timing") == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
         self.viz = plant_views(self, self.cfg, plant)  # live views (ros/viz.py); None when off
-        self.pose_data = b""
+        self.pose_data, self.measured_data = b"", b""
         self.clock_every = max(1, int(round(self.rate / self.extra("clock_rate"))))
+        self.measured_pub = self.create_publisher(JointState, topics.ROTOR_SPEEDS_MEASURED.name, publisher_qos())
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE.name, publisher_qos())
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, clock_qos())
         self.gt_odom_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY.name, publisher_qos())
@@ -81,6 +83,9 @@ class PlantNode(LoopNode):
 
     # ------------------------------------------------------------ core -> messages (PlantIO)
     def publish_pose(self, k: int, st) -> None:
+        # the rotors' speeds first: an observer that is fed them has them when pose k arrives
+        self.measured_data = self.rotor_codec.encode(k, self.pns, self.loop.plant.rotor_speeds)
+        self.measured_pub.publish(self.measured_data)
         self.pose_data = codec.POSE.encode(k, self.pns, st)
         self.pose_pub.publish(self.pose_data)
 
@@ -94,6 +99,7 @@ class PlantNode(LoopNode):
             self.viz.publish(k, st)
 
     def republish(self) -> None:
+        self.measured_pub.publish(self.measured_data)
         self.pose_pub.publish(self.pose_data)
 
     def recorder_gone(self) -> bool:

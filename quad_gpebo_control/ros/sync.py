@@ -7,8 +7,9 @@ when the logic lived in them. They know neither rclpy nor the core: the node
 passes callables for the work (``estimate``, ``repeat``, ``reject``, ``warn``).
 
 * :class:`PoseCommandPairing` (observer): the estimate at pose ``k`` needs the
-  command stamped ``k - 1``; poses wait for it (lockstep) or take the newest
-  older one (realtime, or a lost command).
+  command stamped ``k - 1`` (and, for ``observer.rotor_speeds: measured``, the rotors'
+  measured speeds stamped ``k``); poses wait for them (lockstep) or take the newest
+  older ones (realtime, or a lost message).
 * :class:`EstimatePairing` (controller): ``estimate/odometry`` and
   ``estimate/disturbance`` of the same step make one control step; with a pose
   time base (realtime) estimates older than ``timeout`` are stale.
@@ -56,17 +57,20 @@ class PoseCommandPairing:
     Parameters
     ----------
     lockstep : wait for the exact command (else: process at once with the newest older one).
-    estimate : ``estimate(k, y, omega)``: run the observer on pose ``k`` (``omega`` None resets it).
+    estimate : ``estimate(k, y, omega, measured)``: run the observer on pose ``k`` (``omega`` None resets it;
+        ``measured`` the rotors' speeds stamped ``k``, None unless ``measured``).
     repeat : called for a repeat of the last processed pose (answer with the cached estimate).
     reject : ``reject(reason, text)`` for an out-of-order pose.
     warn : ``warn(text)`` for a lost command in lockstep (the caller throttles it).
     counts : the node's counters; ``duplicates``, ``held_commands``, ``gaps`` are counted here.
     command_memory : commands kept; max_pending : poses waiting before the oldest one's command is taken as lost.
+    measured : pose ``k`` also waits for the measured rotor speeds stamped ``k`` (:meth:`on_measured`); a lost
+        one is replaced by the newest older one, or the command (``held_measured``).
     """
 
     def __init__(self, lockstep: bool, estimate: Callable, repeat: Callable[[], None],
                  reject: Callable[[str, str], None], warn: Callable[[str], None], counts: dict, *,
-                 command_memory: int = 64, max_pending: int = 32):
+                 command_memory: int = 64, max_pending: int = 32, measured: bool = False):
         self.lockstep = lockstep
         self.estimate, self.repeat, self.reject, self.warn = estimate, repeat, reject, warn
         self.counts = counts
@@ -77,6 +81,8 @@ class PoseCommandPairing:
         # at most one waits; a replayed bag may deliver pose k+1 before command k-1 arrives
         self.pending: deque[tuple[int, list]] = deque()
         self.commands: dict[int, list] = {}
+        self.wants_measured = measured
+        self.measured: dict[int, list] = {}
 
     def on_pose(self, k: int, y: list, unwrap: Callable[[list], None]) -> None:
         """Pose ``k`` (already decoded); ``unwrap(y)`` makes its yaw continuous once it is accepted."""
@@ -118,12 +124,22 @@ class PoseCommandPairing:
                 del commands[old]
         self._drain()
 
+    def on_measured(self, j: int, speeds: list) -> None:
+        """The rotors' measured speeds stamped ``j`` (already decoded): remember them, estimate what they complete."""
+        measured = self.measured
+        measured[j] = speeds
+        if len(measured) > self.command_memory:
+            for old in sorted(measured)[:-self.command_memory // 2]:
+                del measured[old]
+        self._drain()
+
     def _drain(self) -> None:
-        """Estimate, in order, every waiting pose whose held command has arrived."""
+        """Estimate, in order, every waiting pose whose held command (and measured speeds) have arrived."""
         pending = self.pending
         while pending:
-            omega = self.commands.get(pending[0][0] - 1)
-            if omega is None:
+            k = pending[0][0]
+            omega = self.commands.get(k - 1)
+            if omega is None or (self.wants_measured and k not in self.measured):
                 return
             k, y = pending.popleft()
             self._process(k, y, omega=omega)
@@ -141,9 +157,18 @@ class PoseCommandPairing:
                 if self.lockstep:  # in realtime a late command is routine
                     self.warn(f"no command for step {k - 1}: using the newest older one"
                               if omega is not None else f"no command before step {k}: observer reset")
+        measured = None
+        if self.wants_measured and omega is not None:
+            measured = self.measured.get(k)
+            if measured is None:  # lost or late: the newest older report, else the command
+                older = [j for j in self.measured if j < k]
+                measured = self.measured[max(older)] if older else omega
+                self.counts["held_measured"] = self.counts.get("held_measured", 0) + 1
+            for old in [j for j in self.measured if j < k]:
+                del self.measured[old]
         if self.last_k is not None and k != self.last_k + 1:
             self.counts["gaps"] += 1
-        self.estimate(k, y, omega)
+        self.estimate(k, y, omega, measured)
         self.commands.pop(k - 2, None)
         self.last_k = k
 

@@ -34,6 +34,9 @@ POSE = Topic("pose", "geometry_msgs/msg/PoseStamped", "plant", ("observer", "con
              "measured position and attitude, world frame; no velocity")
 ROTOR_SPEEDS = Topic("rotor_speeds", "sensor_msgs/msg/JointState", "controller", ("plant", "observer"),
                      "signed rotor speeds in rad/s (velocity field), names rotor_1..rotor_4")
+ROTOR_SPEEDS_MEASURED = Topic("rotor_speeds/measured", "sensor_msgs/msg/JointState", "plant", ("observer",),
+                              "the rotors' own speeds [rad/s] at the pose's stamp, numbered as rotor_speeds "
+                              "(the motors' state; observer.rotor_speeds: measured)")
 ESTIMATE_ODOMETRY = Topic("estimate/odometry", "nav_msgs/msg/Odometry", "observer", ("controller",),
                           "measured pose + estimated twist (body frame), stamped with the pose it used")
 ESTIMATE_DISTURBANCE = Topic("estimate/disturbance", "geometry_msgs/msg/AccelStamped", "observer",
@@ -55,5 +58,5 @@ WRENCH_ACHIEVED = Topic("wrench/achieved", "geometry_msgs/msg/WrenchStamped", "c
 DIAGNOSTICS = Topic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "every node", (),
                     "counters of rejected messages, missed deadlines, watchdog events")
 
-ALL_TOPICS = (CLOCK, POSE, ROTOR_SPEEDS, ESTIMATE_ODOMETRY, ESTIMATE_DISTURBANCE, REFERENCE,
+ALL_TOPICS = (CLOCK, POSE, ROTOR_SPEEDS, ROTOR_SPEEDS_MEASURED, ESTIMATE_ODOMETRY, ESTIMATE_DISTURBANCE, REFERENCE,
               GROUND_TRUTH_ODOMETRY, GROUND_TRUTH_DISTURBANCE, WRENCH_DEMANDED, WRENCH_ACHIEVED, DIAGNOSTICS)

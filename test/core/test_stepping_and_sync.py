@@ -75,14 +75,16 @@ def test_watchdog_trips_once_and_recovers(action, expected):
 
 # ----------------------------------------------------------------------------- observer pairing
 class _Observer:
-    def __init__(self, lockstep: bool):
-        self.counts = dict(estimates=0, duplicates=0, held_commands=0, gaps=0, rejected=0)
+    def __init__(self, lockstep: bool, measured: bool = False):
+        self.counts = dict(estimates=0, duplicates=0, held_commands=0, held_measured=0, gaps=0, rejected=0)
         self.calls, self.repeats, self.rejects, self.warnings = [], 0, [], []
         self.pairing = PoseCommandPairing(lockstep, self.estimate, self.repeat, self.reject, self.warnings.append,
-                                          self.counts, command_memory=8, max_pending=3)
+                                          self.counts, command_memory=8, max_pending=3, measured=measured)
+        self.measured_calls = []
 
-    def estimate(self, k, y, omega):
+    def estimate(self, k, y, omega, measured):
         self.calls.append((k, omega))
+        self.measured_calls.append(measured)
 
     def repeat(self):
         self.repeats += 1
@@ -109,6 +111,37 @@ def test_lockstep_pose_waits_for_the_command_held_before_it():
     o.pose(2)
     o.pose(2)  # the plant resends: command 1 was lost -> the newest older one
     assert o.calls[-1] == (2, "w0") and o.counts["held_commands"] == 1 and len(o.warnings) == 1
+
+
+def test_lockstep_pose_k_waits_for_the_rotors_measured_speeds_stamped_k():
+    o = _Observer(lockstep=True, measured=True)
+    o.pose(0)
+    assert o.measured_calls == [None]  # the reset needs neither
+    o.pose(1)
+    o.pairing.on_command(0, "w0")
+    assert len(o.calls) == 1  # command 0 is there, measured 1 is not
+    o.pairing.on_measured(0, "m0")  # (stamped 0: not the one pose 1 needs)
+    assert len(o.calls) == 1
+    o.pairing.on_measured(1, "m1")
+    assert o.calls[-1] == (1, "w0") and o.measured_calls[-1] == "m1"
+    o.pairing.on_measured(2, "m2")  # measured before the pose and its command: waits for both
+    o.pose(2)
+    assert len(o.calls) == 2
+    o.pairing.on_command(1, "w1")
+    assert o.calls[-1] == (2, "w1") and o.measured_calls[-1] == "m2"
+    o.pose(3)
+    o.pairing.on_command(2, "w2")
+    o.pose(3)  # the plant resends: measured 3 was lost -> the newest older report
+    assert o.calls[-1] == (3, "w2") and o.measured_calls[-1] == "m2" and o.counts["held_measured"] == 1
+
+
+def test_without_measured_the_pairing_passes_none():
+    o = _Observer(lockstep=True)
+    o.pose(0)
+    o.pose(1)
+    o.pairing.on_measured(1, "m1")  # ignored for the pairing
+    o.pairing.on_command(0, "w0")
+    assert o.measured_calls == [None, None]
 
 
 def test_lockstep_replayed_poses_are_estimated_in_order_and_a_backlog_is_bounded():
