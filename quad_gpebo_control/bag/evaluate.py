@@ -142,21 +142,27 @@ def reestimate(path, scenario, namespace: str = "/quad") -> tuple[RunLog, dict]:
 
     path = Path(path)
     pose_topic, rotor_topic = _topic(namespace, topics.POSE), _topic(namespace, topics.ROTOR_SPEEDS)
-    poses, commands = {}, {}
+    measured_topic = _topic(namespace, topics.ROTOR_SPEEDS_MEASURED)
+    source = scenario.observer.rotor_speeds
+    poses, commands, measured = {}, {}, {}
+    by_topic = {pose_topic: poses, rotor_topic: commands, measured_topic: measured}
+    wanted = [pose_topic, rotor_topic] + ([measured_topic] if source == "measured" else [])
     with open_bag(path) as bag:
-        for topic, stamp, (values,) in bag.values([pose_topic, rotor_topic]):
-            (poses if topic == pose_topic else commands)[stamp] = values
+        for topic, stamp, (values,) in bag.values(wanted):
+            by_topic[topic][stamp] = values
     if len(poses) < 2:
         raise BagError(f"{path}: fewer than two poses: nothing to re-estimate")
+    if source == "measured" and not measured:
+        raise BagError(f"{path}: observer.rotor_speeds 'measured' needs {measured_topic}, not in the bag")
     nominal = RigidBody.from_params(scenario.observer.model)
     stamps = sorted(poses)
     period = float(np.median(np.diff(stamps))) * 1e-9
-    stage = ObserverStage(make_observer(scenario.observer, nominal.drag, period), nominal)
+    stage = ObserverStage(make_observer(scenario.observer, nominal.drag, period), nominal, source)
     estimates, previous, last_psi = {}, None, None
     for s in stamps:
         y = list(poses[s])
         y[5] = last_psi = unwrap(y[5], last_psi)
-        est = stage.step(y, commands.get(previous) if previous is not None else None)
+        est = stage.step(y, commands.get(previous) if previous is not None else None, measured.get(s))
         estimates[s] = (est.velocity, est.disturbance)
         previous = s
     log = load_run(path, namespace)

@@ -117,20 +117,18 @@ class PoseCommandPairing:
 
     def on_command(self, j: int, omega: list) -> None:
         """Command ``j`` (already decoded): remember it, estimate the poses it completes."""
-        commands = self.commands
-        commands[j] = omega
-        if len(commands) > self.command_memory:
-            for old in sorted(commands)[:-self.command_memory // 2]:
-                del commands[old]
-        self._drain()
+        self._remember(self.commands, j, omega)
 
     def on_measured(self, j: int, speeds: list) -> None:
         """The rotors' measured speeds stamped ``j`` (already decoded): remember them, estimate what they complete."""
-        measured = self.measured
-        measured[j] = speeds
-        if len(measured) > self.command_memory:
-            for old in sorted(measured)[:-self.command_memory // 2]:
-                del measured[old]
+        self._remember(self.measured, j, speeds)
+
+    def _remember(self, store: dict, j: int, values: list) -> None:
+        """``store[j] = values`` (the oldest half dropped beyond ``command_memory``), then :meth:`_drain`."""
+        store[j] = values
+        if len(store) > self.command_memory:
+            for old in sorted(store)[:-self.command_memory // 2]:
+                del store[old]
         self._drain()
 
     def _drain(self) -> None:
