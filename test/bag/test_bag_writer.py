@@ -65,11 +65,12 @@ def _rclpy_messages(k: int):
     p.pose.orientation.z, p.pose.orientation.w = math.sin(0.1 * k), math.cos(0.1 * k)
     out[topics.POSE.name] = (t, p)
 
-    j = JointState()
-    t = _stamp(j, k)
-    j.name = list(topics.ROTOR_NAMES)
-    j.velocity = [400.0 + k, -401.0, 402.0, -403.0]
-    out[topics.ROTOR_SPEEDS.name] = (t, j)
+    for topic in (topics.ROTOR_SPEEDS, topics.ROTOR_SPEEDS_MEASURED):
+        j = JointState()
+        t = _stamp(j, k)
+        j.name = list(topics.ROTOR_NAMES)
+        j.velocity = [400.0 + k, -401.0, 402.0, -403.0]
+        out[topic.name] = (t, j)
 
     for topic in (topics.ESTIMATE_ODOMETRY, topics.GROUND_TRUTH_ODOMETRY):
         o = Odometry()
@@ -133,7 +134,7 @@ def _check(name: str, msg, k: int) -> None:
         assert msg.header.frame_id == "world"
         assert (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) == (1.0 + k, -2.0, 3.5)
         assert msg.pose.orientation.w == pytest.approx(math.cos(0.1 * k), abs=0)
-    elif name == topics.ROTOR_SPEEDS.name:
+    elif name in (topics.ROTOR_SPEEDS.name, topics.ROTOR_SPEEDS_MEASURED.name):
         assert list(msg.name) == list(topics.ROTOR_NAMES)
         assert list(msg.velocity) == [400.0 + k, -401.0, 402.0, -403.0]
         assert len(msg.position) == 0
