@@ -60,6 +60,11 @@
   ros__parameters:
     gpebo:
       restart_period: auto      # 1.05 / max|A_i| = 1.05 / 0.447 = 2.35 s (params/vehicles.py)
+    eso:
+      # 1/tau_m = 200 rad/s, the motors' bandwidth, instead of the paper scenario's 500: with the motor
+      # lag and the saturation-aware allocation CNFTSM+ESO at 500 loses this vehicle at 41.7 s (after the
+      # 40 s disturbance step, 3.2 % of steps saturated); 100 / 200 / 300 fly the 120 s (docs/vehicles.md)
+      bandwidth: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
 
 /**/controller:
   ros__parameters:
