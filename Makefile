@@ -20,7 +20,7 @@ $(VPY):
 $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(VPY)
 	$(VPY) -m pip install --disable-pip-version-check -r requirements.txt
 	$(VPY) -m pip install --disable-pip-version-check -e .
-	$(VPY) -m quad_gpebo_control.warm --warm
+	$(VPY) -m quad_sim.cli.warm --warm
 	touch $@
 
 # the optional RotorPy plant backend (plant.backend: rotorpy); `make test` installs it so its tests run

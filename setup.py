@@ -33,8 +33,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "quad-gpebo = quad_gpebo_control.cli:main",
-            "plant_node = quad_gpebo_control.ros.plant_node:main",
+            "quad-gpebo = quad_sim.cli:main",
+            "plant_node = quad_sim.ros.plant_node:main",
             "observer_node = quad_gpebo_control.ros.observer_node:main",
             "controller_node = quad_gpebo_control.ros.controller_node:main",
             "estimator_controller_node = quad_gpebo_control.ros.estimator_controller_node:main",

@@ -1,6 +1,6 @@
 """The plant's run, without ROS: :class:`PlantLoop` steps a :class:`~.plant.Plant` by its scheduler.
 
-The plant node (``quad_gpebo_control/ros/plant_node.py``) decodes the messages
+The plant node (``quad_sim/ros/plant_node.py``) decodes the messages
 and hands them here (:meth:`PlantLoop.on_command`, :meth:`PlantLoop.on_ack`);
 it gives the loop its I/O as an object with the methods of :class:`PlantIO`
 (publish a step, spin the executor, the recorder's presence, diagnostics).

@@ -2,7 +2,7 @@
 
 Plain classes, no ROS and no clock of their own (the caller passes the times),
 used by the plant's run (:mod:`quad_sim.plant_loop`, which the plant node
-``quad_gpebo_control/ros/plant_node.py`` drives) and testable alone. Each counts what it
+``quad_sim/ros/plant_node.py`` drives) and testable alone. Each counts what it
 did into the ``counts`` dict it is given (the node's report and diagnostics).
 
 * :class:`Lockstep`: integrate step k with the command stamped k, optionally

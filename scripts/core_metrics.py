@@ -12,9 +12,9 @@ Usage: python scripts/core_metrics.py OUT.json [DURATION]
 import json
 import sys
 
-from quad_gpebo_control.experiment import metrics_of, scenario_for
+from quad_sim.offline.experiment import metrics_of, scenario_for
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 
 def main() -> int:

@@ -11,7 +11,7 @@ processes (about 2-3 minutes of CPU each at 1 kHz).
 
 Printed per disturbance change: the settling time of the disturbance
 estimate error ``|eta_hat - eta|`` on x, y, z (seconds until it stays below
-``--tolerance`` m/s^2, :func:`quad_gpebo_control.metrics.convergence_time`;
+``--tolerance`` m/s^2, :func:`quad_sim.offline.metrics.convergence_time`;
 ``nan``: not within the change interval), and the RMS position error over
 the interval. Then the torque smoothness: max ``|U_j(t_k) - U_j(t_{k-1})|``
 per step (j = 2, 3, 4) in the hand-over windows, right after disturbance
@@ -35,9 +35,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quad_gpebo_control.metrics import convergence_time
+from quad_sim.offline.metrics import convergence_time
 from quad_gpebo_control.params import ProfileParams, Scenario, default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 FORCE_CYCLE = ("constant 3", "ramp", "sine 1 1 0.3", "constant -2", "constant 1", "constant 0")
 TORQUE_CYCLE = ("constant 1", "constant -1", "sine 0 1 0.3", "constant 0.5", "ramp", "constant 0")

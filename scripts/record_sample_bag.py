@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from quad_gpebo_control.launch import launch
+from quad_sim.launch import launch
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "bags" / "sample-gpebo"

@@ -3,8 +3,8 @@
 Usage: python scripts/smoothness_figure.py [--start 45.0] [--width 0.2] [--out docs/img/smoothness_window.png]
 
 CNFTSM+ARGPEBO in the paper scenario (config/paper.yaml), 50 s in each loop
-(:func:`quad_gpebo_control.experiment.simulate_loop`), drawn by
-:func:`quad_gpebo_control.plots.command_window`; each curve's label carries
+(:func:`quad_sim.offline.experiment.simulate_loop`), drawn by
+:func:`quad_sim.offline.plots.command_window`; each curve's label carries
 its mean |dU4| per step and dU4 sign flips in the window.
 """
 
@@ -15,9 +15,9 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from quad_gpebo_control.experiment import scenario_for, simulate_loop, with_loop
+from quad_sim.offline.experiment import scenario_for, simulate_loop, with_loop
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.plots import command_window
+from quad_sim.offline.plots import command_window
 
 REPO = Path(__file__).resolve().parents[1]
 

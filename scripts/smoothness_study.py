@@ -3,11 +3,11 @@
 Usage: python scripts/smoothness_study.py [--duration 50] [--json out.json] [--rows key ...]
 
 Every row is the paper scenario (config/paper.yaml), CNFTSM+ARGPEBO, with one
-piece changed; the figures are :func:`quad_gpebo_control.metrics.smoothness_metrics`
+piece changed; the figures are :func:`quad_sim.offline.metrics.smoothness_metrics`
 after 5 s (mean |dU4| per step, dU4 sign flips, mean |dw| per step over the
 four rotors) and the total ISE / IAE over x, y, z. Two kinds of rows:
 
-* kernel rows: the compiled loop (:func:`~quad_gpebo_control.simulation.simulate`
+* kernel rows: the compiled loop (:func:`~quad_sim.offline.simulation.simulate`
   with ``roundtrip=False``, the readable classes' arithmetic) or the
   continuous loop, with a parameter changed (control rate, observer
   substeps, boundary layer);
@@ -41,11 +41,11 @@ sys.path.insert(0, str(REPO / "test" / "helpers"))
 from quad_gpebo_control import numerics  # noqa: E402
 from quad_gpebo_control.control import cnftsm  # noqa: E402
 from quad_gpebo_control.control.cnftsm import Cnftsm  # noqa: E402
-from quad_gpebo_control.experiment import metrics_of, scenario_for  # noqa: E402
+from quad_sim.offline.experiment import metrics_of, scenario_for  # noqa: E402
 from quad_gpebo_control.model import RigidBody  # noqa: E402
 from quad_gpebo_control.observers import Estimate, make_observer  # noqa: E402
 from quad_gpebo_control.params import default_config_path, load_scenario  # noqa: E402
-from quad_gpebo_control.simulation import RunLog, simulate  # noqa: E402
+from quad_sim.offline.simulation import RunLog, simulate  # noqa: E402
 from quad_sim.disturbances import external_disturbance  # noqa: E402
 from quad_sim.plant import Plant  # noqa: E402
 from reference_loop import PythonObserverStage  # noqa: E402  (test/helpers: the pure-Python observer stage)
@@ -148,7 +148,7 @@ def _with_substeps(scenario, n: int):
 
 
 def _continuous(scenario, duration, hold=False):
-    from quad_gpebo_control.continuous import simulate_continuous
+    from quad_sim.offline.continuous import simulate_continuous
 
     return simulate_continuous(scenario, duration, hold=hold)
 

@@ -44,7 +44,7 @@ What was missed
 ---------------
 At the end the per-topic counts are printed as ``QUAD_GPEBO_REPORT {json}``
 (``counts``); the launcher compares them with what the nodes report having
-published, and the difference is a verdict (:func:`~quad_gpebo_control.launch.summary.recorder_verdict`):
+published, and the difference is a verdict (:func:`~quad_sim.launch.summary.recorder_verdict`):
 a finished lockstep run, whose plant this recorder gates, fails if the recorder missed
 any message (or a report is missing); in real time, where nothing gates the loop and
 a loaded machine may lose some, the loss is reported in a ``warning:`` line.

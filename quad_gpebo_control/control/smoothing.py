@@ -12,7 +12,7 @@ alternates from step to step (measured in docs/smoothness.md; the term, the
 disturbance estimate and the held law are the cause). Each remedy replaces
 the power ``sign(v)|v|^r`` (``v = e'``, ``r = 2 - p/q``) of that term only,
 as one plain float function the readable classes call and the kernels
-compile (:mod:`quad_gpebo_control.kernels.core`, :mod:`quad_gpebo_control.continuous`):
+compile (:mod:`quad_gpebo_control.kernels.core`, :mod:`quad_sim.offline.continuous`):
 
 * :func:`regularised_power` (``controller.smoothing.kind: regularised``):
   the secant inside a width ``w``, a finite slope ``w^{r-1}`` at 0;

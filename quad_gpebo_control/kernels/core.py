@@ -23,7 +23,7 @@ modules they mirror:
 * controller: :mod:`quad_gpebo_control.control.cnftsm` (CNFTSM),
   :mod:`~quad_gpebo_control.control.command_filter`, :mod:`~quad_gpebo_control.control.allocation`;
 * :mod:`quad_gpebo_control.control.trajectories`, the Monte Carlo metric accumulators
-  and divergence checks (:mod:`quad_gpebo_control.montecarlo.runner`).
+  and divergence checks (:mod:`quad_sim.montecarlo.runner`).
 
 Set-up (matrix exponentials, coefficient tables, parsing) stays in Python
 (:mod:`.program`) and reaches the kernels as float64 arrays. State lives in

@@ -13,7 +13,7 @@ same functions callable from the kernels and the continuous loop:
 
 A kernel calls them by their own names (``channel_law(...)``); numba links the
 compiled equation into the kernel's machine code, so the kernel's cache entry
-depends on the core files: :mod:`quad_gpebo_control.numba_cache` keys it by
+depends on the core files: :mod:`quad_gpebo_control.kernels.numba_cache` keys it by
 every file the kernel imports, and an edit of an equation recompiles its callers.
 Import this module before any kernel that calls them is compiled.
 """

@@ -254,7 +254,7 @@ class PlantParams:
     rotorpy: RotorpyParams = section(RotorpyParams)
     loop: str = param("sampled", "offline runner only: 'sampled' (the nodes' loop: observer and controller once "
                       "per period, rotor speeds held) or 'continuous' (the paper-style reference: controller, "
-                      "command filter and observer evaluated at every RK4 stage, quad_gpebo_control/continuous.py)",
+                      "command filter and observer evaluated at every RK4 stage, quad_sim/offline/continuous.py)",
                       choices=LOOPS, read_only=True)
 
     def __post_init__(self) -> None:

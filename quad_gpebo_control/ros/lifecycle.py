@@ -27,7 +27,7 @@ __all__ = ["run_node", "print_report", "count_publications", "log_cpu", "thread_
 REPORT_PREFIX = "QUAD_GPEBO_REPORT "
 
 SUPERVISOR_VARIABLE = "QUAD_GPEBO_SUPERVISOR_PID"
-"""The launcher's pid, in the environment of the nodes it starts (:mod:`quad_gpebo_control.launch.supervisor`)."""
+"""The launcher's pid, in the environment of the nodes it starts (:mod:`quad_sim.launch.supervisor`)."""
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
@@ -102,7 +102,7 @@ def print_report(report: dict, mark_stop: bool = True) -> None:
     """The node's end-of-run (or, after a signal, partial) report: ``QUAD_GPEBO_REPORT {json}`` on stdout.
 
     Plain ``print`` (not the ROS logger), so it works in any state of the context;
-    the launcher collects one per node (:attr:`~quad_gpebo_control.launch.supervisor.LaunchResult.reports`).
+    the launcher collects one per node (:attr:`~quad_sim.launch.supervisor.LaunchResult.reports`).
     """
     import json
 

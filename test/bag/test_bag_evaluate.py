@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quad_gpebo_control.bag.evaluate import evaluate_bags, load_run, reestimate
-from quad_gpebo_control.bag.export import write_run
-from quad_gpebo_control.experiment import metrics_of
+from quad_sim.bag.evaluate import evaluate_bags, load_run, reestimate
+from quad_sim.bag.export import write_run
+from quad_sim.offline.experiment import metrics_of
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 SCENARIO = load_scenario(default_config_path())
 
@@ -96,7 +96,7 @@ def test_reestimating_with_another_observer_scores_it(run_and_bag):
     assert np.abs(again.velocity_hat[:n, 0] - log.velocity_hat[:n, 0]).max() > 1e-4  # measured: 8e-4
     # the scores are the RMS errors of these estimates against the recorded truth (after 5 s)
     assert all(np.isfinite(v) for v in errors["velocity_rms"].values())
-    from quad_gpebo_control.bag.evaluate import observer_errors
+    from quad_sim.bag.evaluate import observer_errors
 
     assert errors == observer_errors(again)  # scored on these estimates
     _, gpebo_errors = reestimate(bag, SCENARIO)

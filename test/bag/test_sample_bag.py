@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_gpebo_control.bag.evaluate import evaluate_bags, load_run
+from quad_sim.bag.evaluate import evaluate_bags, load_run
 from quad_gpebo_control.bag.reader import bag_info
 from quad_gpebo_control.ros import codec
 
@@ -48,7 +48,7 @@ def test_evaluation_of_the_sample_bag():
 
 
 def test_cli_evaluate_prints_the_table(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "evaluate", str(SAMPLE), "--json",
+    out = subprocess.run([sys.executable, "-m", "quad_sim.cli", "evaluate", str(SAMPLE), "--json",
                           str(tmp_path / "r.json")], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "CNFTSM+ARGPEBO" in out.stdout and (tmp_path / "r.json").exists()

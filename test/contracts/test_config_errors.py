@@ -186,7 +186,7 @@ def test_non_string_parameter_names_are_refused():
 # ---------------------------------------------------------------- the command line
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", *args], cwd=REPO, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "quad_sim.cli", *args], cwd=REPO, capture_output=True,
                           text=True, timeout=120)
 
 

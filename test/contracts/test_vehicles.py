@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from quad_gpebo_control.cli import main
+from quad_sim.cli import main
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.params import (
     ActuatorParams,
@@ -188,8 +188,8 @@ BAD_VEHICLES = [  # key, value, the parameter the one error line names, text it 
 def test_a_bad_vehicle_file_is_one_line_and_nothing_starts(tmp_path, capsys, monkeypatch, command, key, value,
                                                           name, text):
     started = []
-    monkeypatch.setattr("quad_gpebo_control.experiment.simulate_loop", lambda *a, **k: started.append(a))
-    monkeypatch.setattr("quad_gpebo_control.launch.commands.launch", lambda *a, **k: started.append(a))
+    monkeypatch.setattr("quad_sim.offline.experiment.simulate_loop", lambda *a, **k: started.append(a))
+    monkeypatch.setattr("quad_sim.launch.commands.launch", lambda *a, **k: started.append(a))
     path = _vehicle_with(tmp_path, key, value)
     argv = (["experiment", "--no-figures", "--no-progress", "--config", str(PAPER), str(path)]
             if command == "experiment" else ["launch", str(PAPER), str(path), "--no-record"])
@@ -217,7 +217,7 @@ def test_experiment_vehicle_paper_is_the_paper_table(tmp_path):
     out = []
     for extra in ([], ["--vehicle", "paper"]):
         path = tmp_path / f"r{len(out)}.json"
-        subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--no-figures", "--no-progress",
+        subprocess.run([sys.executable, "-m", "quad_sim.cli", "experiment", "--no-figures", "--no-progress",
                         "--duration", "3", "--json", str(path), *extra], check=True, capture_output=True, cwd=REPO)
         out.append(yaml.safe_load(path.read_text()))
     for scheme in ("nftsm", "eso", "gpebo"):
@@ -240,7 +240,7 @@ def test_sweep_vehicle_perturbs_the_vehicle_with_its_own_rotors():
     (the paper's ``signed``) gives way to the vehicle's limited rotors."""
     import argparse
 
-    from quad_gpebo_control.montecarlo.commands import _spec_of, add_sweep_arguments
+    from quad_sim.montecarlo.commands import _spec_of, add_sweep_arguments
 
     parser = argparse.ArgumentParser()
     add_sweep_arguments(parser)

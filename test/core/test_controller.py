@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.control.cnftsm import SlidingModeLoop
-from quad_gpebo_control.metrics import tracking_metrics
+from quad_sim.offline.metrics import tracking_metrics
 from quad_gpebo_control.numerics import even_power, odd_power, sat
 from quad_gpebo_control.params import ControllerParams, load_scenario, default_config_path
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 SCENARIO = load_scenario(default_config_path())
 

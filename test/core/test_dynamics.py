@@ -98,7 +98,7 @@ def test_the_compiled_plant_refuses_what_it_cannot_step_instead_of_falling_back(
     with pytest.raises(ValueError, match=r"rotor_limits\[0\]"):
         Plant(BODY, no_disturbance, 1e-3, rotor_limits=(10.0, 900.0), compiled=True)
     from quad_gpebo_control.params import default_config_path, load_scenario
-    from quad_gpebo_control.simulation import build_plant
+    from quad_sim.offline.simulation import build_plant
 
     scenario = load_scenario(default_config_path())
     single, batch = build_plant(scenario), build_plant(scenario, batch=2)

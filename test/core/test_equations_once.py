@@ -21,7 +21,7 @@ from quad_gpebo_control.kernels import equations
 
 REPO = Path(__file__).resolve().parents[2]
 COMPILED = [REPO / "quad_gpebo_control" / "kernels" / name for name in ("core.py", "stages.py", "program.py")] + [
-    REPO / "quad_gpebo_control" / "continuous.py"]
+    REPO / "quad_sim" / "offline" / "continuous.py"]
 MIN_OPS = 6  # fewer: shapes as generic as x*x + y*y + z*z stand everywhere (short formulas go unchecked)
 
 

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.control.command_filter import CommandFilter, filter_map
-from quad_gpebo_control.continuous import simulate_continuous
+from quad_sim.offline.continuous import simulate_continuous
 from quad_gpebo_control.control.cnftsm import Cnftsm
-from quad_gpebo_control.experiment import metrics_of, scenario_for, simulate_loop, with_loop
+from quad_sim.offline.experiment import metrics_of, scenario_for, simulate_loop, with_loop
 from quad_gpebo_control.observers import Estimate
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 from quad_gpebo_control.model import RigidBody
 
 SCENARIO = load_scenario(default_config_path())

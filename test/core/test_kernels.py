@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_gpebo_control.experiment import scenario_for
+from quad_sim.offline.experiment import scenario_for
 from quad_gpebo_control.kernels.core import REC_FIELDS
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "helpers"))
 from reference_loop import reference_run  # noqa: E402
@@ -106,7 +106,7 @@ def test_quaternion_round_trip_moves_the_measurement_only_in_the_last_bits():
 
 
 def test_the_plant_nodes_compiled_step_equals_the_float_code():
-    from quad_gpebo_control.simulation import build_plant
+    from quad_sim.offline.simulation import build_plant
     from quad_sim.plant import Plant
 
     compiled = build_plant(SCENARIO)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from quad_gpebo_control.metrics import convergence_time
+from quad_sim.offline.metrics import convergence_time
 from quad_gpebo_control.numerics import foh_discretise
 from quad_gpebo_control.observers import Gpebo, RestartingGpebo, make_observer
 from quad_gpebo_control.observers.restarting import smootherstep

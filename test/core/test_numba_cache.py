@@ -8,12 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quad_gpebo_control import numba_cache
+from quad_gpebo_control.kernels import numba_cache
 
 REPO = Path(__file__).resolve().parents[2]
 
 CALLER = """\
-from quad_gpebo_control import numba_cache  # noqa: F401
+from quad_gpebo_control.kernels import numba_cache  # noqa: F401
 from numba import njit
 from numba.extending import register_jitable
 
@@ -29,7 +29,7 @@ def twice_shifted(x):
 
 RUN = """\
 import json, os, sys
-from quad_gpebo_control import numba_cache
+from quad_gpebo_control.kernels import numba_cache
 numba_cache._PACKAGE_DIRS = (sys.argv[1],)
 sys.path.insert(0, os.path.dirname(sys.argv[1].rstrip(os.sep)))
 from tmp_kernels.caller import twice_shifted

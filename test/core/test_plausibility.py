@@ -7,10 +7,10 @@ import math
 import pytest
 
 from quad_gpebo_control.control.plausibility import AuthorityCheck, authority
-from quad_gpebo_control.experiment import scenario_for
+from quad_sim.offline.experiment import scenario_for
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import build_plant
-from quad_gpebo_control.stepped import simulate_stepped
+from quad_sim.offline.simulation import build_plant
+from quad_sim.offline.stepped import simulate_stepped
 
 from helpers.scenarios import hummingbird
 

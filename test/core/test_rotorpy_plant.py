@@ -1,4 +1,4 @@
-"""The RotorPy plant backend (quad_sim/rotorpy_plant.py) and the stepped loop (quad_gpebo_control/stepped.py).
+"""The RotorPy plant backend (quad_sim/rotorpy_plant.py) and the stepped loop (quad_sim/offline/stepped.py).
 
 The tests that need RotorPy skip with the reason where the optional extra is
 not installed (``make rotorpy``; ``make test`` installs it).
@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.experiment import scenario_for
+from quad_sim.offline.experiment import scenario_for
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
-from quad_gpebo_control.stepped import simulate_stepped
+from quad_sim.offline.simulation import simulate
+from quad_sim.offline.stepped import simulate_stepped
 
 from helpers.scenarios import hummingbird
 
@@ -69,7 +69,7 @@ def test_reversible_rotors_are_refused_naming_the_parameter():
 
 
 def test_the_stepped_loop_refuses_the_continuous_loop():
-    from quad_gpebo_control.experiment import simulate_loop
+    from quad_sim.offline.experiment import simulate_loop
 
     sc = dataclasses.replace(hummingbird(), plant=dataclasses.replace(hummingbird().plant, loop="continuous"))
     with pytest.raises(ConfigError, match="loop"):

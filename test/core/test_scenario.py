@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.metrics import convergence_time, smoothness_metrics, step_statistics, tracking_metrics
+from quad_sim.offline.metrics import convergence_time, smoothness_metrics, step_statistics, tracking_metrics
 from quad_gpebo_control.params import (ControllerParams, GpeboParams, TrajectoryParams, build, default_config_path,
                                        load_scenario, parameter_specs)
 from quad_gpebo_control.control.trajectories import make_trajectory

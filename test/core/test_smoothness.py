@@ -14,12 +14,12 @@ import pytest
 import yaml
 
 from quad_gpebo_control.control.smoothing import implicit_power, regularised_power, resolution_width, shaping_power
-from quad_gpebo_control.experiment import metrics_of, scenario_for
+from quad_sim.offline.experiment import metrics_of, scenario_for
 from quad_gpebo_control.kernels.core import REC_FIELDS
 from quad_gpebo_control.numerics import odd_power
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.plots import command_window
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.plots import command_window
+from quad_sim.offline.simulation import simulate
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "helpers"))
 from reference_loop import reference_run  # noqa: E402
@@ -115,7 +115,7 @@ def test_a_bad_remedy_is_one_line_naming_the_parameter(tmp_path, value, key, all
     doc["/**/controller"]["ros__parameters"].setdefault("smoothing", {})[key.split(".")[1]] = value
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(doc))
-    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--config", str(path),
+    done = subprocess.run([sys.executable, "-m", "quad_sim.cli", "experiment", "--config", str(path),
                            "--no-figures", "--no-progress", "--duration", "0.01"], capture_output=True, text=True)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
@@ -123,13 +123,13 @@ def test_a_bad_remedy_is_one_line_naming_the_parameter(tmp_path, value, key, all
 
 
 def test_the_experiments_smoothing_override_is_validated_as_a_params_file(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--smoothing", "regularised",
+    done = subprocess.run([sys.executable, "-m", "quad_sim.cli", "experiment", "--smoothing", "regularised",
                            "--smoothing-width", "-1", "--no-figures", "--no-progress", "--duration", "0.01"],
                           capture_output=True, text=True)
     assert done.returncode == 2 and done.stderr.strip() == (
         "error: parameter 'smoothing.width': got -1.0; allowed: a number, in (0, inf)")
     out = tmp_path / "r.json"
-    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--smoothing", "implicit",
+    done = subprocess.run([sys.executable, "-m", "quad_sim.cli", "experiment", "--smoothing", "implicit",
                            "--schemes", "gpebo", "--no-figures", "--no-progress", "--duration", "0.2", "--json",
                            str(out)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

@@ -1,6 +1,6 @@
 """The closed loop in pure Python: the readable classes stepped one call at a time (the kernels' test oracle).
 
-This is the loop :func:`quad_gpebo_control.simulation.simulate` ran before it
+This is the loop :func:`quad_sim.offline.simulation.simulate` ran before it
 was compiled: :class:`~quad_sim.plant.Plant`, the observer stage (below)
 with the observer classes and :class:`~quad_gpebo_control.control.cnftsm.Cnftsm`, with
 float arithmetic. It returns the same (N, 56) series as the kernel records.

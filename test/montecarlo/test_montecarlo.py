@@ -12,18 +12,18 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_gpebo_control.cli import main
+from quad_sim.cli import main
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.experiment import metrics_of, scenario_for
-from quad_gpebo_control.metrics import AXES
-from quad_gpebo_control.montecarlo.report import compare_runs, summarise
+from quad_sim.offline.experiment import metrics_of, scenario_for
+from quad_sim.offline.metrics import AXES
+from quad_sim.montecarlo.report import compare_runs, summarise
 from quad_gpebo_control.kernels import core
 from quad_gpebo_control.kernels.program import family_table
-from quad_gpebo_control.montecarlo.runner import Job, execute, measure, plan_jobs, run_batch, run_variant
-from quad_gpebo_control.montecarlo.sampling import run_seed, sample_variant, sample_variants
-from quad_gpebo_control.montecarlo.spec import sweep_from_dict
+from quad_sim.montecarlo.runner import Job, execute, measure, plan_jobs, run_batch, run_variant
+from quad_sim.montecarlo.sampling import run_seed, sample_variant, sample_variants
+from quad_sim.montecarlo.spec import sweep_from_dict
 from quad_gpebo_control.params import DisturbanceParams, ProfileParams, default_config_path
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 CONFIG_DIR = default_config_path().parent
 
@@ -127,7 +127,7 @@ def test_on_the_fly_metrics_equal_metrics_of_a_recorded_log():
 
 def test_a_sweeps_smoothness_equals_the_smoothness_of_a_recorded_log():
     """``sweep --smoothness``: the kernel's rotor speeds give the experiment's figures (one definition)."""
-    from quad_gpebo_control.montecarlo.runner import run_batch_smooth
+    from quad_sim.montecarlo.runner import run_batch_smooth
 
     spec = sweep_from_dict({"scenario": "paper.yaml", "runs": 1, "duration": 5.5}, CONFIG_DIR)
     (mine,) = run_batch_smooth(Job("gpebo", spec, tuple(sample_variants(spec))))
@@ -166,7 +166,7 @@ def test_latency_noise_and_quantisation_of_the_pose():
 
 def test_the_compiled_pose_noise_is_numpys_stream_draw_for_draw():
     """core.standard_normal_into draws what Generator.standard_normal draws, the ziggurat's tails included."""
-    from quad_gpebo_control.montecarlo.sampling import noise_generator
+    from quad_sim.montecarlo.sampling import noise_generator
 
     for seed in (0, 7, 2024):
         ours, numpys = np.empty((50_000, 6)), np.empty((50_000, 6))
@@ -214,7 +214,7 @@ def test_a_bad_sweep_file_names_the_key(change, key):
 
 
 def test_the_shipped_sweep_file_is_valid():
-    from quad_gpebo_control.montecarlo.spec import load_sweep
+    from quad_sim.montecarlo.spec import load_sweep
 
     spec = load_sweep(CONFIG_DIR / "sweep.yaml")
     assert spec.schemes == ("nftsm", "eso", "gpebo") and spec.runs >= 100

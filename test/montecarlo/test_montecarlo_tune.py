@@ -8,9 +8,9 @@ import types
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.metrics import AXES
-from quad_gpebo_control.montecarlo.bench import batch_bench
-from quad_gpebo_control.montecarlo.tune import (command_noise, format_tune, plan_tune, run_tune_jobs, select,
+from quad_sim.offline.metrics import AXES
+from quad_sim.montecarlo.bench import batch_bench
+from quad_sim.montecarlo.tune import (command_noise, format_tune, plan_tune, run_tune_jobs, select,
                                                 with_eso_bandwidth, with_gpebo_scale)
 from quad_gpebo_control.params import default_config_path, load_scenario
 
@@ -101,7 +101,7 @@ def test_a_tiny_tune_runs_end_to_end():
 
 def test_batch_bench_measures_one_run_and_both_batch_paths(monkeypatch):
     """The bench times one run alone and one batch of B serially and over threads: a clock advanced only by them."""
-    from quad_gpebo_control.montecarlo import bench
+    from quad_sim.montecarlo import bench
 
     now = [0.0]
     calls = []

@@ -76,7 +76,7 @@ def _orphans(names) -> list[str]:
 
 def _start(argv: list[str], env: dict, tmp_path: Path) -> subprocess.Popen:
     # SIGINT's default action, as in a terminal (a background child of a shell inherits it ignored)
-    return subprocess.Popen([sys.executable, "-m", "quad_gpebo_control.cli", *argv], env=env, cwd=tmp_path,
+    return subprocess.Popen([sys.executable, "-m", "quad_sim.cli", *argv], env=env, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 

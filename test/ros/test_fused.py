@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.bag.reader import read_messages
-from quad_gpebo_control.launch import launch
+from quad_sim.launch import launch
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"

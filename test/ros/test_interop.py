@@ -15,7 +15,7 @@ import pytest
 
 from quad_gpebo_control.bag.reader import read_messages
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.launch import environment_domain, launch
+from quad_sim.launch import environment_domain, launch
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_gpebo_control.launch import launch
+from quad_sim.launch import launch
 from quad_gpebo_control.ros.domains import DOMAIN_COUNT, DOMAIN_FIRST, DomainLease, domain_ports
 
 REPO = Path(__file__).resolve().parents[2]

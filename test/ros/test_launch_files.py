@@ -177,7 +177,7 @@ def test_sim_launch_py_flies_a_shipped_vehicle(runs):
 
 def _assert_rotors_near(bags: Path, w_max: float, hover: float) -> None:
     """The bag's rotor speeds are in [0, w_max] and their last 0.5 s within 5 % of ``hover`` [rad/s]."""
-    from quad_gpebo_control.bag.evaluate import load_run
+    from quad_sim.bag.evaluate import load_run
 
     (bag,) = list(bags.iterdir())
     omega = load_run(bag).omega[:, 0]
@@ -232,7 +232,7 @@ BAD = [  # node module, parameters, expected error line start, exit code
      "error: parameter 'timing': got 'fast'; allowed: a string, one of 'lockstep', 'realtime'", 2),
     ("quad_gpebo_control.ros.controller_node", "controller", {"executor": "multi"},
      "error: parameter 'executor': got 'multi'; allowed: a string, one of 'events', 'single'", 2),
-    ("quad_gpebo_control.ros.plant_node", "plant", {"wait_for_subscriber": 2},
+    ("quad_sim.ros.plant_node", "plant", {"wait_for_subscriber": 2},
      "error: parameter 'wait_for_subscriber': unknown parameter in section '/quad/plant'; "
      "did you mean 'wait_for_subscribers'?", 2),
     ("quad_gpebo_control.bag.recorder_node", "recorder", {"storage": "zip"},

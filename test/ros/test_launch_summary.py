@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from quad_gpebo_control.launch.summary import missed_messages, recorder_verdict, summary_line
+from quad_sim.launch.summary import missed_messages, recorder_verdict, summary_line
 
 NODES = ("plant", "observer", "controller")
 

@@ -46,7 +46,7 @@ from helpers.realtime import RT_HOVER
 from quad_gpebo_control.errors import MessageError
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.ros import cdr, codec, shm
-from quad_gpebo_control.launch import NODE_MODULES, REPORT_PREFIX, launch
+from quad_sim.launch import NODE_MODULES, REPORT_PREFIX, launch
 from quad_gpebo_control.ros.topics import ROTOR_NAMES
 from quad_gpebo_control.model import RigidBody
 
@@ -776,7 +776,7 @@ def test_bag_is_readable_after_a_loop_node_is_killed(ros_env, tmp_path, victim, 
 @pytest.mark.integration
 def test_a_diverging_plant_ends_the_run_with_one_error_line(ros_env):
     """Injected: an initial state whose rates overflow within a step. Must: exit 3, one 'error:' line, no traceback."""
-    from quad_gpebo_control.launch import launch
+    from quad_sim.launch import launch
 
     result = launch(REPO / "config" / "paper.yaml", "gpebo", duration=1.0, domain_id=ros_env.domain_id, quiet=True,
                     extra_params={"plant": {"initial_state": [0.0] * 9 + [1e300] * 3}})

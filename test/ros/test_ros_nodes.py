@@ -19,12 +19,12 @@ import pytest
 
 from helpers.procs import node_and_probe
 from helpers.realtime import RT_HOVER
-from quad_gpebo_control import simulation
-from quad_gpebo_control.metrics import tracking_metrics
+from quad_sim.offline import simulation
+from quad_sim.offline.metrics import tracking_metrics
 from quad_gpebo_control.params import load_scenario
 from quad_gpebo_control.frames import unwrap
 from quad_gpebo_control.ros import codec, topics
-from quad_gpebo_control.launch import launch, run_via_nodes
+from quad_sim.launch import launch, run_via_nodes
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
@@ -184,7 +184,7 @@ def _run_node(module: str, ros_env, *params: str, timeout: float = 30.0) -> subp
     return subprocess.run(argv, env=ros_env.env, cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize("module", ["quad_gpebo_control.ros.plant_node", "quad_gpebo_control.ros.observer_node",
+@pytest.mark.parametrize("module", ["quad_sim.ros.plant_node", "quad_gpebo_control.ros.observer_node",
                                     "quad_gpebo_control.ros.controller_node"])
 def test_bad_parameter_exits_2_with_one_error_line(ros_env, module):
     proc = _run_node(module, ros_env, "model.mass:=-1.0")
@@ -326,7 +326,7 @@ def test_ctrl_c_stops_a_launch_cleanly_with_partial_reports(ros_env, tmp_path, t
 
     from quad_gpebo_control.bag import open_bag
 
-    argv = [sys.executable, "-m", "quad_gpebo_control.cli", "launch", str(CONFIG), "--timing", timing,
+    argv = [sys.executable, "-m", "quad_sim.cli", "launch", str(CONFIG), "--timing", timing,
             "--duration", "30", "--domain-id", str(ros_env.domain_id), "--output-dir", str(tmp_path / "bags"),
             "--set", "all:control_rate=500"]
     # as a launch in a terminal gets it, whatever this test runs under: a child inherits an ignored SIGINT

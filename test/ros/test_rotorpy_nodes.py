@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from quad_gpebo_control.experiment import metrics_of, scenario_for
-from quad_gpebo_control.launch.via_nodes import run_via_nodes
+from quad_sim.offline.experiment import metrics_of, scenario_for
+from quad_sim.launch.via_nodes import run_via_nodes
 from quad_gpebo_control.params import load_scenario
-from quad_gpebo_control.stepped import simulate_stepped
+from quad_sim.offline.stepped import simulate_stepped
 
 HUMMINGBIRD = """
 /**:

@@ -74,7 +74,7 @@ CHANGES = {"plant": PLANT, "observer": OBSERVER, "controller": CONTROLLER}
 # changes that cannot show in one step of the paper's helix: the step trajectory's shape, a thrust floor
 # the demand stays above, the lockstep controller's stale-estimate limit
 UNSEEN = {"trajectory.step", "trajectory.step_time", "thrust_floor", "estimate_timeout"}
-MODULES = {"plant": "quad_gpebo_control.ros.plant_node", "observer": "quad_gpebo_control.ros.observer_node",
+MODULES = {"plant": "quad_sim.ros.plant_node", "observer": "quad_gpebo_control.ros.observer_node",
            "controller": "quad_gpebo_control.ros.controller_node"}
 
 

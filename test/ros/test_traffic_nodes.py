@@ -1,7 +1,7 @@
 """The network rule for the whole node set: a launched, recorded run sends no DDS packet off loopback.
 
 Injected: nothing but a normal run with the project defaults -- plant, observer, controller and
-recorder started by :func:`~quad_gpebo_control.launch.launch` (each with
+recorder started by :func:`~quad_sim.launch.launch` (each with
 :func:`~quad_gpebo_control.ros.dds.child_environment`, from an environment without any of our DDS
 variables, so the launcher's own defaults are what keeps it on loopback), 3 s of lockstep
 simulation plus start-up, discovery and shutdown.
@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 from quad_gpebo_control.ros import dds
-from quad_gpebo_control.launch import launch
+from quad_sim.launch import launch
 
 pytestmark = pytest.mark.integration
 

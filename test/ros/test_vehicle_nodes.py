@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from quad_gpebo_control.experiment import actuator_metrics, metrics_of
-from quad_gpebo_control.launch.supervisor import launch
+from quad_sim.offline.experiment import actuator_metrics, metrics_of
+from quad_sim.launch.supervisor import launch
 from quad_gpebo_control.params import default_config_path, load_scenario, one_params_file, vehicle_path
 from quad_gpebo_control.ros import codec
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER = default_config_path()
@@ -96,7 +96,7 @@ def test_a_vehicle_through_the_nodes_equals_offline_and_counts_its_saturated_ste
     assert controller["counts"]["saturated_steps"] == round(expected["saturated_fraction"] * steps) > 0
     assert controller["saturated_per_rotor"] == [round(f * steps) for f in expected["saturated_fraction_per_rotor"]]
     assert controller["counts"]["clamped"] == 0  # the allocation keeps every speed in [0, w_max]
-    from quad_gpebo_control.launch.via_nodes import _metrics_from_trace
+    from quad_sim.launch.via_nodes import _metrics_from_trace
 
     nodes, ref = _metrics_from_trace(trace), metrics_of(offline)
     for metric in ("ISE", "IAE"):

@@ -16,7 +16,7 @@ from typing import Any, Iterable
 
 import yaml
 
-from ..errors import ConfigError
+from quad_gpebo_control.errors import ConfigError
 
 __all__ = ["override_file", "param_arg", "split_extra", "parse_set"]
 

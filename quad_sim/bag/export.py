@@ -1,4 +1,4 @@
-"""Write an offline run (a :class:`~quad_gpebo_control.simulation.RunLog`) as a rosbag2 bag.
+"""Write an offline run (a :class:`~quad_sim.offline.simulation.RunLog`) as a rosbag2 bag.
 
 The bag holds the same topics, types, frames and stamps a run through the
 nodes records (see :mod:`quad_gpebo_control.ros.topics`), encoded by the same
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..ros import codec, topics
-from ..simulation import RunLog
-from .writer import BagWriter
+from quad_gpebo_control.ros import codec, topics
+from ..offline.simulation import RunLog
+from quad_gpebo_control.bag.writer import BagWriter
 
 __all__ = ["write_run"]
 

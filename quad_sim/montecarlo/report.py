@@ -17,8 +17,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from ..experiment import LABELS
-from ..metrics import AXES
+from ..offline.experiment import LABELS
+from ..offline.metrics import AXES
 from .sampling import Variant
 
 __all__ = ["summarise", "format_summary", "format_run", "write_csv", "write_json", "save_plots", "METRICS",

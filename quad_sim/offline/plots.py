@@ -28,8 +28,8 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .metrics import INPUTS, smoothness_metrics, step_statistics  # noqa: E402
-from .model import RigidBody, mixer  # noqa: E402
-from .params import ModelParams  # noqa: E402
+from quad_gpebo_control.model import RigidBody, mixer  # noqa: E402
+from quad_gpebo_control.params import ModelParams  # noqa: E402
 from .simulation import RunLog  # noqa: E402
 
 __all__ = ["save_figures", "command_window"]

@@ -23,10 +23,10 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .errors import ConfigError
+from quad_gpebo_control.errors import ConfigError
 from .metrics import AXES, INPUTS, ROTORS, divergence_time, smoothness_metrics, tracking_metrics
-from .model import RigidBody
-from .params import PLANT_BACKENDS, SCHEMES, ModelParams, Scenario
+from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.params import PLANT_BACKENDS, SCHEMES, ModelParams, Scenario
 from .simulation import RunLog, simulate
 
 __all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "check_offline", "simulate_loop",
@@ -109,7 +109,7 @@ def simulate_loop(scenario: Scenario, duration: float | None = None,
 def metrics_of(log: RunLog, run: int = 0, model: ModelParams | None = None) -> dict:
     """ISE, IAE (whole run), RMSE, peak (after 5 s) of one run's position error, and when it diverged.
 
-    Also ``smoothness``: :func:`~quad_gpebo_control.metrics.smoothness_metrics` of the
+    Also ``smoothness``: :func:`~quad_sim.offline.metrics.smoothness_metrics` of the
     commanded rotor speeds after 5 s, U1..U4 through the mixer of ``model``
     (default: the paper's model, :class:`~quad_gpebo_control.params.ModelParams`).
     """
@@ -131,8 +131,8 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
     mode the steps the rotors saturate on, in ``signed`` mode the steps limited rotors could not
     follow; ``saturated_fraction_per_rotor`` the same per core rotor (1..4).
     """
-    from .control.allocation import squared_speeds
-    from .model import RigidBody
+    from quad_gpebo_control.control.allocation import squared_speeds
+    from quad_gpebo_control.model import RigidBody
 
     a = scenario.controller.actuator
     omega = np.asarray(log.omega[:, run])
@@ -340,7 +340,7 @@ def discretisation_study(scenario: Scenario, scheme: str = "gpebo", duration: fl
     of updates), ``hold`` vs ``hold+X`` the command filter's discretisation,
     ``continuous`` vs ``hold`` sampling the law and holding the rotor speeds.
     """
-    from .control.command_filter import filter_map
+    from quad_gpebo_control.control.command_filter import filter_map
     from .continuous import simulate_continuous
 
     base = scenario_for(scenario, scheme)

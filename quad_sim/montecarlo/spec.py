@@ -59,8 +59,8 @@ from typing import Any
 
 import yaml
 
-from ..errors import ConfigError
-from ..params import SCHEMES, ProfileParams, Scenario, load_scenario
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import SCHEMES, ProfileParams, Scenario, load_scenario
 
 __all__ = ["SweepSpec", "Uncertainty", "Measurement", "InitialOffset", "DisturbanceSpec", "Divergence",
            "load_sweep", "sweep_from_dict", "UNCERTAIN"]

@@ -17,9 +17,9 @@ import math
 import time
 from pathlib import Path
 
-from ..errors import ConfigError
-from ..experiment import format_table
-from ..params import SCHEMES, default_config_path
+from quad_gpebo_control.errors import ConfigError
+from ..offline.experiment import format_table
+from quad_gpebo_control.params import SCHEMES, default_config_path
 from .runner import BATCH_EXECUTORS
 
 __all__ = ["add_sweep_arguments", "run_sweep", "add_tune_arguments", "run_tune", "default_sweep_path"]
@@ -72,13 +72,13 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
 def _spec_of(args):
     from .spec import load_sweep
 
-    from ..experiment import check_offline
+    from ..offline.experiment import check_offline
 
     spec = load_sweep(args.config or default_sweep_path())
     changes = {k: v for k, v in (("runs", args.runs), ("seed", args.seed), ("duration", args.duration),
                                  ("schemes", args.schemes), ("batch_size", args.batch_size)) if v is not None}
     if getattr(args, "vehicle", None):
-        from ..params import load_scenario, vehicle_path
+        from quad_gpebo_control.params import load_scenario, vehicle_path
 
         vehicle = vehicle_path(args.vehicle)
         # the vehicle's rotors (its actuator.mode), not the sweep file's actuator list (the paper's signed)
@@ -201,7 +201,7 @@ def add_tune_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_tune(args) -> int:
-    from ..params import load_scenario
+    from quad_gpebo_control.params import load_scenario
     from .report import write_json
     from .tune import format_tune, plan_tune, run_tune_jobs, save_tune_plot, select
 

@@ -14,7 +14,7 @@ that varies per run is a row of the kernel's per-run arrays
   run's own stream (:func:`~.sampling.noise_generator`, drawn in chunks of
   1000 steps x 6 channels), ``q`` the quantum, no rounding where ``q = 0``).
   Each stage is on when the sweep enables it for any run. Then, as in
-  :func:`~quad_gpebo_control.simulation.simulate`, every conversion the nodes
+  :func:`~quad_sim.offline.simulation.simulate`, every conversion the nodes
   make (quaternion round trips, body twist), so a run is what the nodes would fly.
 
 The kernel (:func:`quad_gpebo_control.kernels.core.run_one`) accumulates
@@ -46,13 +46,13 @@ from collections.abc import Callable, Sequence
 import dataclasses
 import numpy as np
 
-from ..blas import single_threaded_blas
-from ..errors import ConfigError
-from ..experiment import scenario_for
-from ..kernels import core
-from ..kernels.program import Program, Runs, body_array, family_table
-from ..metrics import AXES
-from ..params import DisturbanceParams, Scenario
+from quad_gpebo_control.blas import single_threaded_blas
+from quad_gpebo_control.errors import ConfigError
+from ..offline.experiment import scenario_for
+from quad_gpebo_control.kernels import core
+from quad_gpebo_control.kernels.program import Program, Runs, body_array, family_table
+from ..offline.metrics import AXES
+from quad_gpebo_control.params import DisturbanceParams, Scenario
 from .sampling import Variant, noise_generator
 from .spec import SweepSpec
 
@@ -108,7 +108,7 @@ def _families(spec: SweepSpec, scenario: Scenario, names: Sequence[str]) -> list
 
 
 def first_late_step(settle: float, rate: float) -> int:
-    """First sample with ``t_k >= settle``, as :func:`~quad_gpebo_control.metrics.tracking_metrics` selects it."""
+    """First sample with ``t_k >= settle``, as :func:`~quad_sim.offline.metrics.tracking_metrics` selects it."""
     k = max(0, math.floor(settle * rate) - 2)
     while k / rate < settle - 1e-12:
         k += 1
@@ -252,11 +252,11 @@ SMOOTH_BATCH = 64  # runs: the largest batch of a sweep with smoothness (its rot
 def run_batch_smooth(job: Job, progress: Callable[[int], None] | None = None) -> list[dict]:
     """:func:`run_batch`, each result also with ``smoothness`` of its commanded rotor speeds.
 
-    :func:`~quad_gpebo_control.metrics.smoothness_metrics` after ``spec.settle``, U1..U4 through the
+    :func:`~quad_sim.offline.metrics.smoothness_metrics` after ``spec.settle``, U1..U4 through the
     mixer of the scenario's nominal model; NaN for a diverged run.
     """
-    from ..metrics import smoothness_metrics
-    from ..model import RigidBody
+    from ..offline.metrics import smoothness_metrics
+    from quad_gpebo_control.model import RigidBody
 
     results, omega = simulate_job(job, progress, record_omega=True)
     body = RigidBody.from_params(job.scenario.plant.model)

@@ -25,8 +25,8 @@ from quad_sim.disturbances import external_disturbance
 from quad_gpebo_control.model import RigidBody
 from quad_sim.plant import Plant
 
-from .errors import DivergedError
-from .params import Scenario
+from quad_gpebo_control.errors import DivergedError
+from quad_gpebo_control.params import Scenario
 
 __all__ = ["RunLog", "simulate", "build_plant"]
 
@@ -98,8 +98,8 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
     core alone (the readable classes' arithmetic). ``parallel``: runs of a
     batch spread over numba's threads.
     """
-    from .kernels.core import REC_FIELDS
-    from .kernels.program import Program, runs_of_scenario
+    from quad_gpebo_control.kernels.core import REC_FIELDS
+    from quad_gpebo_control.kernels.program import Program, runs_of_scenario
 
     program = Program(scenario, roundtrip=roundtrip)
     steps = program.steps(duration)

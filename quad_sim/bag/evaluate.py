@@ -3,7 +3,7 @@
 A bag of a run holds everything evaluation needs: the ground truth
 (``ground_truth/odometry``, ``ground_truth/disturbance``), the tracked
 ``reference``, the observer's ``estimate/*`` and the ``rotor_speeds``.
-:func:`load_run` turns a bag into the same :class:`~quad_gpebo_control.simulation.RunLog`
+:func:`load_run` turns a bag into the same :class:`~quad_sim.offline.simulation.RunLog`
 the offline runner produces (the raw CDR messages decoded by
 :mod:`quad_gpebo_control.ros.codec`'s table, as the nodes decode them, aligned by their stamps), so
 the metrics, tables and figures are computed by the same code as offline.
@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BagError
-from ..kernels.stages import ObserverStage
-from ..metrics import convergence_time, smoothness_metrics, tracking_metrics
-from ..model import RigidBody
-from ..params import ModelParams
-from ..frames import unwrap
-from ..ros import topics
-from ..simulation import RunLog
-from .reader import open_bag
+from quad_gpebo_control.errors import BagError
+from quad_gpebo_control.kernels.stages import ObserverStage
+from ..offline.metrics import convergence_time, smoothness_metrics, tracking_metrics
+from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.params import ModelParams
+from quad_gpebo_control.frames import unwrap
+from quad_gpebo_control.ros import topics
+from ..offline.simulation import RunLog
+from quad_gpebo_control.bag.reader import open_bag
 
 __all__ = ["load_run", "observer_errors", "evaluate_bags", "reestimate"]
 
@@ -118,7 +118,7 @@ def observer_errors(log: RunLog, tolerance: float = 0.05, horizon: float = 5.0) 
 def evaluate_bags(paths, namespace: str = "/quad", model: ModelParams | None = None) -> dict:
     """``{"schemes": {scheme: {...metrics, "smoothness": {...}, "observer": {...}, "bag": path}}}`` for several bags.
 
-    ``smoothness`` (:func:`~quad_gpebo_control.metrics.smoothness_metrics`) is of the recorded
+    ``smoothness`` (:func:`~quad_sim.offline.metrics.smoothness_metrics`) is of the recorded
     ``rotor_speeds``, U1..U4 through the mixer of ``model`` (default: the paper's model).
     """
     out = {}
@@ -138,7 +138,7 @@ def reestimate(path, scenario, namespace: str = "/quad") -> tuple[RunLog, dict]:
     """Run ``scenario.observer`` over a bag's pose and rotor speeds; score it against the bag's truth."""
     from quad_gpebo_control.model import RigidBody
 
-    from ..observers import make_observer
+    from quad_gpebo_control.observers import make_observer
 
     path = Path(path)
     pose_topic, rotor_topic = _topic(namespace, topics.POSE), _topic(namespace, topics.ROTOR_SPEEDS)
@@ -196,8 +196,8 @@ def _print_observer(name: str, obs: dict) -> None:
 
 
 def run_evaluate(args) -> int:
-    from ..experiment import format_smoothness, format_table, write_json
-    from ..params import default_config_path, load_scenario
+    from ..offline.experiment import format_smoothness, format_table, write_json
+    from quad_gpebo_control.params import default_config_path, load_scenario
 
     model = load_scenario(args.params or default_config_path()).plant.model
     results = evaluate_bags(args.bags, args.namespace, model)
@@ -211,7 +211,7 @@ def run_evaluate(args) -> int:
             f"{m} " + " ".join(f"{a}={v:.4g}" for a, v in r[m].items()) for m in ("ISE", "IAE", "RMSE", "peak")))
         _print_observer(name, r["observer"])
     if args.figures:
-        from ..plots import save_figures
+        from ..offline.plots import save_figures
 
         logs = {Path(p).name: load_run(p, args.namespace) for p in args.bags}
         logs = {log.scheme if log.scheme not in ("none",) else "nftsm": log for log in logs.values()} \
@@ -224,7 +224,7 @@ def run_evaluate(args) -> int:
 
 
 def add_reestimate_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..observers import OBSERVER_KINDS
+    from quad_gpebo_control.observers import OBSERVER_KINDS
 
     parser.add_argument("bag", type=Path)
     parser.add_argument("--observer", choices=sorted(OBSERVER_KINDS), required=True)
@@ -235,8 +235,8 @@ def add_reestimate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_reestimate(args) -> int:
-    from ..experiment import write_json
-    from ..params import default_config_path, load_scenario
+    from ..offline.experiment import write_json
+    from quad_gpebo_control.params import default_config_path, load_scenario
 
     scenario = load_scenario(args.params or default_config_path()).with_observer(args.observer)
     log, errors = reestimate(args.bag, scenario, args.namespace)

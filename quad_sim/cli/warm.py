@@ -1,4 +1,4 @@
-"""``python -m quad_gpebo_control.warm --warm``: compile every kernel into numba's cache (``make setup``).
+"""``python -m quad_sim.cli.warm --warm``: compile every kernel into numba's cache (``make setup``).
 
 :func:`warm` runs every compiled path once, through the code that uses it (the
 offline loop, a batch, the nodes' one-step calls, the plant's step, the
@@ -14,15 +14,15 @@ import time
 
 import numpy as np
 
-from .continuous import simulate_continuous  # experiment --loop continuous
-from .experiment import scenario_for
-from .kernels import core
-from .kernels.stages import CompiledController, CompiledObserverStage  # the nodes' one-step calls
-from .model import RigidBody
-from .montecarlo.sampling import noise_generator
-from .observers import make_observer
-from .params import default_config_path, load_scenario
-from .simulation import build_plant, simulate
+from ..offline.continuous import simulate_continuous  # experiment --loop continuous
+from ..offline.experiment import scenario_for
+from quad_gpebo_control.kernels import core
+from quad_gpebo_control.kernels.stages import CompiledController, CompiledObserverStage  # the nodes' one-step calls
+from quad_gpebo_control.model import RigidBody
+from ..montecarlo.sampling import noise_generator
+from quad_gpebo_control.observers import make_observer
+from quad_gpebo_control.params import default_config_path, load_scenario
+from ..offline.simulation import build_plant, simulate
 
 
 def warm(verbose: bool = True) -> dict:
@@ -53,7 +53,7 @@ def warm(verbose: bool = True) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m quad_gpebo_control.warm", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m quad_sim.cli.warm", description=__doc__.splitlines()[0])
     parser.add_argument("--warm", action="store_true", help="compile (or load) every kernel now")
     args = parser.parse_args(argv)
     if args.warm:

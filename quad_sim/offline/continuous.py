@@ -77,18 +77,18 @@ from numba import njit
 from quad_sim.disturbances import external_disturbance
 from quad_gpebo_control.model import RigidBody
 
-from . import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
-from .control.allocation import rotor_speed, squared_speed_demands
-from .control.cnftsm import GAIN_FIELDS, SlidingModeLoop, channel_law, desired_attitude
-from .control.command_filter import filter_acceleration, filter_step
-from .control.trajectories import make_trajectory
-from .frames import attitude_trig
-from .kernels import equations  # noqa: F401  (the core's equations, compiled: before the kernels below compile)
-from .kernels.libm import bind_math
-from .model import accelerations, channel_inputs, coupling_coefficients, drag_coefficients, rotor_mix
-from .numerics import clip
-from .observers import OBSERVER_CODES
-from .observers.gpebo import adaptation_step
+from quad_gpebo_control.kernels import numba_cache  # noqa: F401  (before the kernels below: the shared cache)
+from quad_gpebo_control.control.allocation import rotor_speed, squared_speed_demands
+from quad_gpebo_control.control.cnftsm import GAIN_FIELDS, SlidingModeLoop, channel_law, desired_attitude
+from quad_gpebo_control.control.command_filter import filter_acceleration, filter_step
+from quad_gpebo_control.control.trajectories import make_trajectory
+from quad_gpebo_control.frames import attitude_trig
+from quad_gpebo_control.kernels import equations  # noqa: F401  (the core's equations, compiled: before the kernels below compile)
+from quad_gpebo_control.kernels.libm import bind_math
+from quad_gpebo_control.model import accelerations, channel_inputs, coupling_coefficients, drag_coefficients, rotor_mix
+from quad_gpebo_control.numerics import clip
+from quad_gpebo_control.observers import OBSERVER_CODES
+from quad_gpebo_control.observers.gpebo import adaptation_step
 from .simulation import RunLog
 
 bind_math()  # glibc's pow, atan2, asin without their wrappers, the same values (kernels/libm.py)

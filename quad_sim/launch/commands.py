@@ -1,7 +1,7 @@
 """``quad-gpebo launch``: the command line of :func:`~.supervisor.launch`.
 
     quad-gpebo launch [config.yaml ...] [--vehicle NAME] --scheme gpebo [--timing realtime]
-    python -m quad_gpebo_control.launch [config.yaml] --scheme gpebo [--timing realtime]
+    python -m quad_sim.launch [config.yaml] --scheme gpebo [--timing realtime]
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError
-from ..params import EXECUTORS, OBSERVER_KINDS, STORAGES, TIMINGS
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import EXECUTORS, OBSERVER_KINDS, STORAGES, TIMINGS
 from .overrides import parse_set
 from .supervisor import launch, sigterm_interrupts
 
@@ -47,7 +47,7 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
 
 
 def _default_config() -> Path:
-    from ..params import default_config_path
+    from quad_gpebo_control.params import default_config_path
 
     return default_config_path()
 
@@ -75,7 +75,7 @@ def run_launch(args: argparse.Namespace) -> int:
 
 def _one_config(args: argparse.Namespace, directory: Path) -> Path:
     """The config files and ``--vehicle``'s, validated, as one params file (:func:`~..params.one_params_file`)."""
-    from ..params import load_scenario, one_params_file, vehicle_path
+    from quad_gpebo_control.params import load_scenario, one_params_file, vehicle_path
 
     files = [Path(c) for c in (args.config or [_default_config()])]
     if getattr(args, "vehicle", None):
@@ -85,7 +85,7 @@ def _one_config(args: argparse.Namespace, directory: Path) -> Path:
 
 
 def main_launch(argv: list[str] | None = None) -> int:
-    """``python -m quad_gpebo_control.launch``: parse ``argv`` and run."""
+    """``python -m quad_sim.launch``: parse ``argv`` and run."""
     parser = add_launch_arguments(argparse.ArgumentParser(prog="quad-gpebo launch", description=_DESCRIPTION))
     return run_launch(parser.parse_args(argv))
 

@@ -27,13 +27,13 @@ from typing import Callable
 
 import numpy as np
 
-from .frames import body_twist, quaternion_round_trip, unwrap, world_velocity
-from .kernels.core import REC_FIELDS
-from .kernels.stages import CompiledController, ObserverStage
-from .model import RigidBody
-from .observers import Estimate, make_observer
+from quad_gpebo_control.frames import body_twist, quaternion_round_trip, unwrap, world_velocity
+from quad_gpebo_control.kernels.core import REC_FIELDS
+from quad_gpebo_control.kernels.stages import CompiledController, ObserverStage
+from quad_gpebo_control.model import RigidBody
+from quad_gpebo_control.observers import Estimate, make_observer
 
-from .params import Scenario
+from quad_gpebo_control.params import Scenario
 from .simulation import RunLog, build_plant
 
 __all__ = ["simulate_stepped", "pose_as_read", "odometry_as_read"]

@@ -1,4 +1,4 @@
-"""``python -m quad_gpebo_control.launch``: as ``quad-gpebo launch``."""
+"""``python -m quad_sim.launch``: as ``quad-gpebo launch``."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``plant`` node: the simulated quadcopter (:class:`quad_sim.plant.Plant`) behind ROS topics.
 
-    python -m quad_gpebo_control.ros.plant_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
+    python -m quad_sim.ros.plant_node --ros-args --params-file config/paper.yaml -r __ns:=/quad
 
 Publishes the pose y_k, takes the rotor speeds stamped t_k and holds them over [t_k, t_{k+1}] (RK4);
 also publishes ``ground_truth/odometry``, ``ground_truth/disturbance`` (the true lumped eta_2),
@@ -23,18 +23,18 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from quad_gpebo_control.params import PlantParams
-from quad_gpebo_control.simulation import build_plant
+from quad_sim.offline.simulation import build_plant
 from quad_sim.disturbances import external_disturbance
 from quad_sim.plant_loop import PlantLoop
 from quad_sim.stepping import COUNTS
 
-from . import codec, topics
-from .codec import period_ns
-from .lifecycle import REPORT_PREFIX, print_report
-from .loop_node import LoopNode
-from .qos import PUBLISHER_DEPTH, clock_qos, loop_qos, publisher_qos
-from .spin import Spinner, running, stop_signal
-from .viz import plant_views
+from quad_gpebo_control.ros import codec, topics
+from quad_gpebo_control.ros.codec import period_ns
+from quad_gpebo_control.ros.lifecycle import REPORT_PREFIX, print_report
+from quad_gpebo_control.ros.loop_node import LoopNode
+from quad_gpebo_control.ros.qos import PUBLISHER_DEPTH, clock_qos, loop_qos, publisher_qos
+from quad_gpebo_control.ros.spin import Spinner, running, stop_signal
+from quad_gpebo_control.ros.viz import plant_views
 
 NODE_NAME = "plant"
 RECORDER_ACK = "recorder/ack"  # rosgraph_msgs/Clock: newest step the recorder has written (recorder_node)

@@ -145,7 +145,7 @@ def smoothness_metrics(t: np.ndarray, omega: np.ndarray, body, start: float = 0.
     Returns ``{"omega": {stat: {"w1": ...}}, "U": {stat: {"U1": ...}}, "effort": float}``
     with ``stat`` in :data:`STEP_STATISTICS` (omega in rad/s, U in N and N m; per step, per second).
     """
-    from .model import mixer
+    from quad_gpebo_control.model import mixer
 
     t = np.asarray(t, dtype=float)
     omega = np.asarray(omega, dtype=float)

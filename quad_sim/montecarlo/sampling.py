@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import CHANNELS
+from quad_gpebo_control.params import CHANNELS
 from .spec import SweepSpec
 
 __all__ = ["Variant", "run_seed", "sample_variant", "sample_variants", "noise_generator", "STATE_NAMES"]

@@ -26,7 +26,7 @@ and the caller compiles afresh; the source stamp is that digest too. An edit of
 a file a kernel imports without calling also recompiles it (a few seconds,
 never a stale entry).
 
-``make setup`` warms the cache (``python -m quad_gpebo_control.warm --warm``).
+``make setup`` warms the cache (``python -m quad_sim.cli.warm --warm``).
 Only files of this package (``quad_gpebo_control``, ``quad_sim``) use it.
 ``NUMBA_CACHE_DIR`` set by the user wins (numba's own locator then applies),
 and an unwritable cache directory falls back to numba's default chain.
@@ -46,7 +46,7 @@ from numba.core.caching import CacheImpl, _CacheLocator, _SourceFileBackedLocato
 
 __all__ = ["SharedCacheLocator", "cache_root", "source_closure", "closure_digest"]
 
-_PACKAGE_DIRS = tuple(str(Path(__file__).resolve().parents[1] / name) + os.sep
+_PACKAGE_DIRS = tuple(str(Path(__file__).resolve().parents[2] / name) + os.sep
                       for name in ("quad_gpebo_control", "quad_sim"))
 
 

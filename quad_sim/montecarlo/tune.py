@@ -34,10 +34,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..experiment import LABELS, format_table
-from ..metrics import AXES
-from ..params import Scenario
+from quad_gpebo_control.errors import ConfigError
+from ..offline.experiment import LABELS, format_table
+from ..offline.metrics import AXES
+from quad_gpebo_control.params import Scenario
 from .runner import Job, execute, simulate_job
 from .sampling import sample_variant
 from .spec import Measurement, SweepSpec

@@ -16,8 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-from .blas import single_threaded_blas
-from .errors import ConfigError, QuadGpeboError
+from quad_gpebo_control.blas import single_threaded_blas
+from quad_gpebo_control.errors import ConfigError, QuadGpeboError
 
 COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "experiment": (__name__, "add_experiment_arguments", "run_experiment",
@@ -27,24 +27,24 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
                 "a vehicle's derived numbers: hover speed, headroom, the scaled disturbance, restart_period auto"),
     "params": (__name__, "add_params_arguments", "run_params",
                "print every node parameter (name, default, unit, allowed values, meaning) as Markdown"),
-    "launch": ("quad_gpebo_control.launch.commands", "add_launch_arguments", "run_launch",
+    "launch": ("quad_sim.launch.commands", "add_launch_arguments", "run_launch",
                "start plant, observer and controller nodes as separate processes"),
-    "evaluate": ("quad_gpebo_control.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
+    "evaluate": ("quad_sim.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
                  "metrics and figures from recorded bags alone"),
-    "reestimate": ("quad_gpebo_control.bag.evaluate", "add_reestimate_arguments", "run_reestimate",
+    "reestimate": ("quad_sim.bag.evaluate", "add_reestimate_arguments", "run_reestimate",
                    "run an observer offline over a bag and evaluate it against the bag's truth"),
     "play": ("quad_gpebo_control.bag.commands", "add_play_arguments", "run_play",
              "republish a bag's topics with their original timing"),
     "bag": ("quad_gpebo_control.bag.commands", "add_bag_arguments", "run_bag", "bag info / repair"),
-    "sweep": ("quad_gpebo_control.montecarlo.commands", "add_sweep_arguments", "run_sweep",
+    "sweep": ("quad_sim.montecarlo.commands", "add_sweep_arguments", "run_sweep",
               "Monte Carlo robustness study of every scheme"),
-    "tune": ("quad_gpebo_control.montecarlo.commands", "add_tune_arguments", "run_tune",
+    "tune": ("quad_sim.montecarlo.commands", "add_tune_arguments", "run_tune",
              "pick each observer's bandwidth by one rule and compare fairly"),
 }
 
 
 def _config_argument(parser: argparse.ArgumentParser) -> None:
-    from .params import default_config_path
+    from quad_gpebo_control.params import default_config_path
 
     parser.add_argument("--config", type=Path, nargs="+", default=None, metavar="FILE",
                         help="ROS 2 params file(s), layered: a later file wins (default: the paper scenario, "
@@ -56,7 +56,7 @@ def _config_argument(parser: argparse.ArgumentParser) -> None:
 
 def config_files(args) -> list[Path]:
     """The params files of ``--config`` and ``--vehicle``, first to last (an unknown vehicle: ConfigError)."""
-    from .params import default_config_path, vehicle_path
+    from quad_gpebo_control.params import default_config_path, vehicle_path
 
     files = list(args.config or [default_config_path()])
     if getattr(args, "vehicle", None):
@@ -65,7 +65,7 @@ def config_files(args) -> list[Path]:
 
 
 def _load(args):
-    from .params import load_scenario
+    from quad_gpebo_control.params import load_scenario
 
     return load_scenario(config_files(args))
 
@@ -73,7 +73,8 @@ def _load(args):
 # ---------------------------------------------------------------- experiment
 
 def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES, SMOOTHING_KINDS
+    from quad_gpebo_control.params import (ACTUATOR_MODES, FILTER_SCHEMES, FILTER_STARTS, PLANT_BACKENDS, SCHEMES,
+                                           SMOOTHING_KINDS)
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES),
@@ -94,7 +95,7 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override actuator.mode (limited: real rotors, w in [0, rotor_speed_max])")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default=None,
                         help="override plant.loop: 'sampled' (the nodes' loop, default) or 'continuous' "
-                             "(the paper-style reference, quad_gpebo_control/continuous.py)")
+                             "(the paper-style reference, quad_sim/offline/continuous.py)")
     parser.add_argument("--filter-start", choices=FILTER_STARTS, default=None,
                         help="override command_filter.start (where phi_d, theta_d start)")
     parser.add_argument("--filter-scheme", choices=FILTER_SCHEMES, default=None,
@@ -135,10 +136,10 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     """
     from datetime import datetime, timezone
 
-    from .bag.evaluate import load_run
-    from .experiment import metrics_of
-    from .launch.via_nodes import run_via_nodes
-    from .params import one_params_file
+    from ..bag.evaluate import load_run
+    from ..offline.experiment import metrics_of
+    from ..launch.via_nodes import run_via_nodes
+    from quad_gpebo_control.params import one_params_file
 
     import tempfile
 
@@ -156,7 +157,7 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
             run = run_via_nodes(config, [scheme], duration=duration, record=record, extra_params=extra)
         except KeyboardInterrupt:  # the nodes are stopped: the schemes done so far, then the partial run
             if results:
-                from .experiment import format_table
+                from ..offline.experiment import format_table
 
                 print(format_table(results), flush=True)
             print(f"{scheme}: interrupted" + ("" if args.no_record else f", bag {bag} (partial)"), flush=True)
@@ -185,7 +186,7 @@ def _with_smoothing(scenario, kind: str | None, width: float | None, via_nodes: 
     """The scenario with ``controller.smoothing`` overridden (offline runner only), validated as from a file."""
     import dataclasses
 
-    from .params import SmoothingParams, build
+    from quad_gpebo_control.params import SmoothingParams, build
 
     if via_nodes:
         raise ConfigError("smoothing", "--smoothing/--smoothing-width are for the offline runner; "
@@ -199,7 +200,7 @@ def _with_smoothing(scenario, kind: str | None, width: float | None, via_nodes: 
 def run_experiment(args) -> int:
     from tqdm import tqdm
 
-    from .experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
+    from ..offline.experiment import LOOPS, PAPER_TABLE, actuator_metrics, discretisation_study, eso_sweep, \
         format_actuator, format_backends, format_discretisation, format_ranges, format_smoothness, format_sweep, \
         format_table, metrics_of, ordering_holds, ranges, run_schemes, with_backend, with_loop, write_json
 
@@ -289,7 +290,7 @@ def run_experiment(args) -> int:
         print(format_discretisation(study))
         payload["discretisation"] = study
     if logs and not args.no_figures:
-        from .plots import save_figures
+        from ..offline.plots import save_figures
 
         paths = save_figures(logs, args.figures, model=scenario.plant.model)
         print(f"figures: {', '.join(str(p) for p in paths)}")
@@ -302,7 +303,7 @@ def run_experiment(args) -> int:
 # ---------------------------------------------------------------- bench
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    from .params import SCHEMES
+    from quad_gpebo_control.params import SCHEMES
 
     _config_argument(parser)
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES))
@@ -317,7 +318,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="node loops to time, side by side (default: both)")
 
 
-_WARM = ("import time; t = time.perf_counter(); from quad_gpebo_control.warm import warm; "
+_WARM = ("import time; t = time.perf_counter(); from quad_sim.cli.warm import warm; "
          "warm(verbose=False); print(time.perf_counter() - t)")
 
 
@@ -344,7 +345,7 @@ def bench_experiment_wall(config) -> float:
     """Wall seconds of ``quad-gpebo experiment`` (3 schemes, no figures) including process start."""
     import subprocess
 
-    cmd = [sys.executable, "-m", "quad_gpebo_control.cli", "experiment", "--no-figures", "--no-progress"]
+    cmd = [sys.executable, "-m", "quad_sim.cli", "experiment", "--no-figures", "--no-progress"]
     if config:
         cmd += ["--config", *(str(c) for c in config)]
     start = time.perf_counter()
@@ -353,8 +354,8 @@ def bench_experiment_wall(config) -> float:
 
 
 def run_bench(args) -> int:
-    from .experiment import scenario_for
-    from .simulation import simulate
+    from ..offline.experiment import scenario_for
+    from ..offline.simulation import simulate
 
     scenario = _load(args)
     duration = scenario.plant.duration if args.duration is None else args.duration
@@ -377,18 +378,18 @@ def run_bench(args) -> int:
           f"{bench_experiment_wall(config_files(args)):.2f} s wall")
     if not args.skip_batch:
         try:
-            from .montecarlo.bench import print_batch_bench
+            from ..montecarlo.bench import print_batch_bench
         except ImportError:
             pass
         else:
             print_batch_bench(scenario)
     if not args.skip_nodes:
-        from .launch.via_nodes import bench_nodes
-        from .params import one_params_file
+        from ..launch.via_nodes import bench_nodes
+        from quad_gpebo_control.params import one_params_file
 
         import tempfile
 
-        from .ros.stage_bench import format_stage_costs, stage_costs
+        from quad_gpebo_control.ros.stage_bench import format_stage_costs, stage_costs
 
         with tempfile.TemporaryDirectory(prefix="quad_gpebo_config_") as tmp:
             config = one_params_file(config_files(args), tmp)
@@ -413,7 +414,7 @@ def bench_recording(config, duration: float) -> dict:
     """The lockstep loop with the recorder running: cycles/s, bag size and bytes per second of run."""
     import tempfile
 
-    from .launch.supervisor import RunInterrupted, launch
+    from ..launch.supervisor import RunInterrupted, launch
 
     with tempfile.TemporaryDirectory(prefix="quad_gpebo_bench_") as tmp:
         bag = Path(tmp) / "bench"
@@ -480,8 +481,8 @@ def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
 
 def vehicle_report(scenario) -> str:
     """What :mod:`.params.vehicles` derives from a scenario's vehicle, beside what the files set."""
-    from .model import RigidBody
-    from .params import auto_restart_period, disturbance_gains, hover_headroom
+    from quad_gpebo_control.model import RigidBody
+    from quad_gpebo_control.params import auto_restart_period, disturbance_gains, hover_headroom
 
     m, a = scenario.plant.model, scenario.plant.actuator
     body = RigidBody.from_params(m)
@@ -534,7 +535,7 @@ def _cell(text: str) -> str:
 
 def parameter_table(node: str | None = None) -> str:
     """The Markdown parameter tables of docs/parameters.md (generated from the schemas and ``NODE_LOCAL``)."""
-    from .params import NODE_LOCAL, NODE_SCHEMAS, parameter_specs
+    from quad_gpebo_control.params import NODE_LOCAL, NODE_SCHEMAS, parameter_specs
 
     out = []
     for name in (*NODE_SCHEMAS, *(n for n in NODE_LOCAL if n not in NODE_SCHEMAS)):
@@ -605,7 +606,7 @@ def main(argv: list[str] | None = None) -> int:
     SIGTERM raises KeyboardInterrupt as Ctrl-C does (:func:`~.launch.supervisor.sigterm_interrupts`), so
     every command stops what it started (nodes, sweep workers) and prints its partial report.
     """
-    from .launch.supervisor import sigterm_interrupts
+    from ..launch.supervisor import sigterm_interrupts
 
     args = build_parser().parse_args(argv)
     single_threaded_blas()  # numpy's BLAS threads only spin on the cores our kernels need (blas.py)

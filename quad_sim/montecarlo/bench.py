@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import time
 
-from ..params import Scenario
-from ..kernels.program import observer_arrays
+from quad_gpebo_control.params import Scenario
+from quad_gpebo_control.kernels.program import observer_arrays
 from .runner import Job, build_batch, run_variant, simulate_job
 from .sampling import sample_variants
 from .spec import InitialOffset, Measurement, SweepSpec, Uncertainty

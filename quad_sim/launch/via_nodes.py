@@ -2,7 +2,7 @@
 
 Evaluation without bags (:func:`run_via_nodes`): the plant writes a trace
 (``trace_path``: true state per step and the ``reference`` messages it
-received, see :mod:`quad_gpebo_control.ros.plant_node`), from which the tracking metrics
+received, see :mod:`quad_sim.ros.plant_node`), from which the tracking metrics
 are computed exactly as the offline runner does.
 """
 
@@ -12,8 +12,8 @@ import tempfile
 import re
 from pathlib import Path
 
-from ..errors import ConfigError
-from ..params import OBSERVER_KINDS, SCHEMES
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import OBSERVER_KINDS, SCHEMES
 from .supervisor import LaunchResult, RunInterrupted, launch, observer_kind
 
 __all__ = ["run_via_nodes", "bench_nodes"]
@@ -30,7 +30,7 @@ def _metrics_from_trace(path: Path) -> dict:
     """What ``experiment.metrics_of`` gives offline: tracking_metrics + ``diverged_at``."""
     import numpy as np
 
-    from quad_gpebo_control.metrics import divergence_time, tracking_metrics
+    from quad_sim.offline.metrics import divergence_time, tracking_metrics
 
     data = np.load(path)
     t, state, ref = data["t"], data["state"], data["reference"]
@@ -52,7 +52,7 @@ def run_via_nodes(config_path: str | Path, schemes=("gpebo", "eso", "none"), dur
     ``schemes`` are the offline runner's ids (``gpebo``, ``eso``, ``nftsm`` = observer ``none``)
     or observer kinds. Returns ``{"schemes": {scheme: metrics}, "runs": {scheme: plant report}}``
     where ``metrics`` is what ``experiment.metrics_of`` gives offline: ``ISE``, ``IAE``, ``RMSE``,
-    ``peak`` per axis x, y, z (:func:`~quad_gpebo_control.metrics.tracking_metrics` of the true
+    ``peak`` per axis x, y, z (:func:`~quad_sim.offline.metrics.tracking_metrics` of the true
     position minus the ``reference`` messages, per step) and ``diverged_at``. The data come from
     the plant's trace (``trace_path``), not from a bag. Raises RuntimeError naming the scheme and
     node if a run fails; :class:`~.supervisor.RunInterrupted` (its nodes stopped, ``partial`` = the

@@ -45,12 +45,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from ..errors import ConfigError
-from ..params import OBSERVER_KINDS, SCHEMES, TIMINGS
-from ..ros import dds, shm
-from ..ros.domains import DomainLease
-from ..ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
-from ..ros.topics import DEFAULT_NAMESPACE
+from quad_gpebo_control.errors import ConfigError
+from quad_gpebo_control.params import OBSERVER_KINDS, SCHEMES, TIMINGS
+from quad_gpebo_control.ros import dds, shm
+from quad_gpebo_control.ros.domains import DomainLease
+from quad_gpebo_control.ros.lifecycle import REPORT_PREFIX, SUPERVISOR_VARIABLE
+from quad_gpebo_control.ros.topics import DEFAULT_NAMESPACE
 from .overrides import override_file, param_arg, split_extra
 from .summary import missed_messages, recorder_verdict, summary_line
 
@@ -58,7 +58,7 @@ __all__ = ["LaunchResult", "RunInterrupted", "launch", "environment_domain", "ob
            "NODE_MODULES", "RECORDER_MODULE", "FUSED_MODULE", "FUSED_NAME", "SUPERVISOR_VARIABLE"]
 
 NODE_MODULES = {
-    "plant": "quad_gpebo_control.ros.plant_node",
+    "plant": "quad_sim.ros.plant_node",
     "observer": "quad_gpebo_control.ros.observer_node",
     "controller": "quad_gpebo_control.ros.controller_node",
 }
@@ -239,7 +239,7 @@ def launch(config_path: str | Path, scheme: str, *, domain_id: int | None = None
         (dotted names), written to the overrides params file.
     node_params : node-local ``-p`` parameters per node (same keys), e.g. ``{'plant': {'executor': 'single'}}``.
     duration : shortcut for ``extra_params={'plant': {'duration': ...}}``.
-    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_gpebo_control.ros.plant_node`).
+    trace_path : the plant writes its ``.npz`` trace there (see :mod:`quad_sim.ros.plant_node`).
     timeout : wall-clock limit for the whole run (None: none).
     ready_timeout : the plant must report "all topics matched" within this many seconds.
     stream : where the prefixed child output goes (default: a child's stdout to ``sys.stdout``, its

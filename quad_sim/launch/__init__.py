@@ -6,16 +6,16 @@
 * :mod:`.summary`: the end-of-run summary line;
 * :mod:`.via_nodes`: the experiment through the nodes (:func:`run_via_nodes`,
   metrics from the plant's trace) and the node benchmark (:func:`bench_nodes`);
-* :mod:`.commands`: ``quad-gpebo launch`` (also ``python -m quad_gpebo_control.launch``).
+* :mod:`.commands`: ``quad-gpebo launch`` (also ``python -m quad_sim.launch``).
 
 Not the ROS ``launch`` library (``launch`` / ``launch_ros``, used by the launch
-files in the repository's ``launch/``): this is ``quad_gpebo_control.launch``,
+files in the repository's ``launch/``): this is ``quad_sim.launch``,
 and absolute imports keep the two apart.
 """
 
 from __future__ import annotations
 
-from ..ros.lifecycle import REPORT_PREFIX
+from quad_gpebo_control.ros.lifecycle import REPORT_PREFIX
 from .commands import add_launch_arguments, main_launch, run_launch
 from .supervisor import NODE_MODULES, RECORDER_MODULE, LaunchResult, environment_domain, launch, observer_kind
 from .via_nodes import bench_nodes, run_via_nodes
