@@ -1,22 +1,23 @@
 """The plant's run, without ROS: :class:`PlantLoop` steps a :class:`~.plant.Plant` by its scheduler.
 
 The plant node (``quad_sim/ros/plant_node.py``) decodes the messages
-and hands them here (:meth:`PlantLoop.on_command`, :meth:`PlantLoop.on_ack`);
-it gives the loop its I/O as an object with the methods of :class:`PlantIO`
-(publish a step, spin the executor, the recorder's presence, diagnostics).
+and hands them here (:meth:`PlantLoop.on_command`; :meth:`PlantLoop.on_release` when its step gate may have
+moved); it gives the loop its I/O as an object with the methods of :class:`PlantIO`
+(publish a step, spin the executor, diagnostics) and, for a lossless recording, a
+:class:`~.stepping.StepGate`.
 The rest is here, testable with a fake I/O:
 
 * ``lockstep`` (:meth:`PlantLoop.run_lockstep`): publish step k, wait for its
   command (:class:`~.stepping.Lockstep`), integrate, publish step k+1; if no
   command arrives for :data:`RESEND_AFTER` s of wall time the current pose is
   published again (the other nodes answer a duplicate stamp with their cached
-  output). A step held for the recorder is not a lost command: the loop asks
-  whether the recorder is gone instead.
+  output). A step held by the gate is not a lost command: the loop asks
+  whether the gate's party is gone instead.
 * ``realtime`` (:meth:`PlantLoop.run_realtime`): the arming handshake, the
   wall-clock schedule (:class:`~.stepping.Realtime`) and the watchdog
   (:class:`~.stepping.Watchdog`).
 * the end of the run (:meth:`PlantLoop.finish`: the last reference for the
-  trace, the recorder's ack of step N), the report (:meth:`PlantLoop.report`)
+  trace, the gate's release of step N), the report (:meth:`PlantLoop.report`)
   and its log lines (:meth:`PlantLoop.done_line`,
   :meth:`PlantLoop.interrupted_line`).
 
@@ -36,22 +37,21 @@ import numpy as np
 from quad_gpebo_control.errors import DivergedError
 
 from .plant import Plant
-from .stepping import Lockstep, Realtime, Trace, Watchdog
+from .stepping import Lockstep, Realtime, StepGate, Trace, Watchdog
 
-__all__ = ["PlantLoop", "PlantIO", "Spinner", "percentiles", "RESEND_AFTER", "RECORDER_FINAL_WAIT"]
+__all__ = ["PlantLoop", "PlantIO", "Spinner", "percentiles", "RESEND_AFTER", "GATE_FINAL_WAIT"]
 
 RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
-RECORDER_FINAL_WAIT = 30.0  # s of wall time the plant waits for the recorder's ack of the final step
+GATE_FINAL_WAIT = 30.0  # s of wall time the plant waits for the gate to release the final step
 GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
 
 
 class PlantIO(Protocol):
-    """What :class:`PlantLoop` needs from the node: its messages, the recorder's presence, diagnostics."""
+    """What :class:`PlantLoop` needs from the node: its messages and diagnostics."""
 
     def publish_pose(self, k: int, state: list) -> None: ...  # step k's pose (the loop's critical path)
     def publish_rest(self, k: int, state: list, eta: list) -> None: ...  # step k's clock, ground truth, views
     def republish(self) -> None: ...  # the last pose again
-    def recorder_gone(self) -> bool: ...  # the gating recorder has gone (the node then calls recorder_lost)
     def refresh_diagnostics(self) -> None: ...  # publish the counters if it is time
     def warn(self, text: str) -> None: ...  # a throttled warning
 
@@ -80,22 +80,21 @@ class PlantLoop:
     Parameters
     ----------
     plant : the simulated vehicle; rate : control rate [Hz]; steps : steps of the run.
-    lockstep : the timing (else real time); gate_recorder : lockstep, wait for the recorder's acks.
+    lockstep : the timing (else real time); gate : lockstep, a :class:`~.stepping.StepGate` to wait for (or None).
     watchdog : returns the current ``WatchdogParams`` (``timeout``, ``action``; run-time changes apply).
     counts : the node's counters (:data:`~.stepping.COUNTS`); io : the node (:class:`PlantIO`).
     spinner : a :class:`Spinner`, set by the node before :meth:`wait_for_graph` (its executor starts then).
     log : a logger (``info``, ``warning``); trace : fill a :class:`~.stepping.Trace` (:attr:`trace`).
     """
 
-    def __init__(self, plant: Plant, rate: float, steps: int, lockstep: bool, gate_recorder: bool,
+    def __init__(self, plant: Plant, rate: float, steps: int, lockstep: bool, gate: StepGate | None,
                  watchdog: Callable, counts: dict, io: PlantIO, log, trace: bool = False):
         self.plant, self.rate, self.steps, self.lockstep = plant, rate, steps, lockstep
         self.counts, self.io, self.log = counts, io, log
         self.trace = Trace(steps, plant.state, plant.lumped_disturbance()) if trace else None
-        self.gated = lockstep and gate_recorder
+        self.gated = lockstep and gate is not None
         self.hover = [float(plant.body.hover_speed())] * 4
-        self.sched = Lockstep(steps, gate_recorder, counts) if lockstep else Realtime(steps, 1.0 / rate, self.hover,
-                                                                                     counts)
+        self.sched = Lockstep(steps, gate, counts) if lockstep else Realtime(steps, 1.0 / rate, self.hover, counts)
         self.watchdog = Watchdog(self.hover, counts)
         self.watchdog_params = watchdog
         self.spinner: Spinner | None = None
@@ -152,19 +151,23 @@ class PlantLoop:
         if first is not None:
             self.latency.append(time.perf_counter() - self.sched.published_at[first])
 
-    def on_ack(self, j: int) -> None:
-        """The recorder acknowledged step ``j``."""
-        omega = self.sched.on_ack(j)
+    def on_release(self) -> None:
+        """The step gate may have released step k (the node calls this on an acknowledgement)."""
+        omega = self.sched.release()
         if omega is not None:
             self._advance(omega)
 
-    def recorder_lost(self) -> None:
-        """The recorder is gone: stop waiting for it (the held command is integrated now)."""
-        self.log.warning(f"the recorder's recorder/ack publisher is gone at step {self.sched.k}: "
-                         "no longer waiting for it")
-        omega = self.sched.recorder_lost()
+    def gate_gone(self) -> bool:
+        """Lockstep with a gate whose party is no longer there: stop waiting for it (warned, counted; the
+        held command is integrated now). True if that happened now."""
+        gate = self.sched.gate if self.lockstep else None
+        if gate is None or gate.present():
+            return False
+        self.log.warning(f"{gate.what} is gone at step {self.sched.k}: no longer waiting for it")
+        omega = self.sched.ungate()
         if omega is not None:
             self._advance(omega)
+        return True
 
     def _advance(self, omega) -> None:
         """Lockstep: integrate step k with its command, publish step k+1 (in a subscription callback:
@@ -208,8 +211,8 @@ class PlantLoop:
         self.publish_step()
         while spinner.running() and not lock.finished:
             spinner.spin(0.1)
-            if lock.held is not None:  # waiting for the recorder, not for a lost command
-                io.recorder_gone()
+            if lock.held is not None:  # waiting for the gate, not for a lost command
+                self.gate_gone()
             elif time.monotonic() - self.last_pub_wall > RESEND_AFTER and not lock.finished:
                 io.warn(f"no rotor_speeds for step {lock.k} after {RESEND_AFTER:g} s: publishing its pose again")
                 self.republish()
@@ -245,12 +248,12 @@ class PlantLoop:
         self.counts["missing"] = rt.missing(self.steps)
 
     def finish(self) -> None:
-        """Let the final messages (and the last reference) reach their readers; the recorder's ack of step N."""
+        """Let the final messages (and the last reference) reach their readers; the gate's release of step N."""
         if self.trace is not None:
             self.spinner.spin_until(self.trace.complete, 1.0)
-        if self.lockstep and self.sched.gate_recorder:  # the recorder's ack of the final step (its command too)
-            self.spinner.spin_until(lambda: self.sched.acked >= self.steps or self.io.recorder_gone(),
-                                    RECORDER_FINAL_WAIT)
+        if self.lockstep and self.sched.gate is not None:  # the release of the final step (its command too)
+            gate = self.sched.gate
+            self.spinner.spin_until(lambda: gate.released(self.steps) or self.gate_gone(), GATE_FINAL_WAIT)
 
     # ------------------------------------------------------------ report
     def report(self, **node_fields) -> dict:
@@ -294,6 +297,6 @@ class PlantLoop:
             extra += (f", missed deadlines {c['missed_deadlines']}, late {c['late']}, missing "
                       f"{c['missing']}, stale ticks {c['stale_ticks']}")
         elif self.gated:
-            extra += f", steps held for the recorder {c['recorder_waits']}"
+            extra += f", steps held by the gate {c['recorder_waits']}"
         return (f"done: {rep['steps']} steps in {rep['wall_s']:.2f} s wall, {rep['cycles_per_s']:.0f} cycles/s; "
                 f"pose->rotor_speeds latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms{extra}")

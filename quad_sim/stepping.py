@@ -6,23 +6,19 @@ used by the plant's run (:mod:`quad_sim.plant_loop`, which the plant node
 did into the ``counts`` dict it is given (the node's report and diagnostics).
 
 * :class:`Lockstep`: integrate step k with the command stamped k, optionally
-  only once the recorder has acknowledged step k (lossless recording).
+  only once a :class:`StepGate` has released step k (lossless recording).
 * :class:`Realtime`: remember the newest command; a wall-clock schedule of
   ticks integrates whatever is held (:meth:`Realtime.tick`).
 * :class:`Watchdog`: no fresh command for ``timeout`` s -> ``hold``, ``hover`` or ``cut``.
 * :class:`Trace`: the run as the plant integrated it, written to a ``.npz`` for evaluation without a bag.
 
-Lossless recording (``wait_for_recorder``): the recorder publishes
-``recorder/ack`` (``rosgraph_msgs/Clock``, the stamp t_k of the newest step
-of which it has written pose, ground truth, estimates and rotor speeds, see
-``quad_gpebo_control/bag/recorder_node.py``). The plant then also waits for the ack publisher
-before it starts, and integrates past step k only once the ack of step k is
-there (the command of step k is held meanwhile: ``recorder_waits`` counts
-those steps); at the end it waits for the ack of step N. So no writer ever
-has more than a step or two unacknowledged by the recorder, and no sample can
-be pushed out of a publisher's history (``publisher_qos``, depth 1000),
-whatever the load. If the ack publisher disappears (the recorder died), the
-plant stops waiting for it (warning, ``recorder_lost``).
+A :class:`StepGate` holds the steps back for someone downstream who must have taken step k before the plant
+integrates past it (a lossless recorder; its acknowledgements are
+:class:`quad_gpebo_control.ros.gate.AckGate`, which the plant node hands in). The plant waits for the gate's
+party before it starts, integrates past step k only once the gate released it (the command of step k is held
+meanwhile: ``recorder_waits`` counts those steps) and at the end waits for the release of step N. If the party
+is no longer there the plant stops waiting for it (warning, ``recorder_lost``). The two counters keep the names
+of the report the launcher reads.
 
 ``realtime``: after an arming handshake (pose 0 is answered by command 0
 before the clock starts: the first message over a new connection can take
@@ -41,16 +37,25 @@ commands return.
 from __future__ import annotations
 
 from array import array
-from typing import Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 
-__all__ = ["Lockstep", "Realtime", "Watchdog", "Trace", "COUNTS"]
+__all__ = ["StepGate", "Lockstep", "Realtime", "Watchdog", "Trace", "COUNTS"]
 
 COUNTS = (  # the plant's counters, in report order (one layout for both timings)
     "steps", "republished", "duplicate_commands", "future_commands", "rejected", "late", "missing",
     "stale_ticks", "out_of_order", "missed_deadlines", "watchdog_ticks", "recorder_waits",
     "recorder_lost")
+
+
+class StepGate(Protocol):
+    """Who must have taken step k before the plant integrates past it (the lossless recorder's acks)."""
+
+    what: str  # who it waits for, in the plant's log lines
+
+    def released(self, k: int) -> bool: ...  # step k may be integrated past
+    def present(self) -> bool: ...  # the party is still there (False: stop waiting for it)
 
 
 class Lockstep:
@@ -59,54 +64,51 @@ class Lockstep:
     Parameters
     ----------
     steps : steps of the run (it ends after integrating step ``steps - 1``).
-    gate_recorder : integrate past step k only once the recorder acknowledged k (:meth:`on_ack`).
+    gate : a :class:`StepGate`: integrate past step k only once it released k (:meth:`release`); None: no gate.
     counts : the node's counters.
 
     Attributes
     ----------
     k : the step whose pose was published last (whose command is awaited); the caller advances it.
     finished : the last step was integrated (or the run was stopped); set by the caller.
-    held : a command of step k accepted but waiting for the recorder's ack of k.
-    acked : the newest step the recorder confirmed.
+    held : a command of step k accepted but waiting for the gate to release k.
     """
 
-    def __init__(self, steps: int, gate_recorder: bool, counts: dict):
+    def __init__(self, steps: int, gate: StepGate | None, counts: dict):
         self.steps = steps
-        self.gate_recorder = gate_recorder
+        self.gate = gate
         self.counts = counts
         self.k = 0
         self.finished = False
         self.held: list | None = None
-        self.acked = -1
 
     def on_command(self, j: int, omega: list) -> tuple[bool, list | None]:
-        """Command ``j``: ``(accepted, omega to integrate now or None)`` (held for the recorder: None)."""
+        """Command ``j``: ``(accepted, omega to integrate now or None)`` (held for the gate: None)."""
         if self.finished and j == self.k:  # the answer to the final pose: nothing left to integrate
             return False, None
         if j != self.k or self.finished or self.held is not None:
             self.counts["duplicate_commands" if j <= self.k else "future_commands"] += 1
             return False, None
-        if self.gate_recorder and self.acked < j:  # the recorder has not written step k yet
+        if self.gate is not None and not self.gate.released(j):  # not yet taken downstream
             self.held = omega
             self.counts["recorder_waits"] += 1
             return True, None
         return True, omega
 
-    def on_ack(self, j: int) -> list | None:
-        """The recorder acknowledged step ``j``: the held command, if it may be integrated now."""
-        if j > self.acked:
-            self.acked = j
-        if self.held is not None and self.acked >= self.k:
+    def release(self) -> list | None:
+        """The gate may have moved: the held command, if step k is released now."""
+        if self.held is not None and (self.gate is None or self.gate.released(self.k)):
             omega, self.held = self.held, None
             return omega
         return None
 
-    def recorder_lost(self) -> list | None:
-        """The recorder is gone: stop gating (counted); the held command, to integrate now."""
+    def ungate(self) -> list | None:
+        """The gate's party is gone: stop gating (counted); the held command, to integrate now."""
         self.counts["recorder_lost"] += 1
-        self.gate_recorder = False
+        self.gate = None
         omega, self.held = self.held, None
         return omega
+
 
 class Realtime:
     """Real time: commands are remembered as they come; :meth:`tick` integrates the held one.

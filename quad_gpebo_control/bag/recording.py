@@ -24,7 +24,7 @@ message of one of the per-step topics (:data:`STEP_TOPICS`: ``pose``,
 it publishes on ``recorder/ack`` (``rosgraph_msgs/Clock``) the stamp of the
 newest step of which it has written *all* of them, whenever that advances. A
 plant with ``wait_for_recorder`` integrates past step k only once step k is
-acknowledged (:mod:`quad_sim.stepping`, :mod:`quad_sim.plant_loop`), so the loop cannot run ahead of the
+acknowledged (its step gate, :class:`quad_gpebo_control.ros.gate.AckGate`), so the loop cannot run ahead of the
 recorder and no publisher's history (1000 samples) can overflow: a lockstep
 bag holds every message of every step, under any load. (The ``reference`` of
 step k is published by the controller right after its ``rotor_speeds``, and is

@@ -1,11 +1,13 @@
-"""Inputs that open only once a node's outputs reach their readers: :class:`InputGate` (``wait_for_subscribers``)."""
+"""Gates: inputs that open only once a node's outputs reach their readers (:class:`InputGate`,
+``wait_for_subscribers``); steps the plant integrates past only once the recorder wrote them (:class:`AckGate`,
+``wait_for_recorder``)."""
 
 from __future__ import annotations
 
 import time
 from typing import Callable, Sequence
 
-__all__ = ["InputGate", "publisher_matched"]
+__all__ = ["InputGate", "AckGate", "publisher_matched"]
 
 
 def publisher_matched(node, publisher) -> bool:
@@ -62,3 +64,30 @@ class InputGate:
         self.timer.cancel()
         node.destroy_timer(self.timer)
         self.open_inputs()
+
+
+class AckGate:
+    """The recorder's acknowledgements as the plant's step gate (:class:`quad_sim.stepping.StepGate`).
+
+    The recorder (:mod:`quad_gpebo_control.bag.recording`) publishes on ``recorder/ack`` the step of which it has
+    written every per-step topic; :meth:`on_ack` takes each (the plant node decodes them). Step k is released
+    once it is acknowledged; the gate is present while ``publishers()`` (the count of ``recorder/ack`` publishers
+    the plant node sees) is not 0.
+    """
+
+    what = "the recorder's recorder/ack publisher"
+
+    def __init__(self, publishers: Callable[[], int]):
+        self.publishers = publishers
+        self.acked = -1
+
+    def on_ack(self, j: int) -> None:
+        """The recorder acknowledged step ``j`` (and so every step before it)."""
+        if j > self.acked:
+            self.acked = j
+
+    def released(self, k: int) -> bool:
+        return self.acked >= k
+
+    def present(self) -> bool:
+        return self.publishers() > 0

@@ -30,6 +30,7 @@ from quad_sim.stepping import COUNTS
 
 from quad_gpebo_control.ros import codec, topics
 from quad_gpebo_control.ros.codec import period_ns
+from quad_gpebo_control.ros.gate import AckGate
 from quad_gpebo_control.ros.lifecycle import REPORT_PREFIX, print_report
 from quad_gpebo_control.ros.loop_node import LoopNode
 from quad_gpebo_control.ros.qos import PUBLISHER_DEPTH, clock_qos, loop_qos, publisher_qos
@@ -66,11 +67,12 @@ class PlantNode(LoopNode):
         gate = self.lockstep and self.extra("wait_for_recorder")  # the recorder's acks gate the steps
         self.ack_sub = (self.create_subscription(Clock, RECORDER_ACK, self._on_ack, loop_qos(), raw=True)
                         if gate else None)
+        self.ack_gate = AckGate(lambda: self.ack_sub.get_publisher_count()) if gate else None
         steps, trace = int(round(p.duration * self.rate)), bool(self.extra("trace_path"))
         if trace:
             self.ref_sub = self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE.name,
                                                     self._on_reference, loop_qos(100), raw=True)
-        self.loop = PlantLoop(plant, self.rate, steps, self.lockstep, gate, lambda: self.params.watchdog,
+        self.loop = PlantLoop(plant, self.rate, steps, self.lockstep, self.ack_gate, lambda: self.params.watchdog,
                               self.counts, self, self.get_logger(), trace)
 
     def apply_params(self, new: PlantParams, changed: set) -> None:
@@ -96,14 +98,6 @@ class PlantNode(LoopNode):
     def republish(self) -> None:
         self.pose_pub.publish(self.pose_data)
 
-    def recorder_gone(self) -> bool:
-        """The gating recorder's ack publisher is no longer there: stop waiting for it (counted, warned once)."""
-        if self.ack_sub is None or self.ack_sub.get_publisher_count() > 0:
-            return False
-        self.ack_sub = None
-        self.loop.recorder_lost()
-        return True
-
     # ------------------------------------------------------------ messages -> core
     def _on_command(self, msg) -> None:
         decoded = self.decode(self.rotor_codec.decode, msg, "a rotor_speeds message")
@@ -113,7 +107,8 @@ class PlantNode(LoopNode):
     def _on_ack(self, msg) -> None:
         j = self.decode(codec.step, msg, f"a {RECORDER_ACK} message")
         if j is not None:
-            self.loop.on_ack(j)
+            self.ack_gate.on_ack(j)
+            self.loop.on_release()
 
     def _on_reference(self, msg) -> None:
         decoded = self.decode(codec.REFERENCE.decode, msg, "a reference message")

@@ -10,6 +10,7 @@ import pytest
 
 import quad_sim.plant_loop as plant_loop
 from quad_gpebo_control.errors import DivergedError
+from quad_gpebo_control.ros.gate import AckGate
 from quad_sim.plant_loop import RESEND_AFTER, PlantLoop, percentiles
 from quad_sim.stepping import COUNTS
 
@@ -55,12 +56,6 @@ class Node:
 
     def republish(self):
         self.republished += 1
-
-    def recorder_gone(self):
-        if self.gone and self.loop.sched.gate_recorder:
-            self.loop.recorder_lost()
-            return True
-        return False
 
     def refresh_diagnostics(self):
         pass
@@ -109,7 +104,8 @@ def clock(monkeypatch):
 def _loop(node, steps=3, lockstep=True, gate=False, trace=False, action="hold", timeout=0.1, rate=100.0):
     counts = dict.fromkeys(COUNTS, 0)
     wd = SimpleNamespace(timeout=timeout, action=action)
-    loop = PlantLoop(Vehicle(), rate, steps, lockstep, gate, lambda: wd, counts, node, Log(), trace)
+    node.gate = AckGate(lambda: 0 if node.gone else 1) if gate else None
+    loop = PlantLoop(Vehicle(), rate, steps, lockstep, node.gate, lambda: wd, counts, node, Log(), trace)
     node.loop, loop.spinner = loop, node
     return loop
 
@@ -150,15 +146,18 @@ def test_lockstep_waits_for_the_recorder_and_stops_waiting_when_it_is_gone(clock
     loop.publish_step()
     loop.on_command(0, [1.0] * 4)
     assert loop.sched.k == 0 and loop.counts["recorder_waits"] == 1  # held for the recorder's ack of step 0
-    loop.on_ack(0)
+    loop.on_release()
+    assert loop.sched.k == 0  # not acknowledged: still held
+    node.gate.on_ack(0)
+    loop.on_release()
     assert loop.sched.k == 1
     node.gone = True  # the recorder dies with step 1 held
     loop.run_lockstep()
-    assert loop.sched.k == 2 and loop.counts["recorder_lost"] == 1 and not loop.sched.gate_recorder
+    assert loop.sched.k == 2 and loop.counts["recorder_lost"] == 1 and loop.sched.gate is None
     assert loop.log.lines == [("warning", "the recorder's recorder/ack publisher is gone at step 1: no longer "
                                           "waiting for it")]
     loop.stopped()  # (the clocks of a run that was never started: wall 0)
-    assert "steps held for the recorder 2" in loop.done_line(dict(loop.report(), wall_s=1.0, cycles_per_s=2.0))
+    assert "steps held by the gate 2" in loop.done_line(dict(loop.report(), wall_s=1.0, cycles_per_s=2.0))
 
 
 def test_a_diverging_vehicle_ends_the_run_from_the_loop_not_the_callback(clock):

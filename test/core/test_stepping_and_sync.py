@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from quad_gpebo_control.ros.gate import AckGate
 from quad_gpebo_control.ros.sync import DUPLICATE, NEW, OLD, EstimatePairing, PoseCommandPairing, classify
 from quad_sim.stepping import COUNTS, Lockstep, Realtime, Watchdog
 
@@ -18,7 +19,7 @@ def _counts():
 # ----------------------------------------------------------------------------- lockstep
 def test_lockstep_integrates_only_the_command_of_the_current_step():
     c = _counts()
-    lock = Lockstep(steps=2, gate_recorder=False, counts=c)
+    lock = Lockstep(steps=2, gate=None, counts=c)
     assert lock.on_command(1, [1.0] * 4) == (False, None) and c["future_commands"] == 1
     assert lock.on_command(0, [2.0] * 4) == (True, [2.0] * 4)
     lock.k = 1
@@ -29,18 +30,28 @@ def test_lockstep_integrates_only_the_command_of_the_current_step():
     assert c["duplicate_commands"] == 1 and c["future_commands"] == 1
 
 
-def test_lockstep_holds_the_command_until_the_recorder_acknowledged_the_step():
+def test_lockstep_holds_the_command_until_the_gate_released_the_step():
     c = _counts()
-    lock = Lockstep(steps=5, gate_recorder=True, counts=c)
+    publishers = [1]
+    gate = AckGate(lambda: publishers[0])
+    lock = Lockstep(steps=5, gate=gate, counts=c)
     assert lock.on_command(0, [1.0] * 4) == (True, None) and c["recorder_waits"] == 1
     assert lock.on_command(0, [1.0] * 4) == (False, None)  # one is held: the repeat is a duplicate
-    assert lock.on_ack(0) == [1.0] * 4 and lock.held is None and lock.acked == 0
+    assert lock.release() is None  # not acknowledged yet
+    gate.on_ack(0)
+    assert lock.release() == [1.0] * 4 and lock.held is None and gate.acked == 0
     lock.k = 1
-    assert lock.on_ack(1) is None and lock.acked == 1  # acked before the command: it passes at once
+    gate.on_ack(1)
+    gate.on_ack(0)  # an older ack changes nothing
+    assert lock.release() is None and gate.acked == 1  # acked before the command: it passes at once
     assert lock.on_command(1, [2.0] * 4) == (True, [2.0] * 4)
     lock.k = 2
-    assert lock.on_command(2, [3.0] * 4) == (True, None)
-    assert lock.recorder_lost() == [3.0] * 4 and not lock.gate_recorder and c["recorder_lost"] == 1
+    assert lock.on_command(2, [3.0] * 4) == (True, None) and gate.present()
+    publishers[0] = 0
+    assert not gate.present()
+    assert lock.ungate() == [3.0] * 4 and lock.gate is None and c["recorder_lost"] == 1
+    lock.k = 3
+    assert lock.on_command(3, [4.0] * 4) == (True, [4.0] * 4) and c["recorder_waits"] == 2
 
 
 # ----------------------------------------------------------------------------- realtime and watchdog
