@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_sim.cli import parameter_table, tables_in
+from quad_sim.cli.params import parameter_table, tables_in
 
 REPO = Path(__file__).resolve().parents[2]
 README = REPO / "README.md"
