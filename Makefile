@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.quad_gpebo_installed.stamp
 RSTAMP := $(VENV)/.quad_gpebo_rotorpy.stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup rotorpy test test-timing experiment bench lint clean distclean
+.PHONY: setup rotorpy test test-timing experiment bench layers lint clean distclean
 
 setup: $(STAMP)
 
@@ -41,6 +41,9 @@ experiment: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/quad-gpebo bench
+
+layers: $(STAMP)
+	$(VPY) scripts/layers_diagram.py --write docs/layers.md
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -3,6 +3,7 @@ linked and every link resolves, docstrings keep one style (numpydoc)."""
 
 from __future__ import annotations
 
+import importlib.util
 import re
 from pathlib import Path
 
@@ -26,6 +27,15 @@ def test_the_parameter_tables_are_current():
     text = (DOCS / "parameters.md").read_text(encoding="utf-8")
     start, end = tables_in(text)
     assert text[start:end].strip() == parameter_table().strip(), "run: quad-gpebo params --write docs/parameters.md"
+
+
+def test_the_layers_diagram_is_current():
+    spec = importlib.util.spec_from_file_location("layers_diagram", REPO / "scripts" / "layers_diagram.py")
+    diagram = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(diagram)
+    text = (DOCS / "layers.md").read_text(encoding="utf-8")
+    start, end = diagram.block_in(text, "docs/layers.md")
+    assert text[start:end].strip() == diagram.render().strip(), "run: make layers"
 
 
 def test_the_readme_is_short():

@@ -53,7 +53,7 @@ FOLDERS = (
     ("quad_sim.bag", "offline over bags", False),
     ("quad_sim.montecarlo", "offline", False),
     ("quad_sim.ros", "ros", True),
-    ("quad_sim.launch", "tools", True),
+    ("quad_sim.launch", "tools", False),
     ("quad_sim.cli", "tools", False),
 )
 RANK = {folder: i for i, (folder, _, _) in enumerate(FOLDERS)}
