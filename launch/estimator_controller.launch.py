@@ -15,6 +15,7 @@ after it (comma-separated): a later file wins (docs/vehicles.md). ``fused:=true`
 In ``timing:=lockstep`` your plant must also publish
 ``/clock`` and wait for each command (``use_sim_time`` is then true unless given).
 """
+import importlib.util
 import os
 
 from ament_index_python.packages import get_package_share_directory
@@ -37,17 +38,13 @@ TOPICS = {  # launch argument -> the nodes' own (relative) topic name
 def params_files(arg):
     """``params_file``, the ``vehicle``'s file, then ``extra_params_files``: layered, a later file wins.
 
-    Written out here, not imported: the launch process need not see the package (ros2-launch-check's
-    does not), only its share/ files. The same function is in the other Python launch file."""
-    files = [arg['params_file']]
-    if arg['vehicle']:
-        path = os.path.join(get_package_share_directory(PKG), 'config', 'vehicles', arg['vehicle'] + '.yaml')
-        if not os.path.isfile(path):
-            known = sorted(f[:-5] for f in os.listdir(os.path.dirname(path)) if f.endswith('.yaml'))
-            raise RuntimeError(f"launch argument 'vehicle': got {arg['vehicle']!r}; allowed: {', '.join(known)}")
-        files.append(path)
-    files += [f.strip() for f in arg['extra_params_files'].split(',') if f.strip()]
-    return files
+    The launch process need not see the package (ros2-launch-check's does not), only its share/ files: this is
+    the function of sim.launch.py, installed beside this file, loaded from there."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    spec = importlib.util.spec_from_file_location('quad_gpebo_sim_launch', os.path.join(here, 'sim.launch.py'))
+    sim = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sim)
+    return sim._params_files(arg)
 
 
 def _nodes(context):

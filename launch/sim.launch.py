@@ -56,7 +56,7 @@ def _params_files(arg):
     """``params_file``, the ``vehicle``'s file, then ``extra_params_files``: layered, a later file wins.
 
     Written out here, not imported: the launch process need not see the package (ros2-launch-check's
-    does not), only its share/ files. The same function is in the other Python launch file."""
+    does not), only its share/ files. estimator_controller.launch.py loads it from this file."""
     files = [arg['params_file']]
     if arg['vehicle']:
         path = os.path.join(get_package_share_directory(PKG), 'config', 'vehicles', arg['vehicle'] + '.yaml')

@@ -90,16 +90,14 @@ class CompiledController:
         self.params = params
         self.cc, _ = controller_arrays(params)
 
-    @property
-    def trajectory(self):
-        return self._trajectory
-
-    @trajectory.setter
-    def trajectory(self, traj) -> None:
-        """A :func:`~..control.trajectories.make_trajectory` callable (its ``.params`` are compiled)."""
+    def _use_trajectory(self, traj) -> None:
         self._trajectory = traj
         p = traj.params
         self.tc = controller_arrays(_with_trajectory(self.params, p))[1]
+
+    trajectory = property(lambda self: self._trajectory, _use_trajectory,
+                          doc="A :func:`~..control.trajectories.make_trajectory` callable (its ``.params`` are "
+                              "compiled when it is set).")
 
     def reference(self, t: float):
         return self._trajectory(t)

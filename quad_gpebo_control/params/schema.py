@@ -235,13 +235,20 @@ class RotorpyParams:
 
 
 @dataclass(frozen=True)
-class PlantParams:
-    """Parameters of the plant simulator node."""
+class VehicleParams:
+    """The vehicle as both ends of the rotor speeds see it: model, rotor order, actuator, control rate (the
+    first fields of the plant's and the controller's parameters)."""
 
     model: ModelParams = section(ModelParams)
     rotors: RotorParams = section(RotorParams)
     actuator: ActuatorParams = section(ActuatorParams)
     control_rate: float = _control_rate()
+
+
+@dataclass(frozen=True)
+class PlantParams(VehicleParams):
+    """Parameters of the plant simulator node."""
+
     integration_substeps: int = param(1, "RK4 steps per control period", low=1, read_only=True)
     duration: float = _positive("length of the run", 50.0, "s", read_only=True)
     initial_state: tuple[float, ...] = param((0.0,) * 12, "x, y, z [m], phi, theta, psi [rad], then their "
@@ -410,13 +417,9 @@ class SmoothingParams:
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(VehicleParams):
     """Parameters of the controller node."""
 
-    model: ModelParams = section(ModelParams)
-    rotors: RotorParams = section(RotorParams)
-    actuator: ActuatorParams = section(ActuatorParams)
-    control_rate: float = _control_rate()
     trajectory: TrajectoryParams = section(TrajectoryParams)
     position: SmcGains = section(SmcGains)
     attitude: SmcGains = field(default_factory=_attitude_gains, metadata=dict(section=True))

@@ -4,8 +4,8 @@ Every subcommand is a function ``run(args) -> int`` with its own ``--help``;
 expected failures (bad parameters, unreadable bags) print one ``error:`` line
 and exit 2, never a traceback.
 
-Subcommands living in other modules are registered in :data:`COMMANDS` as
-``name -> (module, add_arguments, run, help)`` and imported only when used.
+Subcommands are registered in :data:`COMMANDS` as ``name -> (module, help)``; the module defines
+``add_NAME_arguments(parser)`` and ``run_NAME(args) -> int``.
 """
 
 from __future__ import annotations
@@ -17,29 +17,22 @@ import sys
 from quad_gpebo_control.blas import single_threaded_blas
 from quad_gpebo_control.errors import QuadGpeboError
 
-COMMANDS: dict[str, tuple[str, str, str, str]] = {
-    "experiment": ("quad_sim.cli.experiment", "add_experiment_arguments",
-                   "run_experiment",
+COMMANDS: dict[str, tuple[str, str]] = {  # name -> (module, help); the module defines add_NAME_arguments, run_NAME
+    "experiment": ("quad_sim.cli.experiment",
                    "run the paper's experiment (three schemes) and print ISE/IAE beside the paper"),
-    "bench": ("quad_sim.cli.bench", "add_bench_arguments", "run_bench",
-              "time the schemes offline and through the nodes"),
-    "vehicle": ("quad_sim.cli.vehicle", "add_vehicle_arguments", "run_vehicle",
+    "bench": ("quad_sim.cli.bench", "time the schemes offline and through the nodes"),
+    "vehicle": ("quad_sim.cli.vehicle",
                 "a vehicle's derived numbers: hover speed, headroom, the scaled disturbance, restart_period auto"),
-    "params": ("quad_sim.cli.params", "add_params_arguments", "run_params",
+    "params": ("quad_sim.cli.params",
                "print every node parameter (name, default, unit, allowed values, meaning) as Markdown"),
-    "launch": ("quad_sim.launch.commands", "add_launch_arguments", "run_launch",
-               "start plant, observer and controller nodes as separate processes"),
-    "evaluate": ("quad_sim.bag.evaluate", "add_evaluate_arguments", "run_evaluate",
-                 "metrics and figures from recorded bags alone"),
-    "reestimate": ("quad_sim.bag.evaluate", "add_reestimate_arguments", "run_reestimate",
+    "launch": ("quad_sim.launch.commands", "start plant, observer and controller nodes as separate processes"),
+    "evaluate": ("quad_sim.bag.evaluate", "metrics and figures from recorded bags alone"),
+    "reestimate": ("quad_sim.bag.evaluate",
                    "run an observer offline over a bag and evaluate it against the bag's truth"),
-    "play": ("quad_gpebo_control.bag.commands", "add_play_arguments", "run_play",
-             "republish a bag's topics with their original timing"),
-    "bag": ("quad_gpebo_control.bag.commands", "add_bag_arguments", "run_bag", "bag info / repair"),
-    "sweep": ("quad_sim.montecarlo.commands", "add_sweep_arguments", "run_sweep",
-              "Monte Carlo robustness study of every scheme"),
-    "tune": ("quad_sim.montecarlo.commands", "add_tune_arguments", "run_tune",
-             "pick each observer's bandwidth by one rule and compare fairly"),
+    "play": ("quad_gpebo_control.bag.commands", "republish a bag's topics with their original timing"),
+    "bag": ("quad_gpebo_control.bag.commands", "bag info / repair"),
+    "sweep": ("quad_sim.montecarlo.commands", "Monte Carlo robustness study of every scheme"),
+    "tune": ("quad_sim.montecarlo.commands", "pick each observer's bandwidth by one rule and compare fairly"),
 }
 
 
@@ -48,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quad-gpebo",
         description="ARGPEBO + CNFTSM quadcopter control: the paper's experiment, ROS 2 nodes, bags, studies.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, (module, add, run, help_text) in COMMANDS.items():
+    for name, (module, help_text) in COMMANDS.items():
+        add, run = f"add_{name}_arguments", f"run_{name}"
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as err:

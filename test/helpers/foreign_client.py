@@ -10,7 +10,6 @@ RATE`` it also publishes PoseStamped messages full of NaN on the pose topic at R
 ROS 2 process does.
 """
 
-import argparse
 import json
 import math
 import time
@@ -21,9 +20,8 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-
-def _stamp(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+import foreign
+from foreign import stamp_ns
 
 
 def _finite_or_none(values):
@@ -31,9 +29,7 @@ def _finite_or_none(values):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--namespace", default="/quad")
-    ap.add_argument("--out", required=True)
+    ap = foreign.parser()
     ap.add_argument("--inject-nan", type=float, default=0.0)
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args()
@@ -47,23 +43,23 @@ def main():
     def on_pose(m):
         p, o = m.pose.position, m.pose.orientation
         if all(math.isfinite(v) for v in (p.x, p.y, p.z)):  # our own NaN poses come back to us too
-            got["pose"][_stamp(m)] = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
+            got["pose"][stamp_ns(m)] = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
 
     def on_odom(m):
         t, p = m.twist.twist, m.pose.pose.position
-        got["odometry"][_stamp(m)] = [p.x, p.y, p.z, t.linear.x, t.linear.y, t.linear.z,
+        got["odometry"][stamp_ns(m)] = [p.x, p.y, p.z, t.linear.x, t.linear.y, t.linear.z,
                                       t.angular.x, t.angular.y, t.angular.z]
 
     def on_dist(m):
         a_ = m.accel
-        got["disturbance"][_stamp(m)] = [a_.linear.x, a_.linear.y, a_.linear.z,
+        got["disturbance"][stamp_ns(m)] = [a_.linear.x, a_.linear.y, a_.linear.z,
                                          a_.angular.x, a_.angular.y, a_.angular.z]
 
     def on_rotors(m):
         values = list(m.velocity)
         if not all(math.isfinite(v) for v in values):
             got["nonfinite_commands"] += 1
-        got["rotor_speeds"][_stamp(m)] = _finite_or_none(values)
+        got["rotor_speeds"][stamp_ns(m)] = _finite_or_none(values)
         got["rotor_names"] = list(m.name)
 
     subs = [node.create_subscription(Odometry, f"{ns}/estimate/odometry", on_odom, qos),

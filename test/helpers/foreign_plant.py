@@ -23,7 +23,6 @@ resends, the repeated answer, the largest position error against the paper's hel
 largest tilt. Takes its ROS domain from the environment, as any ROS 2 process.
 """
 
-import argparse
 import json
 import math
 import time
@@ -33,6 +32,9 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
+import foreign
+from foreign import stamp_ns
 
 # this stack's vehicles: mass, g, inertia, arm, linear drag, rotational drag, C_T, C_m, largest rotor speed
 VEHICLES = {"paper": (2.0, 9.8, (1.25, 1.25, 2.5), 0.35, 0.035, 0.011, 1.105e-5, 1.779e-7, math.inf),
@@ -101,14 +103,8 @@ def step(s, speeds, h):
     return s
 
 
-def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--namespace", default="/quad")
-    ap.add_argument("--out", required=True)
+    ap = foreign.parser()
     ap.add_argument("--steps", type=int, default=1500)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--resend-at", type=int, default=-1)
