@@ -3,7 +3,7 @@
     .venv/bin/python scripts/windup_replay.py hummingbird 120
 
 For each observer scheme, one offline run of the vehicle (saturation-aware allocation), then two replays
-of a fresh observer stage on the same poses (quad_gpebo_control.experiment.replay_observer): fed the speeds
+of a fresh observer stage on the same poses (quad_sim.offline.experiment.replay_observer): fed the speeds
 sent (the achieved wrench, what the loop does: equal to the run's own estimates) and fed speeds that would
 realise the law's demanded U (signed square roots of the inverse mixer: what an observer fed the demand
 sees). Printed: the disturbance-estimate error against the true lumped disturbance, RMS over the steps
@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from quad_gpebo_control.control.allocation import squared_speeds
-from quad_gpebo_control.experiment import replay_observer, scenario_for, simulate_loop
+from quad_sim.offline.experiment import replay_observer, scenario_for, simulate_loop
 from quad_gpebo_control.model import RigidBody, mixer
 from quad_gpebo_control.numerics import signed_sqrt
 from quad_gpebo_control.params import default_config_path, load_scenario, vehicle_path

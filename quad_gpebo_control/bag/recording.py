@@ -24,7 +24,7 @@ message of one of the per-step topics (:data:`STEP_TOPICS`: ``pose``,
 it publishes on ``recorder/ack`` (``rosgraph_msgs/Clock``) the stamp of the
 newest step of which it has written *all* of them, whenever that advances. A
 plant with ``wait_for_recorder`` integrates past step k only once step k is
-acknowledged (:mod:`quad_sim.stepping`, :mod:`quad_sim.plant_loop`), so the loop cannot run ahead of the
+acknowledged (its step gate, :class:`quad_gpebo_control.ros.gate.AckGate`), so the loop cannot run ahead of the
 recorder and no publisher's history (1000 samples) can overflow: a lockstep
 bag holds every message of every step, under any load. (The ``reference`` of
 step k is published by the controller right after its ``rotor_speeds``, and is
@@ -44,7 +44,7 @@ What was missed
 ---------------
 At the end the per-topic counts are printed as ``QUAD_GPEBO_REPORT {json}``
 (``counts``); the launcher compares them with what the nodes report having
-published, and the difference is a verdict (:func:`~quad_gpebo_control.launch.summary.recorder_verdict`):
+published, and the difference is a verdict (:func:`~quad_sim.launch.summary.recorder_verdict`):
 a finished lockstep run, whose plant this recorder gates, fails if the recorder missed
 any message (or a report is missing); in real time, where nothing gates the loop and
 a loaded machine may lose some, the loss is reported in a ``warning:`` line.

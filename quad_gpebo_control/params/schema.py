@@ -239,13 +239,20 @@ class RotorpyParams:
 
 
 @dataclass(frozen=True)
-class PlantParams:
-    """Parameters of the plant simulator node."""
+class VehicleParams:
+    """The vehicle as both ends of the rotor speeds see it: model, rotor order, actuator, control rate (the
+    first fields of the plant's and the controller's parameters)."""
 
     model: ModelParams = section(ModelParams)
     rotors: RotorParams = section(RotorParams)
     actuator: ActuatorParams = section(ActuatorParams)
     control_rate: float = _control_rate()
+
+
+@dataclass(frozen=True)
+class PlantParams(VehicleParams):
+    """Parameters of the plant simulator node."""
+
     integration_substeps: int = param(1, "RK4 steps per control period", low=1, read_only=True)
     duration: float = _positive("length of the run", 50.0, "s", read_only=True)
     initial_state: tuple[float, ...] = param((0.0,) * 12, "x, y, z [m], phi, theta, psi [rad], then their "
@@ -258,7 +265,7 @@ class PlantParams:
     rotorpy: RotorpyParams = section(RotorpyParams)
     loop: str = param("sampled", "offline runner only: 'sampled' (the nodes' loop: observer and controller once "
                       "per period, rotor speeds held) or 'continuous' (the paper-style reference: controller, "
-                      "command filter and observer evaluated at every RK4 stage, quad_gpebo_control/continuous.py)",
+                      "command filter and observer evaluated at every RK4 stage, quad_sim/offline/continuous.py)",
                       choices=LOOPS, read_only=True)
 
     def __post_init__(self) -> None:
@@ -418,13 +425,9 @@ class SmoothingParams:
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(VehicleParams):
     """Parameters of the controller node."""
 
-    model: ModelParams = section(ModelParams)
-    rotors: RotorParams = section(RotorParams)
-    actuator: ActuatorParams = section(ActuatorParams)
-    control_rate: float = _control_rate()
     trajectory: TrajectoryParams = section(TrajectoryParams)
     position: SmcGains = section(SmcGains)
     attitude: SmcGains = field(default_factory=_attitude_gains, metadata=dict(section=True))

@@ -12,11 +12,11 @@ import dataclasses
 import numpy as np
 
 from quad_gpebo_control.control.allocation import squared_speeds
-from quad_gpebo_control.experiment import replay_observer, scenario_for
+from quad_sim.offline.experiment import replay_observer, scenario_for
 from quad_gpebo_control.model import RigidBody, mixer
 from quad_gpebo_control.numerics import signed_sqrt
 from quad_gpebo_control.params import default_config_path, load_scenario
-from quad_gpebo_control.simulation import simulate
+from quad_sim.offline.simulation import simulate
 
 DURATION = 0.3
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.experiment import adaptation_health, scenario_for, simulate_loop
+from quad_sim.offline.experiment import adaptation_health, scenario_for, simulate_loop
 from quad_gpebo_control.kernels.stages import ObserverStage
 from quad_gpebo_control.model import RigidBody
 from quad_gpebo_control.observers import make_observer

@@ -8,17 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from quad_gpebo_control.continuous import simulate_continuous
+from quad_sim.offline.continuous import simulate_continuous
 from quad_gpebo_control.errors import ConfigError
-from quad_gpebo_control.experiment import scenario_for
+from quad_sim.offline.experiment import scenario_for
 from quad_gpebo_control.kernels.layout import ROTOR_SOURCE_CODES
 from quad_gpebo_control.model import RigidBody, motor_decay, motor_rate, motor_step
 from quad_gpebo_control.params import default_config_path, load_scenario
 from quad_gpebo_control.params.schema import ROTOR_SPEED_SOURCES, ModelParams, ObserverParams
 from quad_gpebo_control.params.validation import build
 from quad_gpebo_control.params.vehicles import vehicle_path
-from quad_gpebo_control.simulation import build_plant, simulate
-from quad_gpebo_control.stepped import simulate_stepped
+from quad_sim.offline.simulation import build_plant, simulate
+from quad_sim.offline.stepped import simulate_stepped
 
 from quad_sim.disturbances import external_disturbance
 from quad_sim.plant import Plant

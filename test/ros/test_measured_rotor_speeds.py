@@ -7,12 +7,12 @@ import dataclasses
 
 import pytest
 
-from quad_gpebo_control.experiment import metrics_of, scenario_for
-from quad_gpebo_control.launch.via_nodes import run_via_nodes
+from quad_sim.offline.experiment import metrics_of, scenario_for
+from quad_sim.launch.via_nodes import run_via_nodes
 from quad_gpebo_control.params import default_config_path, load_scenario
 from quad_gpebo_control.params.rosfile import one_params_file
 from quad_gpebo_control.params.vehicles import vehicle_path
-from quad_gpebo_control.stepped import simulate_stepped
+from quad_sim.offline.stepped import simulate_stepped
 
 pytestmark = pytest.mark.integration
 

@@ -1,4 +1,4 @@
-"""``quad-gpebo bench``'s cost tables (quad_gpebo_control/ros/stage_bench.py): what they measure runs and counts."""
+"""``quad-gpebo bench``'s cost tables (quad_sim/ros/stage_bench.py): what they measure runs and counts."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quad_gpebo_control.ros.stage_bench import RING_EXECUTORS, format_ring_costs, ring_costs
+from quad_sim.ros.stage_bench import RING_EXECUTORS, format_ring_costs, ring_costs
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
 
 
 def test_callback_costs_times_each_nodes_callbacks(ros_env):
-    code = ("import json; from quad_gpebo_control.ros.stage_bench import callback_costs; "
+    code = ("import json; from quad_sim.ros.stage_bench import callback_costs; "
             f"print('COSTS', json.dumps(callback_costs({str(CONFIG)!r}, n=60)))")
     done = subprocess.run([sys.executable, "-c", code], env=ros_env.env, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -44,7 +44,7 @@ def _run(late: int, p99: float) -> dict:
 
 
 def test_bench_prints_every_real_time_run(capsys):
-    from quad_gpebo_control.cli import print_node_bench
+    from quad_sim.cli.bench import print_node_bench
 
     runs = [_run(4, 0.41), {"error": "bench realtime run failed"}, _run(19, 1.25)]
     report = {"lockstep": {"cycles_per_s": 1234.0, "latency_ms": {"p50": 0.2, "p99": 0.5, "max": 1.0},
@@ -60,7 +60,7 @@ def test_bench_prints_every_real_time_run(capsys):
 
 
 def test_bench_refuses_fewer_than_one_real_time_run():
-    done = subprocess.run([sys.executable, "-m", "quad_gpebo_control.cli", "bench", "--realtime-runs", "0"],
+    done = subprocess.run([sys.executable, "-m", "quad_sim.cli", "bench", "--realtime-runs", "0"],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == ["error: parameter '--realtime-runs': must be at least 1, got 0"]
