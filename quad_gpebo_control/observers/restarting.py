@@ -71,6 +71,11 @@ def _blend(old: Estimate, new: Estimate, w: float) -> Estimate:
                     disturbance=[a + w * (b - a) for a, b in zip(old.disturbance, new.disturbance)])
 
 
+def _of_serving(name: str, doc: str) -> property:
+    """A read-only attribute of :class:`RestartingGpebo` that is the serving instance's attribute ``name``."""
+    return property(lambda self: getattr(self.slots[self.serving], name), doc=doc)
+
+
 class RestartingGpebo:
     """ARGPEBO restarted every ``restart_period`` with a smooth hand-over (module docstring).
 
@@ -153,19 +158,9 @@ class RestartingGpebo:
             return "serving"
         return "converging" if self.ready_k is None else "blending"
 
-    @property
-    def nu(self) -> list[float]:
-        return self.slots[self.serving].nu
-
-    @property
-    def delta_det(self) -> list[float]:
-        return self.slots[self.serving].delta_det
-
-    @property
-    def adaptation_rates(self) -> list[float]:
-        """``gamma Delta^2`` [1/s] of the serving instance (:func:`~.gpebo.adaptation_rate`)."""
-        return self.slots[self.serving].adaptation_rates
-
-    @property
-    def overflowed(self) -> list[bool]:
-        return self.slots[self.serving].overflowed
+    nu = _of_serving("nu", "The serving instance's ``nu`` (the finite-time weight's state) per channel.")
+    delta_det = _of_serving("delta_det", "The serving instance's ``Delta`` per channel.")
+    adaptation_rates = _of_serving("adaptation_rates", "``gamma Delta^2`` [1/s] of the serving instance "
+                                   "(:func:`~.gpebo.adaptation_rate`).")
+    overflowed = _of_serving("overflowed", "Whether the serving instance's ``gamma Delta^2 h`` overflowed, per "
+                             "channel.")
