@@ -75,7 +75,7 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
     from datetime import datetime, timezone
 
     from ..bag.evaluate import load_run
-    from ..offline.experiment import metrics_of
+    from ..offline.experiment import adaptation_health, metrics_of, rotor_speed_metrics, scenario_for
     from ..launch.via_nodes import run_via_nodes
     from quad_gpebo_control.params import one_params_file
 
@@ -112,6 +112,12 @@ def run_experiment_via_nodes(args, scenario, duration: float) -> tuple[dict, dic
             logs[scheme] = load_run(bag)
             from_bag = metrics_of(logs[scheme], model=scenario.plant.model)
             results[scheme]["smoothness"] = from_bag["smoothness"]  # the plant's trace has no rotor speeds
+            # the rotor speeds' range and limits, and the ARGPEBO's adaptation health, from the bag as offline;
+            # the saturated steps (which need the demanded U) are the controller's counters in its report
+            results[scheme].update(rotor_speed_metrics(logs[scheme], scenario))
+            health = adaptation_health(scenario_for(scenario, scheme), logs[scheme])
+            if health is not None:
+                results[scheme]["adaptation_health"] = health
             worst = max(abs(from_bag[m][a] - results[scheme][m][a]) / abs(results[scheme][m][a])
                         for m in ("ISE", "IAE") for a in "xyz")
             print(f"{scheme}: metrics recomputed from the bag alone differ from the live ones by {worst:.1e} "

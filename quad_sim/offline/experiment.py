@@ -31,7 +31,7 @@ from quad_gpebo_control.params import PLANT_BACKENDS, SCHEMES, ModelParams, Scen
 from .simulation import RunLog, simulate
 
 __all__ = ["PAPER_TABLE", "LOOPS", "scenario_for", "with_loop", "with_backend", "simulate_loop",
-           "run_schemes", "metrics_of", "actuator_metrics", "replay_observer",
+           "run_schemes", "metrics_of", "rotor_speed_metrics", "actuator_metrics", "replay_observer",
            "adaptation_health", "scheme_metrics", "format_health", "format_actuator", "format_backends",
            "format_table", "format_smoothness", "ordering_holds", "eso_sweep", "format_sweep", "RANGES", "ranges",
            "format_ranges", "discretisation_study", "format_discretisation", "write_json"]
@@ -107,6 +107,20 @@ def metrics_of(log: RunLog, run: int = 0, model: ModelParams | None = None) -> d
     return out
 
 
+def rotor_speed_metrics(log: RunLog, scenario: Scenario, run: int = 0) -> dict:
+    """What the commanded rotor speeds alone say (also from a bag, which holds no demanded U):
+    ``rotor_speed_range`` [rad/s], ``within_limits_fraction`` (steps whose four speeds are in
+    ``[rotor_speed_min, rotor_speed_max]``), ``beyond_limits_steps`` (the others), ``limits`` and
+    ``actuator_mode``."""
+    a = scenario.controller.actuator
+    omega = np.asarray(log.omega[:, run])
+    lo, hi = a.rotor_speed_min, a.rotor_speed_max
+    within = np.all((omega >= lo) & (omega <= hi), axis=1)
+    return {"rotor_speed_range": [float(omega.min()), float(omega.max())],
+            "within_limits_fraction": float(within.mean()), "beyond_limits_steps": int((~within).sum()),
+            "limits": [lo, hi], "actuator_mode": a.mode}
+
+
 def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float = 1.0) -> dict:
     """The rotor commands of one run against the vehicle's limits ``[rotor_speed_min, rotor_speed_max]``.
 
@@ -130,7 +144,6 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
     omega = np.asarray(log.omega[:, run])
     u = np.asarray(log.u[:, run])
     lo, hi = a.rotor_speed_min, a.rotor_speed_max
-    within = np.all((omega >= lo) & (omega <= hi), axis=1)
     w2 = np.stack(squared_speeds([u[:, i] for i in range(4)], RigidBody.from_params(scenario.controller.model)),
                   axis=1)
     late = np.asarray(log.t) >= after
@@ -139,16 +152,14 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
     body = RigidBody.from_params(scenario.controller.model)
     achieved = np.stack(mixer([omega[:, i] for i in range(4)], body), axis=1)
     deficit = np.abs(u - achieved)[late]
-    return {"rotor_speed_range": [float(omega.min()), float(omega.max())],
-            "within_limits_fraction": float(within.mean()),
+    return {**rotor_speed_metrics(log, scenario, run),
             "saturated_fraction": float(np.any(beyond, axis=1).sum() / n),
             "saturated_fraction_per_rotor": [float(v) / n for v in beyond.sum(axis=0)],
             "saturated_steps": int(np.any(beyond, axis=1).sum()),
             "saturated_steps_per_rotor": [int(v) for v in beyond.sum(axis=0)],
-            "beyond_limits_steps": int((~within).sum()),
             "wrench_deficit_mean": [float(v) for v in (deficit.mean(axis=0) if len(deficit) else np.zeros(4))],
             "wrench_deficit_max": [float(v) for v in (deficit.max(axis=0) if len(deficit) else np.zeros(4))],
-            "limits": [lo, hi], "actuator_mode": a.mode}
+            }
 
 
 def replay_observer(scenario: Scenario, log: RunLog, speeds=None, run: int = 0,
@@ -225,8 +236,9 @@ def format_actuator(results: dict[str, dict]) -> str:
         lo, hi = m["rotor_speed_range"]
         lines.append(f"{LABELS[s]:>15s}: rotor speeds [{lo:.5g}, {hi:.5g}] rad/s ({m['actuator_mode']}, limits "
                      f"[{m['limits'][0]:g}, {m['limits'][1]:g}]), within the limits on "
-                     f"{100 * m['within_limits_fraction']:.4g} % of steps, demand beyond them on "
-                     f"{100 * m['saturated_fraction']:.3g} % after 1 s"
+                     f"{100 * m['within_limits_fraction']:.4g} % of steps"
+                     + (f", demand beyond them on {100 * m['saturated_fraction']:.3g} % after 1 s"
+                        if "saturated_fraction" in m else "")
                      + (f"; WARNING: {m['beyond_limits_steps']} steps commanded beyond the limits"
                         if m.get("beyond_limits_steps") and m["actuator_mode"] == "limited" else ""))
     return "\n".join(lines)

@@ -101,3 +101,17 @@ def test_reestimating_with_another_observer_scores_it(run_and_bag):
     assert errors == observer_errors(again)  # scored on these estimates
     _, gpebo_errors = reestimate(bag, SCENARIO)
     assert errors["velocity_rms"] != gpebo_errors["velocity_rms"]
+
+
+def test_rotor_speed_metrics_and_adaptation_health_from_the_bag_equal_the_live_ones(run_and_bag):
+    """What ``experiment --via-nodes`` adds from each bag (rotor speed range and limits, the ARGPEBO's
+    adaptation health replayed from the bag's poses) is what the offline run reports."""
+    from quad_sim.offline.experiment import adaptation_health, rotor_speed_metrics
+
+    log, bag = run_and_bag
+    live_log = dataclasses.replace(log, t=log.t[:-1], state=log.state[:-1], reference=log.reference[:-1],
+                                   omega=log.omega[:-1])
+    from_bag = load_run(bag)
+    assert rotor_speed_metrics(from_bag, SCENARIO) == rotor_speed_metrics(live_log, SCENARIO)
+    live, recorded = adaptation_health(SCENARIO, live_log), adaptation_health(SCENARIO, from_bag)
+    assert recorded is not None and recorded == live
