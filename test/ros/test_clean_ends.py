@@ -22,7 +22,7 @@ from quad_gpebo_control.ros import shm
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
-NODE_MARK = "quad_gpebo_control.ros."
+NODE_MARKS = ("quad_gpebo_control.ros.", "quad_sim.ros.")  # the observer/controller nodes, the plant node
 
 pytestmark = pytest.mark.integration
 
@@ -98,7 +98,7 @@ def _nodes_up(count: int):
     """``count`` node processes, each with its DDS participant (it owns shared-memory segments)."""
     def ready(tree: dict[int, str]) -> bool:
         nodes = [pid for pid, cmd in tree.items()
-                 if (NODE_MARK in cmd and "stage_bench" not in cmd) or "bag.recorder_node" in cmd]  # (bench's ring)
+                 if (any(m in cmd for m in NODE_MARKS) and "stage_bench" not in cmd) or "bag.recorder_node" in cmd]  # (bench's ring)
         return len(nodes) >= count and all(shm.owned_segments(pid) for pid in nodes)
     return ready
 
