@@ -55,7 +55,11 @@
 
 /**/controller:
   ros__parameters:
-    # smoothing stays the paper's law here: with 'regularised' CNFTSM+ESO diverged at 5.41 s on RotorPy's
-    # Crazyflie (10 s runs; ARGPEBO and NFTSM unchanged or better; docs/smoothness.md)
+    smoothing:
+      # the shaping term regularised (docs/smoothness.md): with the paper's law the rotor steps alternate
+      # on 14 % (ARGPEBO) and 5 % (ESO) of steps after 2 s here (120 s, our plant, motor lag on); with it
+      # 0.3-0.4 % for every scheme, and on RotorPy's Crazyflie every scheme flies (10 s: 0.2 % flips).
+      # (Before the observers were fed the motor model, ESO diverged with it at 5.41 s on RotorPy.)
+      kind: regularised
     command_filter:
       start: command
