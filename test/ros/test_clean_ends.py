@@ -98,7 +98,8 @@ def _nodes_up(count: int):
     """``count`` node processes, each with its DDS participant (it owns shared-memory segments)."""
     def ready(tree: dict[int, str]) -> bool:
         nodes = [pid for pid, cmd in tree.items()
-                 if (any(m in cmd for m in NODE_MARKS) and "stage_bench" not in cmd) or "bag.recorder_node" in cmd]  # (bench's ring)
+                 if (any(m in cmd for m in NODE_MARKS) and "stage_bench" not in cmd)  # (not the bench's ring)
+                 or "bag.recorder_node" in cmd]
         return len(nodes) >= count and all(shm.owned_segments(pid) for pid in nodes)
     return ready
 
