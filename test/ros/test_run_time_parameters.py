@@ -40,7 +40,8 @@ PLANT = [
     {"watchdog.timeout": 0.2},
     {"watchdog.action": "hover"},
 ]
-OBSERVER = [{"gpebo.gamma": [0.4] * 6}, {"gpebo.rho": 0.3}, {"eso.bandwidth": [100.0] * 6}]
+OBSERVER = [{"gpebo.gamma": [0.4] * 6}, {"gpebo.rho": 0.3}, {"gpebo.health_threshold": 20.0},
+            {"eso.bandwidth": [100.0] * 6}]
 CONTROLLER = [
     {"trajectory.center": [0.5, 0.0, 2.0]},
     {"trajectory.radius": 1.5},
