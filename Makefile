@@ -30,8 +30,11 @@ $(RSTAMP): requirements-rotorpy.txt $(STAMP)
 	$(VPY) -m pip install --disable-pip-version-check -r requirements-rotorpy.txt
 	touch $@
 
+# two workers, whole files each (--dist loadfile: a module's fixtures run once); every test leases its own
+# ROS domain machine-wide (test/conftest.py), so the workers never share a DDS graph. 1027 tests: 381 s with
+# two workers, 607 s serial, on the idle 2-core machine.
 test: $(STAMP) $(RSTAMP)
-	$(VPY) -m pytest -q $(PYTEST_ARGS)
+	$(VPY) -m pytest -q -n 2 --dist loadfile $(PYTEST_ARGS)
 
 test-timing: $(STAMP)
 	$(VPY) -m pytest -q -m timing_sensitive $(PYTEST_ARGS)
