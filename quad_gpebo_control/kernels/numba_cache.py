@@ -136,7 +136,7 @@ def closure_digest(py_file: str) -> str:
 
     Memoised per process on the closure's files' mtimes and sizes (each kernel of a file asks again)."""
     files = source_closure(py_file)
-    stamps = tuple((f, f.stat().st_mtime_ns, f.stat().st_size) for f in files)
+    stamps = tuple((f, st.st_mtime_ns, st.st_size) for f, st in ((f, f.stat()) for f in files))
     return _digest(py_file, stamps)
 
 

@@ -94,7 +94,7 @@ from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.numerics import clip
 from quad_gpebo_control.observers import OBSERVER_CODES
 from quad_gpebo_control.observers.gpebo import adaptation_step
-from .continuous_rhs import (_ESO, _GPEBO, _NSTATE, _SOURCES, _control, _derivative, _estimate,  # noqa: F401
+from .continuous_rhs import (_ESO, _GPEBO, _NSTATE, _SOURCES, _control, _derivative, _estimate,
                              _position_commands, _work_arrays)
 from .simulation import RunLog
 
