@@ -17,6 +17,7 @@ limits), as RotorPy's. tau_m = 0: the paper's instant rotors, by an explicit bra
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -158,6 +159,13 @@ class Plant:
             w = end
         self.rotor_speeds = w
         return inputs
+
+    def warm(self) -> None:
+        """Compile, or load from numba's cache, the compiled step's kernels, on a copy (this plant is untouched):
+        the plant node calls it at start-up, so that the first real-time tick does not pay for it (~10 ms with
+        a warm cache, seconds with a stale one). Nothing to do for the float/array code."""
+        if self._kernel is not None:
+            copy.deepcopy(self).step([self.body.hover_speed()] * 4)
 
     def _step_compiled(self, omega) -> list[Value]:
         from quad_gpebo_control.kernels import core

@@ -46,6 +46,7 @@ State
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -200,6 +201,11 @@ class RotorpyPlant:
     def pose(self) -> list[float]:
         """The measurement: position and Euler angles (6). No velocity."""
         return self.state[:6]
+
+    def warm(self) -> None:
+        """One step on a copy (this plant is untouched): RotorPy's and scipy's first-call costs at start-up, not in
+        the first real-time tick (as :meth:`quad_sim.plant.Plant.warm`)."""
+        copy.deepcopy(self).step(self.rotor_speeds)
 
     def step(self, omega) -> list[float]:
         """Hold rotor speed commands ``omega`` (4, our order) for one period; return the new state."""

@@ -8,6 +8,7 @@ run through the nodes steps exactly the offline arithmetic.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -28,7 +29,9 @@ class _Observed:
         object.__setattr__(self, "_stage", stage)
 
     def __getattr__(self, name):
-        return getattr(self._obj, name)
+        if name.startswith("__"):  # (copy / pickle probe a bare instance for these: not the observer's)
+            raise AttributeError(name)
+        return getattr(object.__getattribute__(self, "_obj"), name)
 
     def set_gains(self, *gains) -> None:
         self._obj.set_gains(*gains)
@@ -75,6 +78,15 @@ class CompiledObserverStage:
         e = self._est.tolist()
         return Estimate(velocity=e[:6], disturbance=e[6:])
 
+    def warm(self) -> None:
+        """Compile, or load from numba's cache, every kernel :meth:`step` and :meth:`adaptation_rates` call, on a
+        copy (this stage's state is untouched). A node calls it at start-up: the first calls otherwise cost
+        ~20 ms with a warm cache and seconds with a stale one, inside the first steps of a real-time run."""
+        scratch, y, omega = copy.deepcopy(self), [0.0] * 6, [0.0] * 4
+        scratch.step(y, None)
+        scratch.step(y, omega, omega)
+        scratch.adaptation_rates()
+
     def adaptation_rates(self) -> np.ndarray:
         """``gamma Delta^2`` [1/s] per channel (6) of the serving ARGPEBO (0 for the other kinds): the
         adaptation-health counter's input (:class:`~quad_gpebo_control.observers.gpebo.AdaptationHealth`).
@@ -119,6 +131,11 @@ class CompiledController:
 
     def reference(self, t: float):
         return self._trajectory(t)
+
+    def warm(self) -> None:
+        """Compile, or load from numba's cache, the kernel :meth:`update` calls, on a copy (as
+        :meth:`CompiledObserverStage.warm`)."""
+        copy.deepcopy(self).update(0.0, [0.0] * 6, Estimate(velocity=[0.0] * 6, disturbance=[0.0] * 6))
 
     def update(self, t: float, y, estimate: Estimate) -> ControlOutput:
         """Rotor speeds for measured pose ``y`` (6) and observer ``estimate`` at time ``t``."""

@@ -123,10 +123,11 @@ def _spec(f: dataclasses.Field, name: str, default: Any) -> ParamSpec:
 
 
 def local_param(name: str, default: Any, doc: str, *, choices: tuple[str, ...] | None = None,
-                low: float | None = None, low_open: bool = False, read_only: bool = True,
-                unit: str = "") -> "ParamSpec":
-    """A node-local parameter (see :data:`NODE_LOCAL`); ``low`` bounds it (inclusive unless ``low_open``)."""
-    return ParamSpec(name=name, default=default, kind=_leaf_kind(default), doc=doc, unit=unit, low=low, high=None,
+                low: float | None = None, low_open: bool = False, high: float | None = None,
+                read_only: bool = True, unit: str = "") -> "ParamSpec":
+    """A node-local parameter (see :data:`NODE_LOCAL`); ``low`` and ``high`` bound it (inclusive; ``low``
+    exclusive with ``low_open``)."""
+    return ParamSpec(name=name, default=default, kind=_leaf_kind(default), doc=doc, unit=unit, low=low, high=high,
                      low_open=low_open, high_open=False, choices=choices, read_only=read_only, length=None)
 
 
@@ -149,6 +150,18 @@ def _timing(doc: str) -> "ParamSpec":
     return local_param("timing", "lockstep", doc, choices=TIMINGS)
 
 
+def _thread_priority() -> "ParamSpec":
+    return local_param("thread_priority", 50, "realtime: SCHED_FIFO priority of the process's threads "
+                       "(1-99; ros2_control's default 50); 0: the normal policy. Refused (no permission): a "
+                       "warning, the normal policy. Lockstep never changes it", low=0, high=99)
+
+
+def _cpu_affinity() -> "ParamSpec":
+    return local_param("cpu_affinity", (-1,), "CPUs every thread of the process is bound to ([-1]: every CPU; "
+                       "ros2_control's parameter). quad-gpebo launch in realtime puts the plant on the last CPU "
+                       "and the other nodes on the rest unless set", low=-1)
+
+
 def _single_publisher() -> "ParamSpec":
     return local_param("single_publisher", True, "lockstep: stop with an error naming the topic and its "
                        "publishers when an input this node owns gets a second publisher (another run on the "
@@ -164,6 +177,8 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
             local_param("wait_for_subscribers", 0, "pose subscribers to wait for before starting; 0: the "
                         "observer, plus the controller in realtime (it subscribes to pose only then)", low=0),
             _executor(),
+            _thread_priority(),
+            _cpu_affinity(),
             local_param("clock_rate", 100.0, "rate of /clock messages (at most control_rate): every "
                         "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
             local_param("wait_for_recorder", False, "lockstep: wait for the recorder's recorder/ack of step k "
@@ -174,6 +189,8 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
         "observer": (
             _timing("as the plant's: lockstep waits for the exact command"),
             _executor(),
+            _thread_priority(),
+            _cpu_affinity(),
             local_param("wait_for_subscribers", 0, "subscribe to pose only once estimate/* each have this many "
                         "matched subscribers (the controller, + a recorder, ...); 0: at once", low=0),
             _single_publisher(),
@@ -181,6 +198,8 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
         "controller": (
             _timing("as the plant's: realtime enables the stale-estimate fallback"),
             _executor(),
+            _thread_priority(),
+            _cpu_affinity(),
             local_param("wait_for_subscribers", 0, "subscribe to the estimates only once rotor_speeds has this "
                         "many matched subscribers (the plant and the observer, + a recorder, ...); 0: at once",
                         low=0),

@@ -59,6 +59,7 @@ class ControllerNode(LoopNode):
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         body = RigidBody.from_params(p.model)
         self.controller = Cnftsm(p, body)
+        self.controller.warm()  # its kernel now, not in the first steps of the run
         self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.hover = [float(body.hover_speed())] * 4
         self.body = body

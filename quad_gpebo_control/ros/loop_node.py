@@ -43,6 +43,7 @@ from . import topics
 from .diagnostics import Diagnostics, Throttle
 from .lifecycle import count_publications, log_cpu, print_report, run_node, thread_cpu
 from .parameters import SchemaParameters
+from .sched import cpu_set, pin_threads, real_time_policy
 from .spin import STOP_POLL, fail, make_executor, running, spin_for
 
 __all__ = ["LoopNode", "RCLError"]
@@ -89,6 +90,8 @@ class LoopNode(Node):
         self.rejected_by_reason: dict[str, int] = {}
         self.warn_throttle = Throttle(1.0)
         self.diag = None
+        local = {s.name for s in node_local_specs(self.NODE_NAME)}
+        self.cpus = cpu_set(self.extra("cpu_affinity")) if "cpu_affinity" in local else None  # (refused now)
         self.setup(self.params)
         if self.DIAGNOSTICS:  # (after the node's own publishers, as before the skeleton: the report's order)
             self.diag = Diagnostics(self, self.NODE_NAME)
@@ -197,7 +200,23 @@ class LoopNode(Node):
         executor.add_node(self)
         if count:
             self.published = count_publications(self)
+        self.schedule_threads()
         return executor
+
+    def schedule_threads(self) -> None:
+        """Every thread of the process on the CPUs of ``cpu_affinity``, and in real time under ``SCHED_FIFO`` at
+        ``thread_priority`` (:mod:`.sched`); a refused policy is one warning, and the run goes on under the
+        normal one."""
+        if self.cpus is not None:
+            self.get_logger().info(f"cpu_affinity: {pin_threads(self.cpus)}")
+        local = {s.name for s in node_local_specs(self.NODE_NAME)}
+        if "thread_priority" not in local or self.extra("timing") != "realtime":
+            return
+        done, what = real_time_policy(int(self.extra("thread_priority")))
+        if done:
+            self.get_logger().info(f"real time: {what}")
+        elif self.extra("thread_priority") > 0:
+            self.get_logger().warning(f"real time under the normal scheduling policy: {what}")
 
     def run(self) -> int:
         """Spin until stopped (SIGINT / SIGTERM, between callbacks); then log the CPU cost and print the report."""

@@ -85,6 +85,7 @@ class ObserverNode(LoopNode):
         self.rotor_codec = codec.rotor_speeds_codec(p.rotors.order)  # the topic's rotor numbering
         nominal = RigidBody.from_params(p.model)
         self.stage = ObserverStage(make_observer(p, nominal.drag), nominal, p.rotor_speeds)
+        self.stage.warm()  # its kernels now, not in the first steps of the run
         # adaptation health (ARGPEBO): steps on which gamma Delta^2 of a channel is below gpebo.health_threshold
         self.health = AdaptationHealth(p.gpebo.health_threshold) if p.kind == "gpebo" else None
         self.pns = period_ns(p.control_rate)

@@ -54,6 +54,7 @@ class PlantNode(LoopNode):
         self.rate, self.pns = p.control_rate, period_ns(p.control_rate)
         self.lockstep = self.extra("timing") == "lockstep"
         plant = build_plant(SimpleNamespace(plant=p))
+        plant.warm()  # its kernels (or RotorPy's first step) now, not in the first ticks of the run
         self.viz = plant_views(self, self.cfg, plant)  # live views (ros/viz.py); None when off
         self.pose_data, self.measured_data = b"", b""
         self.clock_every = max(1, int(round(self.rate / self.extra("clock_rate"))))

@@ -177,3 +177,33 @@ def test_the_kernels_math_calls_give_pythons_values_bit_for_bit():
         want = (math.atan2(r32, r33), math.atan2(-2.0 * (x * z - w * y), math.sqrt(r32 * r32 + r33 * r33)),
                 math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
         assert tuple(rt) == want
+
+
+def test_warming_the_node_stages_changes_nothing_they_compute():
+    """``warm()`` (the nodes call it at start-up) steps a copy: a warmed stage, controller and plant give a cold
+    one's numbers bit for bit."""
+    from quad_gpebo_control.kernels.stages import CompiledController, ObserverStage
+    from quad_gpebo_control.model import RigidBody
+    from quad_gpebo_control.observers import make_observer
+    from quad_sim.offline.simulation import build_plant
+
+    def parts(warm: bool):
+        nominal = RigidBody.from_params(SCENARIO.observer.model)
+        stage = ObserverStage(make_observer(SCENARIO.observer, nominal.drag), nominal, "modelled")
+        law = CompiledController(SCENARIO.controller, RigidBody.from_params(SCENARIO.controller.model))
+        plant = build_plant(SCENARIO)
+        if warm:
+            stage.warm(), law.warm(), plant.warm()
+        return stage, law, plant
+
+    runs = []
+    for warm in (False, True):
+        stage, law, plant = parts(warm)
+        omega, out = None, []
+        for k in range(50):
+            y = plant.pose()
+            est = stage.step(y, omega)
+            omega = law.update(k * plant.period, y, est).omega
+            out.append((est, omega, plant.step(omega), stage.adaptation_rates().tolist()))
+        runs.append(out)
+    assert runs[0] == runs[1]

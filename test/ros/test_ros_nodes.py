@@ -195,6 +195,15 @@ def test_bad_parameter_exits_2_with_one_error_line(ros_env, module):
     assert "Traceback" not in proc.stderr + proc.stdout
 
 
+@pytest.mark.parametrize("param, error", [
+    ("cpu_affinity:=[4096]", "error: parameter 'cpu_affinity': CPU [4096] is not available to this process"),
+    ("thread_priority:=100", "error: parameter 'thread_priority': got 100; allowed: an integer, in [0, 99]"),
+])
+def test_bad_scheduling_parameters_are_refused_at_start_up(ros_env, param, error):
+    proc = _run_node("quad_gpebo_control.ros.controller_node", ros_env, param)
+    assert proc.returncode == 2 and proc.stderr.startswith(error), proc.stderr
+
+
 def test_unknown_parameter_and_bad_params_file_are_refused(ros_env, tmp_path):
     proc = _run_node("quad_gpebo_control.ros.observer_node", ros_env, "gpebo.gama:=[0.4,0.4,0.4,0.4,0.4,0.4]")
     assert proc.returncode == 2 and proc.stderr.startswith("error: parameter 'gpebo.gama'"), proc.stderr
