@@ -75,10 +75,10 @@ class FusedObserver(ObserverNode):
         c = self.controller
         return (c.cmd_pub,), (self.odom_pub, self.dist_pub, c.ref_pub)
 
-    def _on_pose(self, msg) -> None:
+    def on_pose(self, k: int, y: list) -> None:
         if self.controller is not None and self.controller.realtime:
-            self.controller._on_pose(msg)  # the controller's stale-estimate time base, as the separate node's
-        super()._on_pose(msg)
+            self.controller.sync.on_pose(k)  # the stale-estimate time base, as the separate node's (decoded once)
+        super().on_pose(k, y)
 
     def on_own_command(self, data: bytes) -> None:
         """The controller's command bytes, as the separate observer receives them from ``rotor_speeds``."""

@@ -127,7 +127,11 @@ class ObserverNode(LoopNode):
     def _on_pose(self, msg) -> None:
         decoded = self.decode(codec.POSE.decode, msg, "a pose message")
         if decoded is not None:
-            self.pairing.on_pose(*decoded, self._unwrap)
+            self.on_pose(*decoded)
+
+    def on_pose(self, k: int, y: list) -> None:
+        """A readable pose: to the pairing (which estimates once its command is there)."""
+        self.pairing.on_pose(k, y, self._unwrap)
 
     def _unwrap(self, y: list) -> None:
         y[5] = unwrap(y[5], self.prev_psi)
