@@ -20,7 +20,7 @@ import numpy as np
 
 from quad_gpebo_control.params import default_config_path, load_scenario, vehicle_path
 from quad_sim.offline.experiment import scenario_for
-from quad_sim.offline.simulation import simulate
+from quad_sim.offline.stepped import simulate_stepped
 from quad_sim.rotorpy_plant import RotorpyPlant
 
 TIGHT = {"method": "RK45", "rtol": 1e-10, "atol": 1e-12}
@@ -66,11 +66,11 @@ def main(vehicle: str = "hummingbird", seconds: float = 10.0) -> None:
 
     RotorpyPlant.step = checked_step
     try:
-        log = simulate(scenario_for(sc, "gpebo"), duration=seconds)
+        log = simulate_stepped(scenario_for(sc, "gpebo"), duration=seconds)
     finally:
         RotorpyPlant.step = step
     print(f"{vehicle}, CNFTSM+ARGPEBO, {seconds:g} s on RotorPy (reference step), {len(cost['rk4'])} periods "
-          f"checked; final position error {np.abs(log.position_error()[-1, 0]).max():.3g} m")
+          f"checked; final position error {np.abs(log.position_error[-1, 0]).max():.3g} m")
     print("largest one-period error against RK45 at rtol 1e-10 / atol 1e-12:")
     print(f"{'integrator':>12} " + " ".join(f"{p:>16}" for p in PARTS) + f" {'ms per period':>14}")
     for name in ("rk45", "rk4"):

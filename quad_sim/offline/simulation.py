@@ -97,7 +97,13 @@ def simulate(scenario: Scenario, duration: float | None = None, batch: int | Non
     run through the nodes gives this loop's numbers bit for bit; ``False``: the
     core alone (the readable classes' arithmetic). ``parallel``: runs of a
     batch spread over numba's threads.
+
+    The kernel knows the paper's model only: a scenario with another ``plant.backend`` (``rotorpy``) is
+    refused (ValueError), never flown on our model instead; :func:`~.stepped.simulate_stepped` runs it.
     """
+    if scenario.plant.backend != "numba":
+        raise ValueError(f"simulate() runs the compiled model (plant.backend 'numba'), not plant.backend "
+                         f"{scenario.plant.backend!r}: use quad_sim.offline.stepped.simulate_stepped")
     from quad_gpebo_control.kernels.core import REC_FIELDS
     from quad_gpebo_control.kernels.program import Program, runs_of_scenario
 
