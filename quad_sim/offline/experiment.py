@@ -165,15 +165,18 @@ def actuator_metrics(log: RunLog, scenario: Scenario, run: int = 0, after: float
 def replay_observer(scenario: Scenario, log: RunLog, speeds=None, run: int = 0,
                     health: AdaptationHealth | None = None) -> np.ndarray:
     """The estimates (steps, 12) of a fresh observer stage (the observer node's) fed the run's poses, as a
-    node reads them, and ``speeds[k - 1]`` (default: the commanded speeds ``log.omega``); ``health`` counts
-    its ``gamma Delta^2`` at every step."""
+    node reads them, and ``speeds[k - 1]`` (default: the commanded speeds ``log.omega``) as the node is fed
+    its commands: through ``observer.rotor_speeds`` (``modelled``: the motor model of them). ``measured``
+    is replayed as ``modelled`` (a log holds no measured speeds; on our plant, whose motors are the model's,
+    the two agree). ``health`` counts its ``gamma Delta^2`` at every step."""
     from quad_gpebo_control.kernels.stages import ObserverStage
     from quad_gpebo_control.observers import make_observer
     from .stepped import pose_as_read
 
     speeds = np.asarray(log.omega[:, run] if speeds is None else speeds)
     body = RigidBody.from_params(scenario.observer.model)
-    stage = ObserverStage(make_observer(scenario.observer, body.drag), body)
+    source = "modelled" if scenario.observer.rotor_speeds == "measured" else scenario.observer.rotor_speeds
+    stage = ObserverStage(make_observer(scenario.observer, body.drag), body, source)
     out, yaw = np.empty((len(log.t), 12)), None
     for k in range(len(log.t)):
         y = pose_as_read(log.state[k, run, :6].tolist(), yaw)

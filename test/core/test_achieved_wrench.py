@@ -41,3 +41,17 @@ def test_the_observer_gets_the_mixer_of_the_speeds_sent_not_the_demand():
 
     demanded_speeds = np.array([[signed_sqrt(v) for v in squared_speeds(list(row), body)] for row in u])
     assert not np.allclose(replay_observer(scenario, log, demanded_speeds)[1:], logged[1:], rtol=1e-3, atol=1e-3)
+
+
+def test_the_replay_feeds_the_observer_as_the_node_does_on_a_lagged_vehicle():
+    """The Hummingbird (5 ms motors, ``rotor_speeds: modelled``): the replay is the live observer bit for bit
+    (the adaptation health of the experiment's JSON is the node's), and a replay fed the raw commands is not."""
+    from quad_gpebo_control.params import vehicle_path
+
+    scenario = scenario_for(load_scenario([default_config_path(), vehicle_path("hummingbird")]), "gpebo")
+    assert scenario.observer.model.motor_time_constant > 0 and scenario.observer.rotor_speeds == "modelled"
+    log = simulate(scenario, DURATION)
+    logged = np.concatenate([log.velocity_hat[:, 0], log.disturbance_hat[:, 0]], axis=1)
+    np.testing.assert_array_equal(replay_observer(scenario, log), logged)
+    commands = dataclasses.replace(scenario, observer=dataclasses.replace(scenario.observer, rotor_speeds="command"))
+    assert not np.array_equal(replay_observer(commands, log), logged)
