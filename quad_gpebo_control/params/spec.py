@@ -158,8 +158,7 @@ def _thread_priority() -> "ParamSpec":
 
 def _cpu_affinity() -> "ParamSpec":
     return local_param("cpu_affinity", (-1,), "CPUs every thread of the process is bound to ([-1]: every CPU; "
-                       "ros2_control's parameter). quad-gpebo launch in realtime puts the plant on the last CPU "
-                       "and the other nodes on the rest unless set", low=-1)
+                       "ros2_control's parameter; docs/realtime.md measures when it helps)", low=-1)
 
 
 def _single_publisher() -> "ParamSpec":

@@ -4,14 +4,14 @@ names, with the same defaults (every CPU; ``SCHED_FIFO`` at 50).
 
 ``cpu_affinity`` (``[-1]``: every CPU, the default) binds every thread of the process to those CPUs, in
 lockstep and in real time alike. A CPU this process may not use is refused at start-up, naming the parameter.
-On the 2-core machine the project is measured on, the plant on one core and the estimator-controller on the
-other took the 1 kHz real-time loop from 20-110 late commands in 20,000 to 5-26 (docs/realtime.md), which is
-why ``quad-gpebo launch`` pins them so in real time unless told otherwise.
+Nothing pins by default: on the 2-core VM the project is measured on, the plant on one vCPU and the
+estimator-controller on the other gave the best 1 kHz runs but bursts of late commands at 500 Hz in 6 of 14
+runs (docs/realtime.md).
 
-A node in ``timing: realtime`` has a deadline every period; on a normal Linux kernel under the normal
-policy (``SCHED_OTHER``) its wake-ups wait behind whatever else the scheduler runs. As ros2_control's
-controller manager does for its update loop, the loop nodes therefore ask for ``SCHED_FIFO`` at
-``thread_priority`` (default 50, ros2_control's; 0: keep the normal policy) when they start a real-time
+``thread_priority``: a node in ``timing: realtime`` has a deadline every period; on a normal Linux kernel
+under the normal policy (``SCHED_OTHER``) its wake-ups wait behind whatever else the scheduler runs. As
+ros2_control's controller manager does for its update loop, the loop nodes therefore ask for
+``SCHED_FIFO`` at ``thread_priority`` (default 50; 0: keep the normal policy) when they start a real-time
 run -- for every thread of the process (the executor's and Fast DDS's, whose receive thread is on the
 pose -> command path), and for the threads they create later (which inherit it).
 

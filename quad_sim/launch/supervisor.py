@@ -295,10 +295,6 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
             local[node].setdefault("use_sim_time", True)
     if trace_path is not None:
         local["plant"]["trace_path"] = str(trace_path)
-    if timing == "realtime":
-        pinned = realtime_cpus(local, sections, config_path)
-        if pinned and not quiet:
-            print(f"launch: real time: {pinned}", file=stream or sys.stderr, flush=True)
 
     lines: list[str] = []
     reports: dict[str, dict] = {}
@@ -414,27 +410,6 @@ def _launch(config_path: Path, scheme: str, domain_id: int, source: str, *, timi
     return LaunchResult(returncode=code, report=reports.get("plant"), failed=failed, domain_id=domain_id,
                         returncodes={c.name: c.proc.returncode for c in children}, output=lines,
                         reports=dict(reports), missed=missed, summary=summary)
-
-
-def realtime_cpus(local: dict, sections: dict, config_path: Path | None = None) -> str | None:
-    """Real time on two CPUs or more: the plant (the vehicle's world) on the last CPU, the observer and the
-    controller (or the fused process) on the others -- node-local ``cpu_affinity`` (:mod:`quad_gpebo_control.ros.
-    sched`), set in ``local`` -- unless a ``cpu_affinity`` is given for any of them (there, or in the params
-    file). On the 2-core machine this
-    took the fused 1 kHz loop from 20-110 late commands in 20,000 to 5-26 (docs/realtime.md). Returns what it
-    did, or None."""
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    nodes = ("plant", "observer", "controller")
-    if len(cpus) < 2 or any("cpu_affinity" in d.get(n, {}) for d in (local, sections) for n in (*nodes, "all")):
-        return None
-    if config_path is not None and "cpu_affinity" in Path(config_path).read_text(errors="replace"):
-        return None
-    local["plant"]["cpu_affinity"] = [cpus[-1]]
-    for node in nodes[1:]:
-        local[node]["cpu_affinity"] = cpus[:-1]
-    rest = ", ".join(str(c) for c in cpus[:-1])
-    return (f"the plant on CPU {cpus[-1]}, the observer and the controller on CPU {rest} (cpu_affinity; set it "
-            "for any node to choose)")
 
 
 def _recorder_argv(record: Any, env: dict[str, str], namespace: str, scheme: str) -> list[str] | None:

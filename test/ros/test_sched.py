@@ -1,18 +1,16 @@
 """Where a loop process runs (quad_gpebo_control/ros/sched.py): ``cpu_affinity`` and, in real time,
-``thread_priority`` (SCHED_FIFO), ros2_control's parameters; and the launcher's real-time pinning."""
+``thread_priority`` (SCHED_FIFO), ros2_control's parameters."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from quad_gpebo_control.errors import ConfigError
 from quad_gpebo_control.ros.sched import cpu_set, real_time_policy
-from quad_sim.launch.supervisor import realtime_cpus
 
 linux = pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="CPU affinity is Linux's")
 
@@ -50,20 +48,3 @@ def test_the_policy_reaches_every_thread_or_is_refused_with_what_to_do():
         assert all_fifo == "True" and "SCHED_FIFO priority 7 on 2 threads" in what
     else:
         assert "refused" in what and "ulimit -r" in what
-
-
-def test_the_launcher_pins_the_plant_apart_in_real_time_unless_told(tmp_path, monkeypatch):
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
-    nodes = ("plant", "observer", "controller")
-    local, sections = {n: {} for n in nodes}, {n: {} for n in nodes}
-    assert "plant on CPU 2" in realtime_cpus(local, sections)
-    assert local == {"plant": {"cpu_affinity": [2]}, "observer": {"cpu_affinity": [0, 1]},
-                     "controller": {"cpu_affinity": [0, 1]}}
-    local, sections = {n: {} for n in nodes}, {n: {} for n in nodes}
-    sections["observer"]["cpu_affinity"] = [-1]  # given for one node (--set): none is pinned
-    assert realtime_cpus(local, sections) is None and local == {n: {} for n in nodes}
-    own = Path(tmp_path / "own.yaml")
-    own.write_text("/**:\n  ros__parameters:\n    cpu_affinity: [0]\n")
-    assert realtime_cpus({n: {} for n in nodes}, {n: {} for n in nodes}, own) is None
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3}, raising=False)
-    assert realtime_cpus({n: {} for n in nodes}, {n: {} for n in nodes}) is None  # one CPU: nothing to split
