@@ -9,12 +9,12 @@ their environment from the ``ros_env`` fixture.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
-from quad_gpebo_control.ros import dds
+from quad_gpebo_control.ros import dds, shm
 from quad_gpebo_control.ros.domains import DomainLease
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -49,10 +49,15 @@ class RosEnv:
         Environment for child processes: loopback DDS defaults, this
         ``ROS_DOMAIN_ID``, ``PYTHONUNBUFFERED=1``, the repository on
         ``PYTHONPATH``.
+    killed
+        Fast DDS segments of the processes the test SIGKILLed: removed again when the test ends
+        (:func:`~quad_gpebo_control.ros.shm.remove_orphaned`), since writers that outlived the kill
+        re-create a dead reader's port segment.
     """
 
     domain_id: int
     env: dict[str, str]
+    killed: set = field(default_factory=set)
 
 
 @pytest.fixture
@@ -62,9 +67,11 @@ def ros_env(request):
     env = dds.child_environment(lease.domain_id)
     pythonpath = [str(REPO_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
     env["PYTHONPATH"] = os.pathsep.join(pythonpath)
+    ros = RosEnv(domain_id=lease.domain_id, env=env)
     try:
-        yield RosEnv(domain_id=lease.domain_id, env=env)
+        yield ros
     finally:
+        shm.remove_orphaned(ros.killed)
         lease.release()
 
 

@@ -14,7 +14,10 @@ So the launcher and the tests snapshot the segments a child owns
 (:func:`owned_segments`, from ``/proc/PID/fd``) while it runs, and after it
 was killed remove exactly those, and only if nobody holds their lock
 (:func:`remove_orphaned`): a segment that a new participant has taken over is
-left alone. No ROS import.
+left alone. A writer that still sends to a killed reader's port re-creates that port's segment and mutex
+(not its lock file) after the removal; such a segment, with no ``_el``, is removed only once no process maps
+or holds it open (:func:`remove_orphaned` looks in ``/proc``), so a sweep after the run ends finds it. No
+ROS import.
 """
 
 from __future__ import annotations
@@ -63,8 +66,16 @@ def remove_orphaned(names: Iterable[str]) -> list[str]:
         lock_path = SHM_DIR / (name + _LOCK_SUFFIX)
         try:
             fd = os.open(lock_path, os.O_RDONLY)
-        except OSError:
-            continue  # gone already
+        except OSError:  # no lock file: gone already, or re-created by a writer (a port segment and its mutex)
+            segment = SHM_DIR / name
+            if segment.exists() and not _in_use(segment):
+                for path in (segment, SHM_DIR / f"sem.{name}_mutex"):
+                    try:
+                        path.unlink()
+                    except FileNotFoundError:
+                        pass
+                removed.append(name)
+            continue
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -79,3 +90,27 @@ def remove_orphaned(names: Iterable[str]) -> list[str]:
         finally:
             os.close(fd)
     return removed
+
+
+def _in_use(path: Path) -> bool:
+    """Some process we can inspect maps ``path`` or holds it open (``/proc/*/maps`` and ``fd``). Processes whose
+    entries cannot be read (another user's, or a container's init) are skipped: the names come from processes
+    we started and killed, whose ports only the runs of their leased domain write to."""
+    target = str(path)
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps") as maps:
+                if target in maps.read():
+                    return True
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:  # ended meanwhile, or not ours to read
+            continue
+        for fd in fds:
+            try:
+                if os.readlink(f"/proc/{pid}/fd/{fd}") == target:
+                    return True
+            except OSError:
+                continue
+    return False

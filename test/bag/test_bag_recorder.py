@@ -175,6 +175,7 @@ def test_recorder_durability(tmp_path, ros_env, storage, sig, executor):
         rec.send_signal(getattr(signal, sig))
         rec_out, _ = rec.communicate(timeout=10)
         shm.remove_orphaned(owned)  # a killed process cannot remove its shared memory: do it for it
+        ros_env.killed.update(owned)  # and again at the end (the publisher re-creates the recorder's port)
         pub.send_signal(signal.SIGTERM)  # stops publishing, writes what it sent
         pub.communicate(timeout=15)
     finally:

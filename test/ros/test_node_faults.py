@@ -129,7 +129,7 @@ class _Node:
                 "--params-file", str(overrides), "-r", "__ns:=/quad"]
         for p in params:
             argv += ["-p", p]
-        self.name = name
+        self.name, self.ros_env = name, ros_env
         self.out = _Lines()
         self.proc = subprocess.Popen(argv, env=ros_env.env, cwd=REPO, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
@@ -146,6 +146,7 @@ class _Node:
         self.proc.send_signal(signal.SIGKILL)
         self.proc.wait(10)
         shm.remove_orphaned(owned)
+        self.ros_env.killed.update(owned)  # and again at the end (the ports the other nodes re-create)
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, then SIGKILL if it does not exit within ``timeout``; returns the exit code."""
