@@ -90,8 +90,10 @@ class LoopNode(Node):
         self.rejected_by_reason: dict[str, int] = {}
         self.warn_throttle = Throttle(1.0)
         self.diag = None
-        local = {s.name for s in node_local_specs(self.NODE_NAME)}
-        self.cpus = cpu_set(self.extra("cpu_affinity")) if "cpu_affinity" in local else None  # (refused now)
+        # where the process runs (ros/sched.py): the plant, observer and controller have both parameters
+        scheduled = "thread_priority" in {s.name for s in node_local_specs(self.NODE_NAME)}
+        self.cpus = cpu_set(self.extra("cpu_affinity")) if scheduled else None  # (a bad CPU is refused now)
+        self.thread_priority = int(self.extra("thread_priority")) if scheduled else 0
         self.setup(self.params)
         if self.DIAGNOSTICS:  # (after the node's own publishers, as before the skeleton: the report's order)
             self.diag = Diagnostics(self, self.NODE_NAME)
@@ -209,13 +211,12 @@ class LoopNode(Node):
         normal one."""
         if self.cpus is not None:
             self.get_logger().info(f"cpu_affinity: {pin_threads(self.cpus)}")
-        local = {s.name for s in node_local_specs(self.NODE_NAME)}
-        if "thread_priority" not in local or self.extra("timing") != "realtime":
+        if self.thread_priority == 0 or self.extra("timing") != "realtime":
             return
-        done, what = real_time_policy(int(self.extra("thread_priority")))
+        done, what = real_time_policy(self.thread_priority)
         if done:
             self.get_logger().info(f"real time: {what}")
-        elif self.extra("thread_priority") > 0:
+        else:
             self.get_logger().warning(f"real time under the normal scheduling policy: {what}")
 
     def run(self) -> int:

@@ -58,8 +58,7 @@ def real_time_policy(priority: int) -> tuple[bool, str]:
         return False, f"SCHED_FIFO is not available on {sys.platform}"
     param = os.sched_param(priority)
     done = 0
-    tids = _threads()
-    for tid in tids:
+    for tid in _threads():
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, param)
             done += 1

@@ -57,60 +57,63 @@ def remove_orphaned(names: Iterable[str]) -> list[str]:
 
     Ownership is tested the way Fast DDS does it: an exclusive, non-blocking
     ``flock`` on ``<name>_el`` succeeds only if no live participant holds it.
-    The files are unlinked while we hold that lock. Returns the names removed.
+    The files are unlinked while we hold that lock. A segment without its lock file (a port a writer
+    re-created) is removed if no process maps or holds it open (:func:`_held`, read once per call).
+    Returns the names removed.
     """
     removed = []
+    held: set[str] | None = None
     for name in sorted(set(names)):
         if not name.startswith(_PREFIX) or "/" in name:
             continue
-        lock_path = SHM_DIR / (name + _LOCK_SUFFIX)
+        segment, lock_path, mutex = SHM_DIR / name, SHM_DIR / (name + _LOCK_SUFFIX), SHM_DIR / f"sem.{name}_mutex"
         try:
             fd = os.open(lock_path, os.O_RDONLY)
         except OSError:  # no lock file: gone already, or re-created by a writer (a port segment and its mutex)
-            segment = SHM_DIR / name
-            if segment.exists() and not _in_use(segment):
-                for path in (segment, SHM_DIR / f"sem.{name}_mutex"):
-                    try:
-                        path.unlink()
-                    except FileNotFoundError:
-                        pass
-                removed.append(name)
+            if segment.exists():
+                held = _held() if held is None else held
+                if str(segment) not in held:
+                    _unlink(segment, mutex)
+                    removed.append(name)
             continue
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 continue  # owned by a live participant
-            for path in (SHM_DIR / name, lock_path, SHM_DIR / f"sem.{name}_mutex"):
-                try:
-                    path.unlink()
-                except FileNotFoundError:
-                    pass
+            _unlink(segment, lock_path, mutex)
             removed.append(name)
         finally:
             os.close(fd)
     return removed
 
 
-def _in_use(path: Path) -> bool:
-    """Some process we can inspect maps ``path`` or holds it open (``/proc/*/maps`` and ``fd``). Processes whose
-    entries cannot be read (another user's, or a container's init) are skipped: the names come from processes
-    we started and killed, whose ports only the runs of their leased domain write to."""
-    target = str(path)
+def _unlink(*paths: Path) -> None:
+    for path in paths:
+        path.unlink(missing_ok=True)
+
+
+def _held() -> set[str]:
+    """The ``/dev/shm`` files some process we can inspect maps or holds open (``/proc/*/maps`` and ``fd``).
+    Processes whose entries cannot be read (another user's, or a container's init) are skipped: the names
+    :func:`remove_orphaned` is given come from processes we started and killed, whose ports only the runs of
+    their leased domain write to."""
+    prefix = f"{SHM_DIR}/"
+    out: set[str] = set()
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
             continue
         try:
             with open(f"/proc/{pid}/maps") as maps:
-                if target in maps.read():
-                    return True
+                out.update(part for line in maps if prefix in line for part in line.split() if part.startswith(prefix))
             fds = os.listdir(f"/proc/{pid}/fd")
         except OSError:  # ended meanwhile, or not ours to read
             continue
         for fd in fds:
             try:
-                if os.readlink(f"/proc/{pid}/fd/{fd}") == target:
-                    return True
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
             except OSError:
                 continue
-    return False
+            if target.startswith(prefix):
+                out.add(target)
+    return out
