@@ -39,7 +39,7 @@ from . import codec, topics
 from .codec import period_ns
 from .gate import InputGate
 from .loop_node import LoopNode
-from .qos import loop_qos, publisher_qos
+from .qos import publisher_qos
 from .sync import EstimatePairing
 from .viz import controller_view
 
@@ -86,12 +86,10 @@ class ControllerNode(LoopNode):
 
     def open_inputs(self) -> None:
         """The estimates (the trigger), once our commands reach their readers (:class:`~.gate.InputGate`)."""
-        qos = loop_qos()
-        self.create_subscription(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry, qos, raw=True)
-        self.create_subscription(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance, qos,
-                                 raw=True)
+        self.subscribe_input(Odometry, topics.ESTIMATE_ODOMETRY.name, self._on_odometry)
+        self.subscribe_input(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, self._on_disturbance)
         if self.realtime:  # the stale-estimate time base; lockstep cannot go stale (saves ~60 us/step)
-            self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose, qos, raw=True)
+            self.subscribe_input(PoseStamped, topics.POSE.name, self._on_pose)
 
     def apply_params(self, new: ControllerParams, changed: set) -> None:
         """Apply an accepted change of writable parameters (the read-only ones rclpy refuses).

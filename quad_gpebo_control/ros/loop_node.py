@@ -43,6 +43,7 @@ from . import topics
 from .diagnostics import Diagnostics, Throttle
 from .lifecycle import count_publications, log_cpu, print_report, run_node, thread_cpu
 from .parameters import SchemaParameters
+from .qos import input_qos
 from .sched import cpu_set, pin_threads, real_time_policy
 from .spin import STOP_POLL, fail, make_executor, running, spin_for
 
@@ -132,6 +133,34 @@ class LoopNode(Node):
                     return
 
         timer = self.create_timer(self.PUBLISHER_CHECK, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def subscribe_input(self, msg_type, topic: str, callback, depth: int = 10):
+        """Subscribe a loop input: raw CDR, :func:`~.qos.input_qos` for this node's ``timing`` (reliable in
+        lockstep, best effort in real time).
+
+        In lockstep a publisher that cannot match (one that offers best effort, such as a sensor-data
+        publisher) sends this node nothing, and the loop would wait for it forever: a warning names the
+        topic, the policy and the two ways out."""
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        realtime = self.extra("timing") == "realtime"
+        events = None if realtime else SubscriptionEventCallbacks(
+            incompatible_qos=lambda status: self._incompatible_input(topic, status))
+        return self.create_subscription(msg_type, topic, callback, input_qos(realtime, depth), raw=True,
+                                        event_callbacks=events)
+
+    def _incompatible_input(self, topic: str, status) -> None:
+        try:
+            from rclpy.qos import QoSPolicyKind
+
+            policy = QoSPolicyKind(status.last_policy_kind).name.lower()
+        except (ImportError, ValueError):
+            policy = str(status.last_policy_kind)
+        self.get_logger().warning(
+            f"lockstep input {self.resolve_topic_name(topic)}: a publisher offers QoS this node cannot take "
+            f"({policy}), so none of its messages arrive. Lockstep "
+            f"inputs are reliable (a lost sample would stall the loop): publish it reliable, or run with "
+            f"timing:=realtime, whose inputs also take best-effort publishers")
 
     @property
     def params(self) -> Any:

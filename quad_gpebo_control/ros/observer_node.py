@@ -64,12 +64,13 @@ from . import codec, topics
 from .codec import period_ns
 from .gate import InputGate
 from .loop_node import LoopNode
-from .qos import loop_qos, publisher_qos
+from .qos import publisher_qos
 from .sync import PoseCommandPairing
 
 NODE_NAME = "observer"
 COMMAND_MEMORY = 64  # commands kept for pairing
 MAX_PENDING = 32  # lockstep: poses waiting for their command before the oldest is taken as lost
+INPUT_DEPTH = 1000  # the inputs' history: a burst is processed late rather than dropped
 
 
 class ObserverNode(LoopNode):
@@ -98,16 +99,14 @@ class ObserverNode(LoopNode):
         self.dist_pub = self.create_publisher(AccelStamped, topics.ESTIMATE_DISTURBANCE.name, publisher_qos())
         # every pose and command is needed (the filters integrate them): a deep queue, so that a
         # burst (a replayed bag, a stalled machine) is processed late rather than dropped
-        inputs = loop_qos(1000)
         if self.COMMANDS_FROM_DDS:
-            self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command, inputs, raw=True)
+            self.subscribe_input(JointState, topics.ROTOR_SPEEDS.name, self._on_command, INPUT_DEPTH)
         if p.rotor_speeds == "measured":  # the plant's report of its rotors, at each pose's stamp
-            self.create_subscription(JointState, topics.ROTOR_SPEEDS_MEASURED.name, self._on_measured, inputs,
-                                     raw=True)
+            self.subscribe_input(JointState, topics.ROTOR_SPEEDS_MEASURED.name, self._on_measured, INPUT_DEPTH)
         # the pose (the trigger) once our answers reach their readers (gate.InputGate)
         self.gate = InputGate(self, self.extra("wait_for_subscribers"), *self.gated_outputs(),
-                              lambda: self.create_subscription(PoseStamped, topics.POSE.name, self._on_pose,
-                                                               inputs, raw=True))
+                              lambda: self.subscribe_input(PoseStamped, topics.POSE.name, self._on_pose,
+                                                           INPUT_DEPTH))
         # also pays rclpy's first-log cost (~35 ms) now rather than in the loop (later ones ~2 ms)
         self.get_logger().info(f"ready: kind {p.kind}, {self.extra('timing')}, {p.control_rate:g} Hz")
 

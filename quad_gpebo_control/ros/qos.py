@@ -21,13 +21,24 @@ reference (plant, only      reliable, keep_last 100, volatile      evaluation on
 with ``trace_path``)
 ==========================  =====================================  ==============================
 
+**The nodes' subscriptions to loop inputs** (:func:`input_qos`): as above in lockstep; in real time
+(``timing: realtime``) best effort with the same depth, ROS's sensor-data convention. A best-effort
+reader matches a reliable writer and a best-effort one alike (a motion-capture bridge or a vehicle's
+driver that publishes the pose with ``qos_profile_sensor_data``), and the writer then keeps no
+acknowledgement traffic with it: a bare 3-process ring of raw pose bytes spent 103-118 us of CPU per
+message per process against 139-143 us reliable (``quad_sim.ros.stage_bench``, ``--reliability``). In
+real time a sample that needs a repair arrives too late to be used anyway (the newest pose wins, a
+missing command is held); on loopback, Fast DDS drops a best-effort sample only if the reader's history
+or its shared-memory port overflows. The publishers stay reliable, so a reliable recorder still
+receives every sample.
+
 The loop topics are subscribed with ``raw=True`` and published as bytes
 (:mod:`.cdr`): same wire format, a fraction of the Python cost.
 """
 
 from __future__ import annotations
 
-__all__ = ["loop_qos", "publisher_qos", "clock_qos", "PUBLISHER_DEPTH"]
+__all__ = ["loop_qos", "input_qos", "publisher_qos", "clock_qos", "PUBLISHER_DEPTH"]
 
 PUBLISHER_DEPTH = 1000
 
@@ -48,6 +59,17 @@ def loop_qos(depth: int = 10):
 
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def input_qos(realtime: bool, depth: int = 10):
+    """A node's subscription to a loop input: :func:`loop_qos` in lockstep (a lost sample would stall the
+    loop); best effort, keep-last ``depth``, volatile in real time (the module docstring)."""
+    from rclpy.qos import ReliabilityPolicy
+
+    qos = loop_qos(depth)
+    if realtime:
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    return qos
 
 
 def clock_qos():

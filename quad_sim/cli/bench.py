@@ -113,7 +113,7 @@ def run_bench(args) -> int:
             print("\nthe nodes' own callbacks per pose, fed in this process, no DDS delivery (CPU us, lowest "
                   "median of 5 blocks):")
             print(format_stage_costs(callback_costs(config)))
-            print("\na bare rclpy ring of 3 processes (raw pose bytes, reliable; the floor of rclpy + Fast DDS; "
+            print("\na bare rclpy ring of 3 processes (raw pose bytes; the floor of rclpy + Fast DDS; "
                   "CPU per message per process):")
             print(format_ring_costs(ring_costs()))
             reports: dict = {}

@@ -65,8 +65,8 @@ class PlantNode(LoopNode):
         self.gt_dist_pub = self.create_publisher(AccelStamped, topics.GROUND_TRUTH_DISTURBANCE.name, publisher_qos())
         # every command is counted (late, duplicate, rejected...): a deep queue, so that a stalled plant
         # processes a backlog rather than dropping it unseen (the newest command still wins in realtime)
-        self.rotor_sub = self.create_subscription(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
-                                                  loop_qos(PUBLISHER_DEPTH), raw=True)
+        self.rotor_sub = self.subscribe_input(JointState, topics.ROTOR_SPEEDS.name, self._on_command,
+                                              PUBLISHER_DEPTH)
         gate = self.lockstep and self.extra("wait_for_recorder")  # the recorder's acks gate the steps
         self.ack_sub = (self.create_subscription(Clock, RECORDER_ACK, self._on_ack, loop_qos(), raw=True)
                         if gate else None)

@@ -16,11 +16,13 @@ Two more tables say where a node's ~250 us per message go, in CPU time (``time.t
   ``estimator_controller`` code) fed real poses in this process, without DDS delivery: decode, pairing,
   compiled steps, encode and ``publish`` (to no reader), and the same with ``publish`` stubbed out
   (so the difference is rclpy's publish);
-* :func:`ring_costs`: a bare rclpy ring of ``hops`` processes (raw CDR bytes of a pose, reliable, one
-  subscription and one publisher each, nothing else), the floor of rclpy + Fast DDS per message: cycles/s
-  and each member's CPU per message by thread (``main``: rclpy's executor and the callbacks; ``dds``: Fast
-  DDS's receive and event threads), for each executor (``events``: the nodes' EventsExecutor loop;
-  ``waitset``: a loop that waits on the one subscription and takes raw bytes itself).
+* :func:`ring_costs`: a bare rclpy ring of ``hops`` processes (raw CDR bytes of a pose, one subscription and
+  one reliable publisher each, nothing else), the floor of rclpy + Fast DDS per message: cycles/s and each
+  member's CPU per message by thread (``main``: rclpy's executor and the callbacks; ``dds``: Fast DDS's
+  receive and event threads), for each loop of :data:`RING_LOOPS`: the executor (``events``: the nodes'
+  EventsExecutor loop; ``waitset``: a loop that waits on the one subscription and takes raw bytes itself)
+  and the subscription's reliability (``reliable``: the lockstep nodes' inputs; ``best effort``: the
+  real-time nodes', :func:`~quad_gpebo_control.ros.qos.input_qos`).
 """
 
 from __future__ import annotations
@@ -34,9 +36,10 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["stage_costs", "format_stage_costs", "callback_costs", "ring_costs", "format_ring_costs", "RING_EXECUTORS"]
+__all__ = ["stage_costs", "format_stage_costs", "callback_costs", "ring_costs", "format_ring_costs", "RING_LOOPS"]
 
-RING_EXECUTORS = ("events", "waitset")
+RING_LOOPS = (("events", "reliable"), ("waitset", "reliable"), ("events", "best effort"))
+"""The ring's loops: (executor, the subscriptions' reliability)."""
 
 
 def _per_call(fn, n: int, repeats: int) -> float:
@@ -277,15 +280,16 @@ def _no_publish(_msg) -> None:
 
 # ------------------------------------------------------------------ a bare rclpy ring of processes
 
-def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
-    """One member of the ring: take on ``ring/r{role}``, publish the same bytes on the next; ``n`` messages."""
+def _ring_member(role: int, hops: int, n: int, executor: str, reliability: str) -> dict:
+    """One member of the ring: take on ``ring/r{role}`` (``reliable`` or ``best effort``), publish the same bytes
+    on the next; ``n`` messages."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.signals import SignalHandlerOptions
 
     from quad_gpebo_control.ros import codec, dds
     from quad_gpebo_control.ros.lifecycle import thread_cpu
-    from quad_gpebo_control.ros.qos import loop_qos, publisher_qos
+    from quad_gpebo_control.ros.qos import input_qos, publisher_qos
     from quad_gpebo_control.ros.spin import catch_stop_signals, running
 
     dds.apply_dds_defaults()
@@ -301,7 +305,8 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
             if role != 0 or seen[0] < n:  # member 0 ends the ring after n laps
                 pub.publish(msg)
 
-        sub = node.create_subscription(PoseStamped, f"ring/r{role}", forward, loop_qos(1000), raw=True)
+        sub = node.create_subscription(PoseStamped, f"ring/r{role}", forward,
+                                       input_qos(reliability == "best effort", 1000), raw=True)
         deadline = time.monotonic() + 20
         while ((pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1) and time.monotonic() < deadline
                and running()):
@@ -339,8 +344,8 @@ def _ring_member(role: int, hops: int, n: int, executor: str) -> dict:
         rclpy.try_shutdown()
 
 
-def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain_id: int | None = None) -> dict:
-    """The bare ring (module docstring) for each executor: ``{executor: {"messages" (the fewest a member
+def ring_costs(*, n: int = 3000, hops: int = 3, loops=RING_LOOPS, domain_id: int | None = None) -> dict:
+    """The bare ring (module docstring) for each loop: ``{"executor, reliability": {"messages" (the fewest a member
     passed on: ``n`` when the ring lost none), "cycles_per_s", "cpu_us"
     (mean over members), "threads_us": {thread kind: mean us}}}``. On ``domain_id``, else ``ROS_DOMAIN_ID``, else a
     domain leased for the ring (:class:`~.domains.DomainLease`)."""
@@ -356,8 +361,9 @@ def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain
     out: dict[str, dict] = {}
     try:
         env = child_environment(domain_id)
-        for executor in executors:
-            procs = [subprocess.Popen([sys.executable, "-m", __name__, "ring", str(role), str(hops), str(n), executor],
+        for executor, reliability in loops:
+            procs = [subprocess.Popen([sys.executable, "-m", __name__, "ring", str(role), str(hops), str(n), executor,
+                                       reliability],
                                       env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                      for role in range(hops)]
             members = []
@@ -365,7 +371,8 @@ def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain
                 for proc in procs:
                     stdout, stderr = proc.communicate(timeout=120 + n / 100)
                     if proc.returncode != 0:
-                        raise RuntimeError(f"ring member failed ({executor}): {stderr.strip().splitlines()[-1:]}")
+                        raise RuntimeError(f"ring member failed ({executor}, {reliability}): "
+                                           f"{stderr.strip().splitlines()[-1:]}")
                     members.append(json.loads(stdout.strip().splitlines()[-1]))
             finally:  # (interrupted) each member stops on SIGINT and removes its shared memory; else it is killed
                 for proc in procs:
@@ -378,7 +385,7 @@ def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain
                         proc.kill()
                         proc.wait()
             kinds = sorted({k for m in members for k in m["threads_us"]})
-            out[executor] = {
+            out[f"{executor}, {reliability}"] = {
                 "messages": min(m["messages"] for m in members),
                 "cycles_per_s": members[0]["messages"] / members[0]["wall_s"],
                 "cpu_us": statistics.mean(m["cpu_us"] for m in members),
@@ -390,20 +397,20 @@ def ring_costs(*, n: int = 3000, hops: int = 3, executors=RING_EXECUTORS, domain
 
 
 def format_ring_costs(ring: dict) -> str:
-    """The ring's table: one row per executor."""
-    lines = [f"{'executor':>10s}{'cycles/s':>10s}{'CPU us/msg':>12s}  by thread"]
-    for executor, r in ring.items():
+    """The ring's table: one row per loop (executor, reliability)."""
+    lines = [f"{'executor, reliability':>22s}{'cycles/s':>10s}{'CPU us/msg':>12s}  by thread"]
+    for loop, r in ring.items():
         split = ", ".join(f"{k} {v:.0f}" for k, v in r["threads_us"].items() if v >= 0.5)
-        lines.append(f"{executor:>10s}{r['cycles_per_s']:10,.0f}{r['cpu_us']:12.0f}  {split}")
+        lines.append(f"{loop:>22s}{r['cycles_per_s']:10,.0f}{r['cpu_us']:12.0f}  {split}")
     return "\n".join(lines)
 
 
 def _main(argv: list[str]) -> int:
-    if len(argv) == 5 and argv[0] == "ring":
-        role, hops, n, executor = int(argv[1]), int(argv[2]), int(argv[3]), argv[4]
-        print(json.dumps(_ring_member(role, hops, n, executor)), flush=True)
+    if len(argv) == 6 and argv[0] == "ring":
+        role, hops, n, executor, reliability = int(argv[1]), int(argv[2]), int(argv[3]), argv[4], argv[5]
+        print(json.dumps(_ring_member(role, hops, n, executor, reliability)), flush=True)
         return 0
-    print("usage: python -m quad_sim.ros.stage_bench ring ROLE HOPS N EXECUTOR", file=sys.stderr)
+    print("usage: python -m quad_sim.ros.stage_bench ring ROLE HOPS N EXECUTOR RELIABILITY", file=sys.stderr)
     return 2
 
 

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quad_sim.ros.stage_bench import RING_EXECUTORS, format_ring_costs, ring_costs
+from quad_sim.ros.stage_bench import RING_LOOPS, format_ring_costs, ring_costs
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config" / "paper.yaml"
@@ -27,14 +27,15 @@ def test_callback_costs_times_each_nodes_callbacks(ros_env):
     assert "rejected" not in done.stderr  # every pose was taken in order, each node computed every step
 
 
-def test_bare_ring_passes_every_message_with_each_executor(ros_env):
+def test_bare_ring_passes_every_message_with_each_loop(ros_env):
     ring = ring_costs(n=200, domain_id=ros_env.domain_id)
-    assert list(ring) == list(RING_EXECUTORS)
-    for executor, r in ring.items():
-        assert r["messages"] == 200, (executor, r)
+    assert list(ring) == ["events, reliable", "waitset, reliable", "events, best effort"] == \
+        [f"{e}, {r}" for e, r in RING_LOOPS]
+    for loop, r in ring.items():
+        assert r["messages"] == 200, (loop, r)
         assert r["cycles_per_s"] > 0 and r["cpu_us"] > 0
         assert r["threads_us"]["main"] > 0
-    assert format_ring_costs(ring).count("\n") == len(RING_EXECUTORS)
+    assert format_ring_costs(ring).count("\n") == len(RING_LOOPS)
 
 
 def _run(late: int, p99: float) -> dict:
