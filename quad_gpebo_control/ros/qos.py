@@ -25,8 +25,8 @@ with ``trace_path``)
 (``timing: realtime``) best effort with the same depth, ROS's sensor-data convention. A best-effort
 reader matches a reliable writer and a best-effort one alike (a motion-capture bridge or a vehicle's
 driver that publishes the pose with ``qos_profile_sensor_data``), and the writer then keeps no
-acknowledgement traffic with it: a bare 3-process ring of raw pose bytes spent 103-118 us of CPU per
-message per process against 139-143 us reliable (``quad_sim.ros.stage_bench``, ``--reliability``). In
+acknowledgement traffic with it: a bare 3-process ring of raw pose bytes spent 107-115 us of CPU per
+message per process against 137-145 us reliable (``quad_sim.ros.stage_bench.ring_costs``, three runs). In
 real time a sample that needs a repair arrives too late to be used anyway (the newest pose wins, a
 missing command is held); on loopback, Fast DDS drops a best-effort sample only if the reader's history
 or its shared-memory port overflows. The publishers stay reliable, so a reliable recorder still
