@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 
 
@@ -40,3 +41,16 @@ def node_and_probe(module: str, ros_env, cwd, probe_name: str, *ros_args: str):
         rclpy.shutdown(context=context)
         proc.send_signal(signal.SIGINT)
         proc.output, _ = proc.communicate(timeout=15)
+
+
+def spin_until(node, done, timeout: float = 10.0) -> bool:
+    """Spin ``node`` (a single-threaded executor of its context) until ``done()`` or ``timeout`` s; ``done()``."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    deadline = time.monotonic() + timeout
+    while not done() and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+    ex.remove_node(node)
+    return done()

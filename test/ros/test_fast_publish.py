@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from helpers.procs import spin_until
 from quad_gpebo_control.ros import codec
 from quad_gpebo_control.ros.lifecycle import count_publications
 from quad_gpebo_control.ros.qos import loop_qos, publisher_qos
@@ -29,18 +30,6 @@ def node(ros_env):
         rclpy.shutdown(context=context)
 
 
-def _spin_until(node, done, timeout=10.0):
-    from rclpy.executors import SingleThreadedExecutor
-
-    ex = SingleThreadedExecutor(context=node.context)
-    ex.add_node(node)
-    deadline = time.monotonic() + timeout
-    while not done() and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.05)
-    ex.remove_node(node)
-    return done()
-
-
 def test_counts_all_and_a_matched_reader_gets_every_message_as_published(node):
     from geometry_msgs.msg import PoseStamped
     from rclpy.qos import DurabilityPolicy
@@ -53,13 +42,13 @@ def test_counts_all_and_a_matched_reader_gets_every_message_as_published(node):
     assert counts[name] == 5
     got: list = []
     sub = node.create_subscription(PoseStamped, "fast_publish/pose", got.append, loop_qos(100), raw=True)
-    assert _spin_until(node, lambda: pub.get_subscription_count() == 1 and sub.get_publisher_count() == 1)
+    assert spin_until(node, lambda: pub.get_subscription_count() == 1 and sub.get_publisher_count() == 1)
     sent = [codec.POSE.encode(k, PNS, [0.1 * k] * 6) for k in range(5, 25)]
     for data in sent:
         pub.publish(data)
-    assert _spin_until(node, lambda: len(got) >= len(sent))
+    assert spin_until(node, lambda: len(got) >= len(sent))
     time.sleep(0.2)
-    _spin_until(node, lambda: False, timeout=0.2)
+    spin_until(node, lambda: False, timeout=0.2)
     assert got == sent  # the volatile reader gets exactly what was written after it matched, bytes as sent
     assert counts[name] == 25
     assert pub.qos_profile.durability == DurabilityPolicy.VOLATILE
@@ -81,5 +70,5 @@ def test_message_objects_and_transient_local_topics_take_rclpys_path(node):
     assert counts[pub.topic_name] == 2
     got: list = []
     node.create_subscription(PoseStamped, "fast_publish/latched", got.append, latched, raw=True)
-    assert _spin_until(node, lambda: len(got) >= 2)
+    assert spin_until(node, lambda: len(got) >= 2)
     assert got[0] == first
