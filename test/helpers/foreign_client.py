@@ -24,6 +24,10 @@ import foreign
 from foreign import stamp_ns
 
 
+def _received(got) -> int:
+    return sum(len(got[topic]) for topic in ("pose", "odometry", "disturbance", "rotor_speeds"))
+
+
 def _finite_or_none(values):
     return [v if math.isfinite(v) else None for v in values]
 
@@ -102,9 +106,14 @@ def main():
         alive = node.count_publishers(f"{ns}/rotor_speeds") > 0
         seen_publisher = seen_publisher or alive
         if seen_publisher and not alive and got["rotor_speeds"]:
-            deadline = time.monotonic() + 0.5  # what is already delivered
-            while time.monotonic() < deadline:
+            # what is already delivered: a loaded machine may leave this process a backlog of seconds, so
+            # take messages until none came for 0.5 s (at most 30 s)
+            quiet, cap = time.monotonic() + 0.5, time.monotonic() + 30
+            while time.monotonic() < min(quiet, cap):
+                before = _received(got)
                 executor.spin_once(timeout_sec=0.05)
+                if _received(got) != before:
+                    quiet = time.monotonic() + 0.5
             break
     with open(a.out, "w") as f:
         json.dump(got, f)

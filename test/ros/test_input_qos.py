@@ -31,7 +31,8 @@ def test_input_qos_is_the_loops_reliable_profile_in_lockstep_and_best_effort_in_
 @contextmanager
 def fused_and_mocap_bridge(ros_env, tmp_path: Path, timing: str):
     """The fused estimator-controller in ``timing``, and a probe publishing ``/quad/pose`` with sensor-data QoS
-    (best effort) and reading ``/quad/rotor_speeds`` best effort: yields ``(proc, probe, pose_pub, commands)``."""
+    (best effort, keep-last 5) and reading ``/quad/rotor_speeds`` best effort: yields ``(proc, probe, pose_pub,
+    commands)``."""
     from geometry_msgs.msg import PoseStamped
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
@@ -43,8 +44,8 @@ def fused_and_mocap_bridge(ros_env, tmp_path: Path, timing: str):
                         "paper.yaml"), "--params-file", str(overrides), "-r", "__ns:=/quad") as (proc, probe, _):
         commands: list[bytes] = []
         pub = probe.create_publisher(PoseStamped, "/quad/pose", qos_profile_sensor_data)
-        probe.create_subscription(JointState, "/quad/rotor_speeds", commands.append, qos_profile_sensor_data,
-                                  raw=True)
+        # (best effort too, but deep: a probe slowed by a loaded machine keeps every command it was sent)
+        probe.create_subscription(JointState, "/quad/rotor_speeds", commands.append, input_qos(True, 1000), raw=True)
         yield proc, probe, pub, commands
 
 
@@ -69,10 +70,11 @@ def test_a_real_time_node_answers_poses_from_a_best_effort_publisher(ros_env, tm
 @pytest.mark.integration
 def test_a_lockstep_node_names_the_incompatible_best_effort_pose_publisher(ros_env, tmp_path):
     with fused_and_mocap_bridge(ros_env, tmp_path, "lockstep") as (proc, probe, pub, commands):
-        assert spin_until(probe, lambda: "observer" in probe.get_node_names(), timeout=60), "the node never came up"
-        for _ in range(15):  # 3 s of poses it cannot receive
-            pub.publish(codec.POSE.encode(0, PNS, [0.0] * 6))
-            spin_until(probe, lambda: False, timeout=0.2)
+        def warned() -> bool:
+            pub.publish(codec.POSE.encode(0, PNS, [0.0] * 6))  # a pose it cannot receive
+            return any("lockstep input /quad/pose" in line for line in proc.lines)
+
+        spin_until(probe, warned, timeout=60)
         matched = pub.get_subscription_count()
     assert matched == 0 and not commands
     warning = next((line for line in proc.output.splitlines() if "lockstep input /quad/pose" in line), "")
