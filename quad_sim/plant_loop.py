@@ -9,10 +9,11 @@ The rest is here, testable with a fake I/O:
 
 * ``lockstep`` (:meth:`PlantLoop.run_lockstep`): publish step k, wait for its
   command (:class:`~.stepping.Lockstep`), integrate, publish step k+1; if no
-  command arrives for :data:`RESEND_AFTER` s of wall time the current pose is
-  published again (the other nodes answer a duplicate stamp with their cached
-  output). A step held by the gate is not a lost command: the loop asks
-  whether the gate's party is gone instead.
+  command arrives for ``resend_after`` s of wall time (the plant's node-local
+  parameter, default :data:`RESEND_AFTER`) the current pose is published again
+  (the other nodes answer a duplicate stamp with their cached output). A step
+  held by the gate is not a lost command: the loop asks whether the gate's
+  party is gone instead.
 * ``realtime`` (:meth:`PlantLoop.run_realtime`): the arming handshake, the
   wall-clock schedule (:class:`~.stepping.Realtime`) and the watchdog
   (:class:`~.stepping.Watchdog`).
@@ -41,7 +42,7 @@ from .stepping import Lockstep, Realtime, StepGate, Trace, Watchdog
 
 __all__ = ["PlantLoop", "PlantIO", "Spinner", "percentiles", "RESEND_AFTER", "GATE_FINAL_WAIT"]
 
-RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again
+RESEND_AFTER = 1.0  # s of wall time without a command before the current pose is sent again (default)
 GATE_FINAL_WAIT = 30.0  # s of wall time the plant waits for the gate to release the final step
 GRAPH_SETTLE = 0.3  # s to let the other nodes' endpoints match each other once the graph is complete
 
@@ -88,8 +89,10 @@ class PlantLoop:
     """
 
     def __init__(self, plant: Plant, rate: float, steps: int, lockstep: bool, gate: StepGate | None,
-                 watchdog: Callable, counts: dict, io: PlantIO, log, trace: bool = False):
+                 watchdog: Callable, counts: dict, io: PlantIO, log, trace: bool = False,
+                 resend_after: float = RESEND_AFTER):
         self.plant, self.rate, self.steps, self.lockstep = plant, rate, steps, lockstep
+        self.resend_after = resend_after
         self.counts, self.io, self.log = counts, io, log
         self.trace = Trace(steps, plant.state, plant.lumped_disturbance()) if trace else None
         self.gated = lockstep and gate is not None
@@ -213,8 +216,9 @@ class PlantLoop:
             spinner.spin(0.1)
             if lock.held is not None:  # waiting for the gate, not for a lost command
                 self.gate_gone()
-            elif time.monotonic() - self.last_pub_wall > RESEND_AFTER and not lock.finished:
-                io.warn(f"no rotor_speeds for step {lock.k} after {RESEND_AFTER:g} s: publishing its pose again")
+            elif time.monotonic() - self.last_pub_wall > self.resend_after and not lock.finished:
+                io.warn(f"no rotor_speeds for step {lock.k} after {self.resend_after:g} s: publishing its pose "
+                        "again")
                 self.republish()
             io.refresh_diagnostics()
         if self.diverged is not None:
@@ -227,7 +231,7 @@ class PlantLoop:
         self.publish_step()
         while spinner.running() and rt.cmd_k < 0:
             spinner.spin_once(0.1)
-            if time.monotonic() - self.last_pub_wall > RESEND_AFTER:
+            if time.monotonic() - self.last_pub_wall > self.resend_after:
                 self.republish()
         start = self.wall_start = rt.cmd_wall = time.monotonic()
         self.cpu_start = time.process_time()

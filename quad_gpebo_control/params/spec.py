@@ -182,6 +182,9 @@ def _node_local() -> dict[str, tuple["ParamSpec", ...]]:
                         "round(control_rate / clock_rate)-th step", low=1e-3, unit="Hz"),
             local_param("wait_for_recorder", False, "lockstep: wait for the recorder's recorder/ack of step k "
                         "before integrating past k"),
+            local_param("resend_after", 1.0, "lockstep: publish the current pose again when its command has not "
+                        "come for this long (a lost sample; the other nodes answer a repeated stamp with their "
+                        "cached output); also the real-time start handshake's", low=0.0, low_open=True, unit="s"),
             _single_publisher(),
             *_viz_params(),
         ),

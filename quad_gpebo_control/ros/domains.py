@@ -21,6 +21,8 @@ from pathlib import Path
 
 from quad_gpebo_control.errors import ConfigError
 
+from . import shm
+
 __all__ = ["DomainLease", "LEASE_DIR", "DOMAIN_FIRST", "DOMAIN_COUNT", "domain_ports", "bound_udp_ports",
            "domain_in_use"]
 
@@ -100,9 +102,14 @@ class DomainLease:
                           "on this machine; set ROS_DOMAIN_ID to choose one")
 
     def release(self) -> None:
-        """Give the domain back (idempotent)."""
+        """Give the domain back (idempotent). First, while the domain is still ours, remove its port segments
+        that no process owns, maps or holds open: ports the run's writers re-created after their readers left
+        (:mod:`.shm`)."""
         if not self._handle.closed:
-            self._handle.close()
+            try:
+                shm.remove_orphaned(shm.port_segments(domain_ports(self.domain_id)))
+            finally:
+                self._handle.close()
 
     def __enter__(self) -> "DomainLease":
         return self

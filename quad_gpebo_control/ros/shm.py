@@ -16,8 +16,10 @@ was killed remove exactly those, and only if nobody holds their lock
 (:func:`remove_orphaned`): a segment that a new participant has taken over is
 left alone. A writer that still sends to a killed reader's port re-creates that port's segment and mutex
 (not its lock file) after the removal; such a segment, with no ``_el``, is removed only once no process maps
-or holds it open (:func:`remove_orphaned` looks in ``/proc``), so a sweep after the run ends finds it. No
-ROS import.
+or holds it open (:func:`remove_orphaned` looks in ``/proc``), so a sweep after the run ends finds it. That
+happens after clean exits too (a process still sending to a port that just left), so a domain lease sweeps
+its domain's port segments when it is released (:func:`port_segments`,
+:meth:`~.domains.DomainLease.release`). No ROS import.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["SHM_DIR", "owned_segments", "remove_orphaned"]
+__all__ = ["SHM_DIR", "owned_segments", "port_segments", "remove_orphaned"]
 
 SHM_DIR = Path("/dev/shm")
 _PREFIX = "fastrtps_"
@@ -50,6 +52,22 @@ def owned_segments(pid: int) -> set[str]:
         if path.parent == SHM_DIR and path.name.startswith(_PREFIX) and path.name.endswith(_LOCK_SUFFIX):
             out.add(path.name[: -len(_LOCK_SUFFIX)])
     return out
+
+
+def port_segments(ports: Iterable[int]) -> list[str]:
+    """Names of the Fast DDS port segments in ``/dev/shm`` (``fastrtps_port<N>``) whose port ``N`` is in
+    ``ports`` (a ROS domain's, :func:`~.domains.domain_ports`)."""
+    wanted = set(ports)
+    out = []
+    try:
+        entries = os.listdir(SHM_DIR)
+    except OSError:
+        return out
+    for entry in entries:
+        tail = entry[len(_PREFIX) + 4:] if entry.startswith(_PREFIX + "port") else ""
+        if tail.isdigit() and int(tail) in wanted:
+            out.append(entry)
+    return sorted(out)
 
 
 def remove_orphaned(names: Iterable[str]) -> list[str]:

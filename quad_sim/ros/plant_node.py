@@ -76,7 +76,7 @@ class PlantNode(LoopNode):
             self.ref_sub = self.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE.name,
                                                     self._on_reference, loop_qos(100), raw=True)
         self.loop = PlantLoop(plant, self.rate, steps, self.lockstep, self.ack_gate, lambda: self.params.watchdog,
-                              self.counts, self, self.get_logger(), trace)
+                              self.counts, self, self.get_logger(), trace, self.extra("resend_after"))
 
     def apply_params(self, new: PlantParams, changed: set) -> None:
         """Apply an accepted change of writable parameters (the read-only ones rclpy refuses): a new

@@ -101,11 +101,13 @@ def clock(monkeypatch):
     return c
 
 
-def _loop(node, steps=3, lockstep=True, gate=False, trace=False, action="hold", timeout=0.1, rate=100.0):
+def _loop(node, steps=3, lockstep=True, gate=False, trace=False, action="hold", timeout=0.1, rate=100.0,
+          resend_after=RESEND_AFTER):
     counts = dict.fromkeys(COUNTS, 0)
     wd = SimpleNamespace(timeout=timeout, action=action)
     node.gate = AckGate(lambda: 0 if node.gone else 1) if gate else None
-    loop = PlantLoop(Vehicle(), rate, steps, lockstep, node.gate, lambda: wd, counts, node, Log(), trace)
+    loop = PlantLoop(Vehicle(), rate, steps, lockstep, node.gate, lambda: wd, counts, node, Log(), trace,
+                     resend_after)
     node.loop, loop.spinner = loop, node
     return loop
 
@@ -126,18 +128,21 @@ def test_lockstep_integrates_each_step_with_its_own_command(clock):
                                           "p50 100.000 ms")
 
 
-def test_lockstep_resends_the_pose_after_a_second_without_a_command(clock):
-    answers = iter([None] * int(RESEND_AFTER / 0.1 + 1))
+@pytest.mark.parametrize("resend_after", [RESEND_AFTER, 2.5])
+def test_lockstep_resends_the_pose_after_resend_after_without_a_command(clock, resend_after):
+    answers = iter([None] * int(resend_after / 0.1 + 1))
 
-    def answer(loop, k):  # silent for just over RESEND_AFTER, then answers
+    def answer(loop, k):  # silent for just over resend_after, then answers
         if next(answers, "go") == "go":
             loop.on_command(k, [1.0] * 4)
 
     node = Node(clock, answer)
-    loop = _loop(node, steps=1)
+    loop = _loop(node, steps=1, resend_after=resend_after)
+    start = clock()
     loop.run()
     assert node.republished == 1 and loop.counts["republished"] == 1 and len(node.warnings) == 1
-    assert node.warnings[0] == "no rotor_speeds for step 0 after 1 s: publishing its pose again"
+    assert node.warnings[0] == f"no rotor_speeds for step 0 after {resend_after:g} s: publishing its pose again"
+    assert clock() - start == pytest.approx(resend_after + 0.2, abs=0.15)  # answered a slice after the resend
 
 
 def test_lockstep_waits_for_the_recorder_and_stops_waiting_when_it_is_gone(clock):

@@ -25,7 +25,8 @@ CONFIG = REPO / "config" / "paper.yaml"
 
 def test_a_domain_whose_ports_are_bound_is_not_leased(tmp_path):
     key = "bound-port-test"
-    with DomainLease(key, lease_dir=tmp_path) as lease:  # nobody on it: the first choice
+    # the key's first choice by the lock files alone (by ports, another test's run may hold it at this moment)
+    with DomainLease(key, lease_dir=tmp_path, skip_busy=False) as lease:
         free = lease.domain_id
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:

@@ -483,6 +483,8 @@ def test_bad_messages_are_counted_and_never_reach_the_commands(ros_env, timing):
     extra = {"all": {"control_rate": rate}, **({"controller": RT_HOVER} if realtime else {})}
     # the probe is a second publisher on the loop's inputs, on purpose (lockstep would stop: single_publisher)
     plant = {"wait_for_subscribers": pose_readers, "wait_for_recorder": not realtime, "single_publisher": False}
+    if not realtime:  # a pose resent is a command lost (asserted below), not a machine starved for 1 s by load
+        plant["resend_after"] = 30.0
     run = threading.Thread(target=lambda: result.update(res=launch(
         CONFIG, "gpebo", domain_id=ros_env.domain_id, timing=timing, duration=duration, extra_params=extra,
         # the controller's commands reach the probe from step 0 (gate.InputGate): plant, observer, probe
