@@ -68,7 +68,6 @@ class ControllerNode(LoopNode):
         self.saturated_per_rotor = [0, 0, 0, 0]
         # estimated disturbance torques beyond the rotors' authority: a wrong rotor order (control/plausibility.py)
         self.authority = AuthorityCheck(authority(p.model, a.rotor_speed_max) if a.mode == "limited" else None)
-        self.realtime = self.extra("timing") == "realtime"
         self.sync = EstimatePairing(1.0 / self.rate, lambda: self.params.estimate_timeout, self.counts, io=self,
                                     log=self.get_logger(), hover=self.hover, realtime=self.realtime)
         self.cmd_data, self.ref_data = b"", b""

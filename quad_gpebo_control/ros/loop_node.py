@@ -29,7 +29,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind
 
 try:
     from rclpy._rclpy_pybind11 import RCLError
@@ -91,8 +93,11 @@ class LoopNode(Node):
         self.rejected_by_reason: dict[str, int] = {}
         self.warn_throttle = Throttle(1.0)
         self.diag = None
+        local = {s.name for s in node_local_specs(self.NODE_NAME)}
+        # the loop's schedule (the plant, observer and controller have it; the recorder and player do not)
+        self.realtime = "timing" in local and self.extra("timing") == "realtime"
         # where the process runs (ros/sched.py): the plant, observer and controller have both parameters
-        scheduled = "thread_priority" in {s.name for s in node_local_specs(self.NODE_NAME)}
+        scheduled = "thread_priority" in local
         self.cpus = cpu_set(self.extra("cpu_affinity")) if scheduled else None  # (a bad CPU is refused now)
         self.thread_priority = int(self.extra("thread_priority")) if scheduled else 0
         self.setup(self.params)
@@ -141,26 +146,21 @@ class LoopNode(Node):
         In lockstep a publisher that cannot match (one that offers best effort, such as a sensor-data
         publisher) sends this node nothing, and the loop would wait for it forever: a warning names the
         topic, the policy and the two ways out."""
-        from rclpy.event_handler import SubscriptionEventCallbacks
-
-        realtime = self.extra("timing") == "realtime"
-        events = None if realtime else SubscriptionEventCallbacks(
+        events = None if self.realtime else SubscriptionEventCallbacks(
             incompatible_qos=lambda status: self._incompatible_input(topic, status))
-        return self.create_subscription(msg_type, topic, callback, input_qos(realtime, depth), raw=True,
+        return self.create_subscription(msg_type, topic, callback, input_qos(self.realtime, depth), raw=True,
                                         event_callbacks=events)
 
     def _incompatible_input(self, topic: str, status) -> None:
         try:
-            from rclpy.qos import QoSPolicyKind
-
             policy = QoSPolicyKind(status.last_policy_kind).name.lower()
-        except (ImportError, ValueError):
+        except ValueError:  # a kind this rclpy does not name
             policy = str(status.last_policy_kind)
         self.get_logger().warning(
             f"lockstep input {self.resolve_topic_name(topic)}: a publisher offers QoS this node cannot take "
-            f"({policy}), so none of its messages arrive. Lockstep "
-            f"inputs are reliable (a lost sample would stall the loop): publish it reliable, or run with "
-            f"timing:=realtime, whose inputs also take best-effort publishers")
+            f"({policy}), so none of its messages arrive. Lockstep inputs are reliable (a lost sample would "
+            f"stall the loop): publish it reliable, or run with timing:=realtime, whose inputs also take "
+            f"best-effort publishers")
 
     @property
     def params(self) -> Any:
@@ -240,7 +240,7 @@ class LoopNode(Node):
         normal one."""
         if self.cpus is not None:
             self.get_logger().info(f"cpu_affinity: {pin_threads(self.cpus)}")
-        if self.thread_priority == 0 or self.extra("timing") != "realtime":
+        if self.thread_priority == 0 or not self.realtime:
             return
         done, what = real_time_policy(self.thread_priority)
         if done:

@@ -33,6 +33,7 @@ __all__ = ["SHM_DIR", "owned_segments", "port_segments", "remove_orphaned"]
 
 SHM_DIR = Path("/dev/shm")
 _PREFIX = "fastrtps_"
+_PORT_PREFIX = _PREFIX + "port"  # a listening port's segment: fastrtps_port<N>
 _LOCK_SUFFIX = "_el"
 
 
@@ -64,7 +65,7 @@ def port_segments(ports: Iterable[int]) -> list[str]:
     except OSError:
         return out
     for entry in entries:
-        tail = entry[len(_PREFIX) + 4:] if entry.startswith(_PREFIX + "port") else ""
+        tail = entry[len(_PORT_PREFIX):] if entry.startswith(_PORT_PREFIX) else ""
         if tail.isdigit() and int(tail) in wanted:
             out.append(entry)
     return sorted(out)
